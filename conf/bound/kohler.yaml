@@ -1,0 +1,4 @@
+# kohler bound (THEORY section 3).
+name: kohler
+eps: null
+dt: null

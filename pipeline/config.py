@@ -1,0 +1,275 @@
+"""The run schema: typed, documented settings, validated before any work starts.
+
+Hydra composes ``conf/``; :func:`parse` turns the composed mapping into frozen dataclasses and
+checks every value, raising :class:`~pipeline.errors.ParameterError` (one line: field, value,
+allowed range). Everything below the entry point takes these objects, never a ``DictConfig``,
+so the library is usable from a notebook without Hydra.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from pipeline import tubes
+from pipeline.errors import ParameterError, check_range
+from pipeline.noise import NoiseModel
+from pipeline.noise import build as build_noise_model
+from pipeline.systems import SYSTEMS, System
+from pipeline.systems import build as build_system_model
+
+__all__ = [
+    "BoundConfig",
+    "NoiseConfig",
+    "RunConfig",
+    "SystemConfig",
+    "TubesConfig",
+    "build_noise",
+    "build_system",
+    "parse",
+    "parse_system",
+]
+
+TASKS = ("tubes",)
+NOISE_READINGS = ("literal", "eta_squared")
+
+
+@dataclass(frozen=True)
+class SystemConfig:
+    """Which system, with which parameters."""
+
+    #: Registered system name (``unicycle``, ``quadrotor``, ``linear``).
+    name: str
+    #: The system's default horizon (the paper's).
+    T: int
+    #: Initial state ``x0`` (length n).
+    x0: tuple[float, ...]
+    #: Constructor parameters of the system class.
+    params: Mapping[str, Any]
+    #: The variance under each reading of the paper's noise (THEORY section 9).
+    noise_variance: Mapping[str, float]
+    #: State box ``(low, high)`` for sampled Lipschitz estimates.
+    lipschitz_low: tuple[float, ...]
+    lipschitz_high: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class NoiseConfig:
+    """The disturbance model."""
+
+    #: ``gaussian`` or ``uniform``.
+    kind: str
+    #: The paper reading that sets the scale when no explicit value is given.
+    reading: str
+    #: Gaussian variance per coordinate (overrides ``reading``).
+    variance: float | None
+    #: Uniform half-width per coordinate (overrides ``reading``).
+    half_width: float | None
+
+
+@dataclass(frozen=True)
+class BoundConfig:
+    """The tube bound the controller erodes with."""
+
+    #: Registered bound name.
+    name: str
+    #: ``liu``'s ε in (0, 1); None: optimised.
+    eps: float | None = None
+    #: ``liu``'s window Δt in 1..T; None: chosen to minimise ``max_t r_t``.
+    dt: int | None = None
+
+    def options(self) -> dict[str, Any]:
+        """Keyword options for :func:`pipeline.tubes.compute` (only the ones the bound takes)."""
+        if self.name != "liu":
+            return {}
+        return {k: v for k, v in (("eps", self.eps), ("dt", self.dt)) if v is not None}
+
+
+@dataclass(frozen=True)
+class TubesConfig:
+    """The tube-comparison task."""
+
+    #: Bounds to compare (registered names).
+    compare: tuple[str, ...]
+    #: The δ grid of the width-vs-δ panel: log-spaced from ``delta_min`` to ``delta_max``.
+    delta_min: float
+    delta_max: float
+    delta_points: int
+    #: Number of stabiliser-only error samples for the empirical tube.
+    empirical_samples: int
+    #: A path width to mark on the width panel (e.g. the paper's d_min); None: none.
+    reference_width: float | None
+
+    def delta_grid(self) -> np.ndarray:
+        """The log-spaced δ values, from large to small."""
+        return np.logspace(math.log10(self.delta_max), math.log10(self.delta_min),
+                           self.delta_points)
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """A fully validated run."""
+
+    task: str
+    seed: int
+    delta: float
+    T: int
+    #: ``paper``, ``estimated`` or a number >= 0.
+    lipschitz: str | float
+    system: SystemConfig
+    noise: NoiseConfig
+    bound: BoundConfig
+    tubes: TubesConfig | None = field(default=None)
+
+
+def _get(mapping: Mapping[str, Any], key: str, prefix: str) -> Any:
+    if not isinstance(mapping, Mapping):
+        raise ParameterError(prefix.rstrip("."), mapping, "a mapping")
+    if key not in mapping:
+        raise ParameterError(f"{prefix}{key}", None, "a value (missing)")
+    return mapping[key]
+
+
+def _vector(name: str, value: Any, length: int | None = None) -> tuple[float, ...]:
+    allowed = f"a list of {length} finite numbers" if length else "a list of finite numbers"
+    if isinstance(value, str | bytes) or not isinstance(value, Sequence):
+        raise ParameterError(name, value, allowed)
+    try:
+        array = np.asarray(list(value), dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(name, list(value), allowed) from None
+    if array.ndim != 1 or (length is not None and array.size != length) or not np.all(
+        np.isfinite(array)
+    ):
+        raise ParameterError(name, list(value), allowed)
+    return tuple(array.tolist())
+
+
+def _optional(value: Any, check) -> Any:
+    return None if value is None else check(value)
+
+
+def parse_system(raw: Mapping[str, Any]) -> SystemConfig:
+    """Validate the ``system`` block of a config (one file of ``conf/system``)."""
+    name = _get(raw, "name", "system.")
+    if name not in SYSTEMS:
+        raise ParameterError("system", name, f"one of {', '.join(sorted(SYSTEMS))}")
+    params = dict(_get(raw, "params", "system."))
+    system = build_system_model(name, **params)  # validates the parameters
+    T = check_range("system.T", _get(raw, "T", "system."), low=1, integer=True)
+    x0 = _vector("system.x0", _get(raw, "x0", "system."), system.n)
+    variances = _get(raw, "noise_variance", "system.")
+    for reading in NOISE_READINGS:
+        check_range(f"system.noise_variance.{reading}", _get(variances, reading,
+                    "system.noise_variance."), low=0.0, low_open=True)
+    region = _get(raw, "lipschitz_region", "system.")
+    low = _vector("system.lipschitz_region.low", _get(region, "low", "lipschitz_region."),
+                  system.n)
+    high = _vector("system.lipschitz_region.high", _get(region, "high", "lipschitz_region."),
+                   system.n)
+    if any(lo > hi for lo, hi in zip(low, high, strict=True)):
+        raise ParameterError("system.lipschitz_region", {"low": low, "high": high},
+                             "low <= high in every coordinate")
+    return SystemConfig(name=name, T=T, x0=x0, params=params,
+                        noise_variance={k: float(variances[k]) for k in NOISE_READINGS},
+                        lipschitz_low=low, lipschitz_high=high)
+
+
+def _parse_noise(raw: Mapping[str, Any]) -> NoiseConfig:
+    kind = _get(raw, "kind", "noise.")
+    if kind not in ("gaussian", "uniform"):
+        raise ParameterError("noise.kind", kind, "one of gaussian, uniform")
+    reading = raw.get("reading", "eta_squared")
+    if reading not in NOISE_READINGS:
+        raise ParameterError("noise.reading", reading, f"one of {', '.join(NOISE_READINGS)}")
+    positive = {"low": 0.0, "low_open": True}
+    variance = _optional(raw.get("variance"), lambda v: check_range("noise.variance", v,
+                                                                    **positive))
+    half_width = _optional(raw.get("half_width"), lambda v: check_range("noise.half_width", v,
+                                                                        **positive))
+    return NoiseConfig(kind=kind, reading=reading, variance=variance, half_width=half_width)
+
+
+def _parse_bound(raw: Mapping[str, Any], T: int) -> BoundConfig:
+    name = _get(raw, "name", "bound.")
+    if name not in tubes.available():
+        raise ParameterError("bound", name, f"one of {', '.join(tubes.available())}")
+    eps = _optional(raw.get("eps"), lambda v: check_range("bound.eps", v, low=0.0, high=1.0,
+                                                          low_open=True, high_open=True))
+    dt = _optional(raw.get("dt"), lambda v: check_range("bound.dt", v, low=1, high=T,
+                                                        integer=True))
+    return BoundConfig(name=name, eps=eps, dt=dt)
+
+
+def _parse_tubes(raw: Mapping[str, Any]) -> TubesConfig:
+    compare = _get(raw, "compare", "tubes.")
+    if isinstance(compare, str) or not isinstance(compare, Sequence) or not compare:
+        raise ParameterError("tubes.compare", compare, "a non-empty list of bound names")
+    for name in compare:
+        if name not in tubes.available():
+            raise ParameterError("tubes.compare", name, f"one of {', '.join(tubes.available())}")
+    unit = {"low": 0.0, "high": 1.0, "low_open": True, "high_open": True}
+    delta_min = check_range("tubes.delta_min", _get(raw, "delta_min", "tubes."), **unit)
+    delta_max = check_range("tubes.delta_max", _get(raw, "delta_max", "tubes."), **unit)
+    if delta_min >= delta_max:
+        raise ParameterError("tubes.delta_min", delta_min, f"less than tubes.delta_max = "
+                             f"{delta_max:g}")
+    points = check_range("tubes.delta_points", _get(raw, "delta_points", "tubes."), low=2,
+                         integer=True)
+    samples = check_range("tubes.empirical_samples", _get(raw, "empirical_samples", "tubes."),
+                          low=1, integer=True)
+    reference = _optional(raw.get("reference_width"), lambda v: check_range(
+        "tubes.reference_width", v, low=0.0, low_open=True))
+    return TubesConfig(compare=tuple(compare), delta_min=delta_min, delta_max=delta_max,
+                       delta_points=points, empirical_samples=samples, reference_width=reference)
+
+
+def parse(raw: Mapping[str, Any]) -> RunConfig:
+    """Validate a composed config (plain mapping, e.g. ``OmegaConf.to_container``).
+
+    Raises
+    ------
+    ParameterError
+        On the first invalid value, naming the field, the value and what is allowed.
+    """
+    task = _get(raw, "task", "")
+    if task not in TASKS:
+        raise ParameterError("task", task, f"one of {', '.join(TASKS)}")
+    seed = check_range("seed", _get(raw, "seed", ""), low=0, integer=True)
+    delta = check_range("delta", _get(raw, "delta", ""), low=0.0, high=1.0, low_open=True,
+                        high_open=True)
+    T = check_range("T", _get(raw, "T", ""), low=1, integer=True)
+    lipschitz = _get(raw, "lipschitz", "")
+    if not (lipschitz in ("paper", "estimated") or (
+            isinstance(lipschitz, int | float) and not isinstance(lipschitz, bool))):
+        raise ParameterError("lipschitz", lipschitz, "'paper', 'estimated' or a number >= 0")
+    if not isinstance(lipschitz, str):
+        lipschitz = check_range("lipschitz", lipschitz, low=0.0)
+    system = parse_system(_get(raw, "system", ""))
+    noise = _parse_noise(_get(raw, "noise", ""))
+    bound = _parse_bound(_get(raw, "bound", ""), T)
+    tubes_cfg = _parse_tubes(_get(raw, "tubes", "")) if task == "tubes" else None
+    return RunConfig(task=task, seed=seed, delta=delta, T=T, lipschitz=lipschitz, system=system,
+                     noise=noise, bound=bound, tubes=tubes_cfg)
+
+
+def build_system(cfg: SystemConfig) -> System:
+    """The :class:`~pipeline.systems.System` a config describes."""
+    return build_system_model(cfg.name, **cfg.params)
+
+
+def build_noise(cfg: NoiseConfig, system: SystemConfig, n: int) -> tuple[NoiseModel, str]:
+    """The noise model and a label saying where its scale came from."""
+    variance = system.noise_variance[cfg.reading]
+    if cfg.kind == "gaussian":
+        if cfg.variance is not None:
+            return build_noise_model("gaussian", n, variance=cfg.variance), "given"
+        return build_noise_model("gaussian", n, variance=variance), f"paper {cfg.reading}"
+    if cfg.half_width is not None:
+        return build_noise_model("uniform", n, half_width=cfg.half_width), "given"
+    return (build_noise_model("uniform", n, half_width=math.sqrt(variance)),
+            f"paper {cfg.reading} (same σ)")

@@ -1,0 +1,78 @@
+"""Figures from result tables (matplotlib, PNG), readable without our code."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # headless: figures are files
+import matplotlib.pyplot as plt
+import pandas as pd
+
+__all__ = ["BOUND_STYLE", "plot_tube_comparison"]
+
+#: Colour, line style and legend label of each bound, shared by every figure.
+BOUND_STYLE = {
+    "liu": ("tab:blue", "-", "Liu et al. (ours, trajectory-level)"),
+    "kohler": ("tab:red", "--", "Köhler-style (per time only)"),
+    "kohler_union": ("tab:orange", "-.", "Köhler + union bound (trajectory-level)"),
+    "empirical": ("black", ":", "empirical, stabiliser only (estimate)"),
+}
+
+
+def _style(bound: str) -> tuple[str, str, str]:
+    return BOUND_STYLE.get(bound, ("tab:gray", "-", bound))
+
+
+def plot_tube_comparison(curves: pd.DataFrame, widths: pd.DataFrame, path: str | Path,
+                         reference_width: float | None = None) -> Path:
+    """Radius vs t at the run's δ (left) and path width ``2·max_t r_t`` vs δ (right).
+
+    Parameters
+    ----------
+    curves : pandas.DataFrame
+        Rows of :data:`~pipeline.sinks.parquet.TUBE_SCHEMA` (one run).
+    widths : pandas.DataFrame
+        Rows of :data:`~pipeline.sinks.parquet.WIDTH_SCHEMA` (one run).
+    path : path-like
+        PNG to write.
+    reference_width : float, optional
+        A path width to mark (e.g. the paper's d_min = 1.04).
+    """
+    first = curves.iloc[0]
+    fig, (ax_t, ax_d) = plt.subplots(1, 2, figsize=(12, 4.6), constrained_layout=True)
+    for bound, rows in curves.groupby("bound", sort=False):
+        colour, style, label = _style(bound)
+        rows = rows[rows["t"] >= 1]  # r_0 = 0 for every bound: e_0 = 0; log axis from t = 1
+        ax_t.semilogy(rows["t"], rows["radius"], color=colour, linestyle=style, label=label,
+                      lw=2)
+    ax_t.set_xlabel("time step t")
+    ax_t.set_ylabel(r"tube radius $r_{\delta,t}$ (log; $r_0 = 0$)")
+    ax_t.set_title(f"radius vs t at δ = {first['delta']:g}")
+    ax_t.grid(alpha=0.3)
+    ax_t.legend(fontsize=8, loc="upper left")
+
+    for bound, rows in widths.groupby("bound", sort=False):
+        colour, style, label = _style(bound)
+        ax_d.loglog(rows["delta"], rows["width"], color=colour, linestyle=style, label=label,
+                    lw=2, marker="o", ms=3)
+    if reference_width is not None:
+        ax_d.axhline(reference_width, color="tab:green", lw=1.5,
+                     label=f"available width {reference_width:g}")
+    ax_d.invert_xaxis()  # safer to the right, as the guarantee 1 - δ grows
+    ax_d.set_xlabel("δ (failure probability; 1 - δ grows to the right)")
+    ax_d.set_ylabel(r"required path width $2\,\max_t r_{\delta,t}$")
+    ax_d.set_title("path width each bound needs")
+    ax_d.grid(alpha=0.3, which="both")
+    ax_d.legend(fontsize=8, loc="upper left")
+    fig.suptitle(
+        f"{first['system']}: n = {first['n']}, T = {first['T']}, {first['noise']} "
+        f"({first['noise_source']}), L = {first['L']:.4g} ({first['lipschitz_source']})",
+        fontsize=10,
+    )
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path

@@ -1,0 +1,57 @@
+"""Paired rollouts: the noisy system X and its nominal twin x, driven by the same inputs."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from pipeline.noise import NoiseModel
+from pipeline.systems import System
+
+__all__ = ["Policy", "error_norms", "zero_policy"]
+
+#: A feedback ``u_t = policy(X_t, t)`` on a batch of measured states, shape (N, n) -> (N, p).
+Policy = Callable[[np.ndarray, int], np.ndarray]
+
+
+def zero_policy(system: System) -> Policy:
+    """The stabiliser alone: ``u = 0`` (every system's stabiliser is inside f)."""
+    zeros = np.zeros(system.p)
+
+    def policy(states: np.ndarray, t: int) -> np.ndarray:
+        return np.broadcast_to(zeros, (states.shape[0], system.p))
+
+    return policy
+
+
+def error_norms(
+    system: System,
+    noise: NoiseModel,
+    x0: np.ndarray,
+    T: int,
+    n_trajectories: int,
+    rng: np.random.Generator,
+    policy: Policy | None = None,
+) -> np.ndarray:
+    """Simulate ``N`` pairs ``X_{t+1} = f(X_t, u_t) + w_t``, ``x_{t+1} = f(x_t, u_t)``.
+
+    The input ``u_t = policy(X_t, t)`` is a feedback of the measured state and is applied to
+    both, as in the paper (Sec. III-D), so ``e_t = X_t - x_t`` evolves with the open-loop f.
+
+    Returns
+    -------
+    numpy.ndarray
+        Norms ``‖X_t - x_t‖`` (angle differences wrapped), shape ``(N, T + 1)``; only the
+        norms are kept so that long horizons stay small in memory. ``e_0 = 0``.
+    """
+    policy = policy or zero_policy(system)
+    X = np.broadcast_to(np.asarray(x0, dtype=float), (n_trajectories, system.n)).copy()
+    x = X.copy()
+    norms = np.zeros((n_trajectories, T + 1))
+    for t in range(T):
+        u = policy(X, t)
+        X = system.wrap(system.step(X, u) + noise.sample(rng, n_trajectories))
+        x = system.step(x, u)
+        norms[:, t + 1] = np.linalg.norm(system.difference(X, x), axis=-1)
+    return norms

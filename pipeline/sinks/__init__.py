@@ -1,0 +1,1 @@
+"""Output formats. Only these modules know Parquet (and, later, Rerun)."""

@@ -1,0 +1,80 @@
+"""Parquet tables with explicit schemas, written atomically (temp file, then rename)."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+__all__ = ["TUBE_SCHEMA", "WIDTH_SCHEMA", "read_table", "write_table"]
+
+#: One row per (bound, t): the radius curves of a tube comparison.
+TUBE_SCHEMA = pa.schema(
+    [
+        ("system", pa.string()),
+        ("bound", pa.string()),
+        ("trajectory_level", pa.bool_()),
+        ("guaranteed", pa.bool_()),
+        ("t", pa.int32()),
+        ("radius", pa.float64()),
+        ("delta", pa.float64()),
+        ("L", pa.float64()),
+        ("lipschitz_source", pa.string()),
+        ("sigma", pa.float64()),
+        ("noise", pa.string()),
+        ("noise_source", pa.string()),
+        ("n", pa.int32()),
+        ("T", pa.int32()),
+        ("eps", pa.float64()),
+        ("dt", pa.int32()),
+        ("seed", pa.int64()),
+        ("git_commit", pa.string()),
+        ("package_version", pa.string()),
+    ]
+)
+
+#: One row per (bound, δ): the path width 2·max_t r_t each bound needs.
+WIDTH_SCHEMA = pa.schema(
+    [
+        ("system", pa.string()),
+        ("bound", pa.string()),
+        ("trajectory_level", pa.bool_()),
+        ("delta", pa.float64()),
+        ("width", pa.float64()),
+        ("L", pa.float64()),
+        ("sigma", pa.float64()),
+        ("T", pa.int32()),
+    ]
+)
+
+
+def write_table(frame: pd.DataFrame, path: str | os.PathLike, schema: pa.Schema) -> Path:
+    """Write ``frame`` with exactly ``schema`` (column order and types) to ``path``.
+
+    The file is written next to its destination and renamed into place, so a reader never
+    sees a partial table.
+    """
+    path = Path(path)
+    missing = [name for name in schema.names if name not in frame.columns]
+    if missing:
+        raise KeyError(f"table for {path.name} lacks columns {missing}")
+    table = pa.Table.from_pandas(frame[schema.names], schema=schema, preserve_index=False)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        pq.write_table(table, tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def read_table(path: str | os.PathLike) -> pd.DataFrame:
+    """Read a table written by :func:`write_table`."""
+    return pq.read_table(path).to_pandas()

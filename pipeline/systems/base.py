@@ -1,0 +1,79 @@
+"""The System interface: batched dynamics and Jacobians of ``x+ = f(x, u)``."""
+
+from __future__ import annotations
+
+import itertools
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+__all__ = ["System", "wrap_angle"]
+
+
+def wrap_angle(angle: np.ndarray) -> np.ndarray:
+    """Wrap angles into ``(-π, π]``."""
+    wrapped = np.mod(np.asarray(angle, dtype=float) + np.pi, 2.0 * np.pi) - np.pi
+    # np.mod maps odd multiples of π to -π; the half-open interval wants +π.
+    return np.where(wrapped == -np.pi, np.pi, wrapped)
+
+
+class System(ABC):
+    """A discrete-time system ``x+ = f(x, u)`` with a box input set.
+
+    Subclasses set ``name``, ``state_names``, ``input_names``, ``u_low`` and ``u_high`` and
+    implement :meth:`step`, :meth:`jac_x` and :meth:`jac_u`. All three take a state of shape
+    ``(..., n)`` and an input of shape ``(..., p)`` (broadcast against each other) and work on
+    any leading batch shape.
+    """
+
+    name: str
+    state_names: tuple[str, ...]
+    input_names: tuple[str, ...]
+    u_low: np.ndarray
+    u_high: np.ndarray
+    #: Lipschitz constant the paper states for this system, if any (THEORY section 6).
+    paper_lipschitz: float | None = None
+
+    @property
+    def n(self) -> int:
+        """State dimension."""
+        return len(self.state_names)
+
+    @property
+    def p(self) -> int:
+        """Input dimension."""
+        return len(self.input_names)
+
+    @abstractmethod
+    def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Nominal successor ``f(x, u)``, shape ``(..., n)``, angles wrapped."""
+
+    @abstractmethod
+    def jac_x(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``∂f/∂x`` at ``(x, u)``, shape ``(..., n, n)``."""
+
+    @abstractmethod
+    def jac_u(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``∂f/∂u`` at ``(x, u)``, shape ``(..., n, p)``."""
+
+    def wrap(self, x: np.ndarray) -> np.ndarray:
+        """Bring states to their canonical chart (e.g. headings into (-π, π])."""
+        return np.asarray(x, dtype=float)
+
+    def difference(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """``a - b`` in the state's chart (angle differences wrapped)."""
+        return np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
+
+    def input_vertices(self) -> np.ndarray:
+        """The ``2**p`` vertices of the input box, shape ``(2**p, p)``."""
+        return np.array(list(itertools.product(*zip(self.u_low, self.u_high, strict=True))))
+
+    def _batch(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        x = np.asarray(x, dtype=float)
+        u = np.asarray(u, dtype=float)
+        if x.shape[-1] != self.n:
+            raise ValueError(f"{self.name}: state has {x.shape[-1]} components, expected {self.n}")
+        if u.shape[-1] != self.p:
+            raise ValueError(f"{self.name}: input has {u.shape[-1]} components, expected {self.p}")
+        batch = np.broadcast_shapes(x.shape[:-1], u.shape[:-1])
+        return (np.broadcast_to(x, (*batch, self.n)), np.broadcast_to(u, (*batch, self.p)))
