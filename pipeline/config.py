@@ -159,7 +159,11 @@ def parse_system(raw: Mapping[str, Any]) -> SystemConfig:
     if name not in SYSTEMS:
         raise ParameterError("system", name, f"one of {', '.join(sorted(SYSTEMS))}")
     params = dict(_get(raw, "params", "system."))
-    system = build_system_model(name, **params)  # validates the parameters
+    try:
+        system = build_system_model(name, **params)  # validates the parameters
+    except ParameterError as exc:  # name the field by its path in the config
+        raise ParameterError(exc.field.replace("system.", "system.params.", 1), exc.value,
+                             exc.allowed) from None
     T = check_range("system.T", _get(raw, "T", "system."), low=1, integer=True)
     x0 = _vector("system.x0", _get(raw, "x0", "system."), system.n)
     variances = _get(raw, "noise_variance", "system.")

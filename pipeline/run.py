@@ -45,26 +45,34 @@ def check_group_choices(argv: list[str], conf_dir: Path = CONF_DIR) -> None:
 def run_tubes(cfg: config.RunConfig, out_dir: Path) -> None:
     """The tube comparison: Parquet tables, a figure and a short printed table."""
     from pipeline.report import plot_tube_comparison
-    from pipeline.sinks.parquet import TUBE_SCHEMA, WIDTH_SCHEMA, write_table
+    from pipeline.sinks.parquet import SUMMARY_SCHEMA, TUBE_SCHEMA, WIDTH_SCHEMA, write_table
     from pipeline.tube_comparison import compare
 
     result = compare(cfg)
-    tubes_path = write_table(result.curves, out_dir / "tubes.parquet", TUBE_SCHEMA)
-    widths_path = write_table(result.widths, out_dir / "widths.parquet", WIDTH_SCHEMA)
-    figure = plot_tube_comparison(result.curves, result.widths, out_dir / "tubes.png",
-                                  cfg.tubes.reference_width)
+    written = [
+        write_table(result.summary, out_dir / "summary.parquet", SUMMARY_SCHEMA),
+        write_table(result.curves, out_dir / "tubes.parquet", TUBE_SCHEMA),
+        write_table(result.widths, out_dir / "widths.parquet", WIDTH_SCHEMA),
+        plot_tube_comparison(result.curves, result.widths, out_dir / "tubes.png",
+                             cfg.tubes.reference_width),
+    ]
     print(f"{cfg.system.name}: T = {cfg.T}, δ = {cfg.delta:g}, {result.noise} "
           f"[{result.noise_source}], L = {result.L:.6g} [{result.lipschitz_source}]")
-    header = f"{'bound':<14}{'trajectory':>11}{'guarantee':>10}{'r_T':>11}{'max r_t':>11}" \
-             f"{'width':>11}  options"
-    print(header)
-    for name, tube in result.tubes.items():
-        options = ", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
-                            for k, v in tube.params.items() if k in ("eps", "dt", "n_samples"))
-        print(f"{name:<14}{'yes' if tube.trajectory_level else 'per-t':>11}"
-              f"{'yes' if tube.guaranteed else 'no':>10}{tube.radii[-1]:>11.4g}"
-              f"{tube.max_radius:>11.4g}{2 * tube.max_radius:>11.4g}  {options}")
-    for path in (tubes_path, widths_path, figure):
+    table = result.summary.assign(
+        level=result.summary["trajectory_level"].map({True: "all t", False: "each t"}),
+        miss_rate=[f"{1 - c:.2e} [{1 - hi:.1e}, {1 - lo:.1e}]" for c, lo, hi in
+                   zip(result.summary["coverage_all_t"].where(
+                       result.summary["trajectory_level"], result.summary["coverage_worst_t"]),
+                       result.summary["coverage_ci_low"], result.summary["coverage_ci_high"],
+                       strict=True)],
+    )[["bound", "level", "guaranteed", "r_T", "width", "eps", "dt", "miss_rate",
+       "coverage_verdict"]]
+    print(table.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+    print(f"miss_rate: fraction (95% interval) of {result.summary['check_samples'].iloc[0]} "
+          f"independent stabiliser-only (u = 0) rollouts that left the tube (at any t for "
+          f"'all t', at the worst t for 'each t'); the guarantee asks for at most δ = "
+          f"{cfg.delta:g}")
+    for path in written:
         print(f"wrote {path}")
 
 

@@ -10,6 +10,7 @@ import pandas as pd
 from pipeline import lipschitz, tubes
 from pipeline.config import RunConfig, build_noise, build_system
 from pipeline.errors import ParameterError
+from pipeline.metrics import clopper_pearson, tube_coverage
 from pipeline.provenance import git_commit, package_versions
 from pipeline.simulate import error_norms
 
@@ -28,6 +29,9 @@ class TubeComparison:
         One row per (bound, t), in :data:`pipeline.sinks.parquet.TUBE_SCHEMA`.
     widths : pandas.DataFrame
         One row per (bound, δ) of the grid, in :data:`pipeline.sinks.parquet.WIDTH_SCHEMA`.
+    summary : pandas.DataFrame
+        One row per bound, in :data:`pipeline.sinks.parquet.SUMMARY_SCHEMA`: the tube at δ
+        and how often independent stabiliser-only rollouts stayed inside it.
     L : float
     lipschitz_source : str
     sigma : float
@@ -38,6 +42,7 @@ class TubeComparison:
     tubes: dict[str, tubes.Tube]
     curves: pd.DataFrame
     widths: pd.DataFrame
+    summary: pd.DataFrame
     L: float
     lipschitz_source: str
     sigma: float
@@ -48,9 +53,11 @@ class TubeComparison:
 def compare(cfg: RunConfig) -> TubeComparison:
     """Compute the tubes of ``cfg.tubes.compare`` for the configured system, noise, δ and T.
 
-    The empirical tube uses stabiliser-only (u = 0) rollouts from ``x0`` with the configured
-    noise; it is the ground truth for that policy only, and is left out of the width panel
-    for δ below ``1 / empirical_samples``.
+    Stabiliser-only (u = 0) rollouts from ``x0`` with the configured noise serve twice, from
+    independent seed streams: one set fits the empirical tube (the ground truth for that
+    policy only; left out of the width panel for δ below ``1 / empirical_samples``), the other
+    checks every bound's coverage. Under u = 0 the error obeys the open-loop f, so a bound
+    whose L is valid must cover these rollouts with probability >= 1 - δ.
     """
     if cfg.tubes is None:
         raise ValueError("compare() needs a config with task 'tubes'")
@@ -62,11 +69,12 @@ def compare(cfg: RunConfig) -> TubeComparison:
                                    seed=cfg.seed),
     )
     common = {"L": L, "sigma": noise.sigma, "n": system.n, "T": cfg.T}
-    norms = None
-    if "empirical" in cfg.tubes.compare:
-        rng = np.random.default_rng(cfg.seed)
-        norms = error_norms(system, noise, np.asarray(cfg.system.x0), cfg.T,
-                            cfg.tubes.empirical_samples, rng)
+    fit_rng, check_rng = (np.random.default_rng(s)
+                          for s in np.random.SeedSequence(cfg.seed).spawn(2))
+    x0 = np.asarray(cfg.system.x0)
+    samples = cfg.tubes.empirical_samples
+    norms = error_norms(system, noise, x0, cfg.T, samples, fit_rng)
+    check_norms = error_norms(system, noise, x0, cfg.T, samples, check_rng)
 
     def tube_at(name: str, delta: float) -> tubes.Tube | None:
         if name == "empirical":
@@ -112,6 +120,35 @@ def compare(cfg: RunConfig) -> TubeComparison:
                              "trajectory_level": tube.trajectory_level, "delta": float(delta),
                              "width": 2.0 * tube.max_radius, "L": L, "sigma": noise.sigma,
                              "T": cfg.T})
-    return TubeComparison(tubes=at_delta, curves=curves, widths=pd.DataFrame(rows), L=L,
+    return TubeComparison(tubes=at_delta, curves=curves, widths=pd.DataFrame(rows),
+                          summary=_summary(system.name, at_delta, check_norms, L, source,
+                                           noise.sigma, noise.describe()), L=L,
                           lipschitz_source=source, sigma=noise.sigma, noise=noise.describe(),
                           noise_source=noise_source)
+
+
+def _summary(system: str, at_delta: dict[str, tubes.Tube], norms: np.ndarray, L: float,
+             source: str, sigma: float, noise: str) -> pd.DataFrame:
+    """One row per bound: its tube at δ and its coverage of the check rollouts."""
+    rows = []
+    n_samples = norms.shape[0]
+    for name, tube in at_delta.items():
+        inside_all, inside_per_t = tube_coverage(norms, tube.radii)
+        # a trajectory-level bound promises the all-t event; a per-time bound each instant
+        inside = inside_all if tube.trajectory_level else int(inside_per_t.min())
+        low, high = clopper_pearson(inside, n_samples)
+        rows.append({
+            "system": system, "bound": name, "trajectory_level": tube.trajectory_level,
+            "guaranteed": tube.guaranteed, "delta": tube.delta, "r_T": float(tube.radii[-1]),
+            "max_radius": tube.max_radius, "width": 2.0 * tube.max_radius,
+            "eps": tube.params.get("eps", np.nan), "dt": tube.params.get("dt"), "L": L,
+            "lipschitz_source": source, "sigma": sigma, "noise": noise,
+            "check_samples": n_samples, "coverage_all_t": inside_all / n_samples,
+            "coverage_worst_t": float(inside_per_t.min()) / n_samples,
+            "coverage_ci_low": low, "coverage_ci_high": high,
+            # the data reject "coverage >= 1 - δ" only when the whole 95% interval lies below
+            "coverage_verdict": "consistent" if high >= 1.0 - tube.delta else "violated",
+        })
+    frame = pd.DataFrame(rows)
+    frame["dt"] = frame["dt"].astype("Int32")
+    return frame

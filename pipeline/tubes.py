@@ -168,10 +168,10 @@ def geometric_sum(q: float, k: np.ndarray | int) -> np.ndarray:
         return np.expm1(k * log_q) / math.expm1(log_q)
 
 
-def liu_G(n: int, log_term: np.ndarray | float, eps: float) -> np.ndarray:
-    """``G(ℓ) = ε1 n + ε2 ℓ`` with ``ε1 = -log(1-ε²)/ε²`` and ``ε2 = 2/ε²``."""
-    eps_sq = eps * eps
-    return (-math.log1p(-eps_sq) * n + 2.0 * np.asarray(log_term, dtype=float)) / eps_sq
+def liu_G(n: int, log_term: np.ndarray | float, eps: np.ndarray | float) -> np.ndarray:
+    """``G(ℓ) = ε1 n + ε2 ℓ`` with ``ε1 = -log(1-ε²)/ε²`` and ``ε2 = 2/ε²`` (broadcasts)."""
+    eps_sq = np.square(np.asarray(eps, dtype=float))
+    return (-np.log1p(-eps_sq) * n + 2.0 * np.asarray(log_term, dtype=float)) / eps_sq
 
 
 def liu_optimal_G(n: int, log_term: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
@@ -253,7 +253,7 @@ def liu(
     if L < 1.0:
         growth = np.sqrt(geometric_sum(L * L, t))
         candidates = np.arange(1, T + 1) if dt is None else np.array([dt])
-        inv_sq = math.inf if L == 0.0 else L**-2
+        inv_sq = (1.0 / L) * (1.0 / L) if L > 0.0 else math.inf  # `**` would raise on overflow
         window = np.sqrt(geometric_sum(inv_sq, candidates - 1))
         n_windows = np.ceil(T / candidates)
         log_term = np.log(2.0 * n_windows / delta)
@@ -310,7 +310,7 @@ def empirical(
     T: int,
     delta: float,
     errors: np.ndarray | None = None,
-    shape: str | np.ndarray = "liu",
+    shape: str | np.ndarray = "rms",
 ) -> Tube:
     """The tightest tube of a given shape that the sampled errors stay in w.p. 1 - δ.
 
@@ -321,9 +321,11 @@ def empirical(
     errors : numpy.ndarray
         Error samples ``X_t - x_t`` from simulated pairs with shared inputs: shape
         ``(N, T + 1, n)``, or their norms, shape ``(N, T + 1)``.
-    shape : {"liu", "constant"} or numpy.ndarray
-        The curve ``s_t`` that is scaled: the ``liu`` radius curve, a constant, or a given
-        positive array of shape ``(T + 1,)`` (``s_0`` is ignored: ``e_0 = 0``).
+    shape : {"rms", "liu", "constant"} or numpy.ndarray
+        The curve ``s_t`` that is scaled: the samples' root-mean-square ``‖e_t‖`` (default: a
+        shape from the data alone, so the estimate does not inherit a wrong L), the ``liu``
+        radius curve, a constant, or a positive array of shape ``(T + 1,)`` (``s_0`` is
+        ignored: ``e_0 = 0``).
 
     Returns
     -------
@@ -351,12 +353,18 @@ def empirical(
                              f"at least 1/delta = {math.ceil(1 / delta)} samples for delta = "
                              f"{delta:g}")
     if isinstance(shape, str):
-        if shape == "liu":
+        if shape == "rms":
+            curve = np.sqrt(np.mean(norms**2, axis=0))
+            if np.any(curve[1:] <= 0):
+                raise ParameterError("errors", "samples with zero error at some t > 0",
+                                     "noisy samples (or another shape)")
+        elif shape == "liu":
             curve = liu(L=L, sigma=sigma, n=n, T=T, delta=delta).radii
         elif shape == "constant":
             curve = np.ones(T + 1)
         else:
-            raise ParameterError("shape", shape, "'liu', 'constant' or an array of shape (T+1,)")
+            raise ParameterError("shape", shape,
+                                 "'rms', 'liu', 'constant' or an array of shape (T+1,)")
         shape_name = shape
     else:
         curve = np.asarray(shape, dtype=float)

@@ -10,7 +10,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-__all__ = ["TUBE_SCHEMA", "WIDTH_SCHEMA", "read_table", "write_table"]
+__all__ = ["SUMMARY_SCHEMA", "TUBE_SCHEMA", "WIDTH_SCHEMA", "read_table", "write_table"]
 
 #: One row per (bound, t): the radius curves of a tube comparison.
 TUBE_SCHEMA = pa.schema(
@@ -48,6 +48,32 @@ WIDTH_SCHEMA = pa.schema(
         ("L", pa.float64()),
         ("sigma", pa.float64()),
         ("T", pa.int32()),
+    ]
+)
+
+#: One row per bound: the tube at δ and its coverage of independent stabiliser-only rollouts.
+SUMMARY_SCHEMA = pa.schema(
+    [
+        ("system", pa.string()),
+        ("bound", pa.string()),
+        ("trajectory_level", pa.bool_()),
+        ("guaranteed", pa.bool_()),
+        ("delta", pa.float64()),
+        ("r_T", pa.float64()),
+        ("max_radius", pa.float64()),
+        ("width", pa.float64()),
+        ("eps", pa.float64()),
+        ("dt", pa.int32()),
+        ("L", pa.float64()),
+        ("lipschitz_source", pa.string()),
+        ("sigma", pa.float64()),
+        ("noise", pa.string()),
+        ("check_samples", pa.int64()),
+        ("coverage_all_t", pa.float64()),
+        ("coverage_worst_t", pa.float64()),
+        ("coverage_ci_low", pa.float64()),
+        ("coverage_ci_high", pa.float64()),
+        ("coverage_verdict", pa.string()),
     ]
 )
 
