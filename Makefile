@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 OUT    := results/reproduce
 
-.PHONY: test lint reproduce clean
+.PHONY: test lint reproduce view clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -24,6 +24,12 @@ reproduce: $(STAMP)
 	$(PY) -m pipeline.run experiment=tubes system=unicycle tubes.reference_width=1.04 hydra.run.dir=$(OUT)/tubes_unicycle
 	$(PY) -m pipeline.run experiment=tubes system=quadrotor hydra.run.dir=$(OUT)/tubes_quadrotor
 	$(PY) -m pipeline.lipschitz_report --out $(OUT)/lipschitz.md
+
+# Open the newest recording (of any run under results/) in the Rerun viewer.
+view: $(STAMP)
+	@rrd=$$(ls -t $$(find results -name recording.rrd) 2>/dev/null | head -1); \
+	if [ -z "$$rrd" ]; then echo "no recording under results/: run e.g. '$(PY) -m pipeline.run scenario=unicycle_gap'"; exit 1; fi; \
+	echo "opening $$rrd"; $(VENV)/bin/rerun "$$rrd"
 
 clean:
 	rm -rf $(VENV) outputs multirun results/reproduce

@@ -5,6 +5,8 @@ defaults:
   - noise: gaussian
   - bound: liu
   - experiment: tubes
+  # a scenario (e.g. scenario=unicycle_gap) switches the task to the closed-loop MPC
+  - optional scenario: null
   - _self_
 
 # Seed of every random number in a run.

@@ -17,8 +17,10 @@ import numpy as np
 
 from pipeline import tubes
 from pipeline.errors import ParameterError, check_range
+from pipeline.mpc import CostSpec, MPCSettings
 from pipeline.noise import NoiseModel
 from pipeline.noise import build as build_noise_model
+from pipeline.scenarios import Scenario, parse_scenario
 from pipeline.systems import SYSTEMS, System
 from pipeline.systems import build as build_system_model
 
@@ -34,7 +36,7 @@ __all__ = [
     "parse_system",
 ]
 
-TASKS = ("tubes",)
+TASKS = ("tubes", "mpc")
 NOISE_READINGS = ("literal", "eta_squared")
 
 
@@ -124,6 +126,12 @@ class RunConfig:
     noise: NoiseConfig
     bound: BoundConfig
     tubes: TubesConfig | None = field(default=None)
+    #: The scenario (task ``mpc``).
+    scenario: Scenario | None = field(default=None)
+    #: The controller settings (task ``mpc``).
+    mpc: MPCSettings | None = field(default=None)
+    #: Simulate with noise (False: the noise-free closed loop, X = x).
+    noisy: bool = True
 
 
 def _get(mapping: Mapping[str, Any], key: str, prefix: str) -> Any:
@@ -257,8 +265,58 @@ def parse(raw: Mapping[str, Any]) -> RunConfig:
     noise = _parse_noise(_get(raw, "noise", ""))
     bound = _parse_bound(_get(raw, "bound", ""), T)
     tubes_cfg = _parse_tubes(_get(raw, "tubes", "")) if task == "tubes" else None
+    scenario = mpc = None
+    noisy = True
+    if task == "mpc":
+        scenario = parse_scenario(_get(raw, "scenario", ""), len(system.x0))
+        mpc = _parse_mpc(_get(raw, "mpc", ""), len(system.x0), T)
+        noisy = raw.get("sim", {}).get("noise", True)
+        if not isinstance(noisy, bool):
+            raise ParameterError("sim.noise", noisy, "true or false")
     return RunConfig(task=task, seed=seed, delta=delta, T=T, lipschitz=lipschitz, system=system,
-                     noise=noise, bound=bound, tubes=tubes_cfg)
+                     noise=noise, bound=bound, tubes=tubes_cfg, scenario=scenario, mpc=mpc,
+                     noisy=noisy)
+
+
+def _parse_mpc(raw: Mapping[str, Any], n: int, T: int) -> MPCSettings:
+    import cvxpy
+
+    def number(key: str, **limits) -> float:
+        return check_range(f"mpc.{key}", _get(raw, key, "mpc."), **limits)
+
+    positive = {"low": 0.0, "low_open": True}
+    cost_raw = _get(raw, "cost", "mpc.")
+    kind = _get(cost_raw, "kind", "mpc.cost.")
+    if kind == "l1":
+        cost = CostSpec("l1", a=check_range("mpc.cost.a", _get(cost_raw, "a", "mpc.cost."),
+                                            low=0.0),
+                        b=check_range("mpc.cost.b", _get(cost_raw, "b", "mpc.cost."), low=0.0))
+    elif kind == "quadratic":
+        weights = {}
+        for key, length in (("q", n), ("r", None), ("q_terminal", n)):
+            values = _vector(f"mpc.cost.{key}", _get(cost_raw, key, "mpc.cost."), length)
+            if any(v < 0 for v in values):
+                raise ParameterError(f"mpc.cost.{key}", list(values), "non-negative weights")
+            weights[key] = values
+        cost = CostSpec("quadratic", **weights)
+    else:
+        raise ParameterError("mpc.cost.kind", kind, "one of l1, quadratic")
+    solver = _get(raw, "solver", "mpc.")
+    if solver not in cvxpy.installed_solvers():
+        raise ParameterError("mpc.solver", solver,
+                             f"an installed CVXPY solver: {', '.join(cvxpy.installed_solvers())}")
+    return MPCSettings(
+        horizon=check_range("mpc.horizon", _get(raw, "horizon", "mpc."), low=1, high=T,
+                            integer=True),
+        cost=cost,
+        max_iter=check_range("mpc.max_iter", _get(raw, "max_iter", "mpc."), low=1,
+                             integer=True),
+        tol=number("tol", **positive),
+        trust_radius=number("trust_radius", **positive),
+        trust_shrink=number("trust_shrink", low=0.0, high=1.0, low_open=True),
+        solver=solver,
+        solver_options=dict(raw.get("solver_options") or {}),
+    )
 
 
 def build_system(cfg: SystemConfig) -> System:

@@ -17,7 +17,7 @@ from pipeline import config
 from pipeline.errors import ParameterError
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
-_GROUPS = ("system", "noise", "bound", "experiment")
+_GROUPS = ("system", "noise", "bound", "experiment", "scenario")
 
 
 def _fail(message: str) -> None:
@@ -76,6 +76,54 @@ def run_tubes(cfg: config.RunConfig, out_dir: Path) -> None:
         print(f"wrote {path}")
 
 
+def _flatten(tree: dict, prefix: str = "") -> dict:
+    flat = {}
+    for key, value in tree.items():
+        if isinstance(value, dict) and value:
+            flat.update(_flatten(value, f"{prefix}{key}."))
+        else:
+            flat[f"{prefix}{key}"] = value
+    return flat
+
+
+def run_mpc(cfg: config.RunConfig, raw: dict, out_dir: Path) -> None:
+    """One closed-loop MPC run: runs.parquet, steps.parquet, recording.rrd and a summary."""
+    from pipeline.mpc_run import run_closed_loop
+    from pipeline.sinks.parquet import STEPS_SCHEMA, runs_schema, write_table
+    from pipeline.sinks.rerun import log_closed_loop
+
+    result = run_closed_loop(cfg, _flatten(raw))
+    written = [
+        write_table(result.runs, out_dir / "runs.parquet", runs_schema(result.runs)),
+        write_table(result.steps, out_dir / "steps.parquet", STEPS_SCHEMA),
+    ]
+    steps = result.steps
+    written.append(log_closed_loop(
+        out_dir / "recording.rrd", scenario=cfg.scenario, radii=result.tube.radii,
+        X=result.loop.X, x=result.loop.x, steps=result.loop.steps,
+        stage_cost=steps["stage_cost"].to_numpy(),
+        clearance_actual=steps["clearance_actual"].to_numpy(),
+        clearance_nominal=steps["clearance_nominal_inflated"].to_numpy(),
+        name=f"{cfg.scenario.name} {cfg.bound.name} δ={cfg.delta:g} seed={cfg.seed}"))
+    row = result.runs.iloc[0]
+    print(f"{row['scenario']} ({row['system']}), bound {row['bound']} at δ = {row['delta']:g}: "
+          f"max r_t = {row['max_radius']:.4g}, L = {row['L']:.4g} [{row['lipschitz_source']}], "
+          f"noise {row['noise']}")
+    print(f"  feasible at every step: {row['feasible_every_step']}  "
+          f"(fallbacks {row['fallback_count']}, steps without a plan {row['no_plan_count']})")
+    print(f"  min clearance: actual X to obstacles {row['min_clearance_actual']:.4f}, "
+          f"nominal x to inflated obstacles {row['min_clearance_nominal_inflated']:.4f} "
+          f"(stabiliser alone: {row['stabiliser_min_clearance_inflated']:.4f})")
+    print(f"  terminal set reached: {row['terminal_reached']}, total cost "
+          f"{row['total_cost']:.4g} (nominal {row['nominal_total_cost']:.4g})")
+    print(f"  solver time per step: median {1e3 * row['solve_time_median']:.1f} ms, p90 "
+          f"{1e3 * row['solve_time_p90']:.1f} ms; whole step median "
+          f"{1e3 * row['step_time_median']:.1f} ms")
+    for path in written:
+        print(f"wrote {path}")
+    print(f"view it: rerun {written[-1]}")
+
+
 @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")
 def main(cfg: DictConfig) -> None:
     """Validate the composed config and run its task."""
@@ -85,6 +133,8 @@ def main(cfg: DictConfig) -> None:
         out_dir = Path(HydraConfig.get().runtime.output_dir)
         if run_cfg.task == "tubes":
             run_tubes(run_cfg, out_dir)
+        elif run_cfg.task == "mpc":
+            run_mpc(run_cfg, raw, out_dir)
     except ParameterError as exc:
         _fail(str(exc))
 

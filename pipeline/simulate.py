@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
 from pipeline.noise import NoiseModel
 from pipeline.systems import System
 
-__all__ = ["Policy", "error_norms", "zero_policy"]
+__all__ = ["ClosedLoop", "Policy", "closed_loop", "error_norms", "zero_policy"]
 
 #: A feedback ``u_t = policy(X_t, t)`` on a batch of measured states, shape (N, n) -> (N, p).
 Policy = Callable[[np.ndarray, int], np.ndarray]
@@ -55,3 +56,45 @@ def error_norms(
         x = system.step(x, u)
         norms[:, t + 1] = np.linalg.norm(system.difference(X, x), axis=-1)
     return norms
+
+
+@dataclass(frozen=True)
+class ClosedLoop:
+    """One closed-loop trajectory under a controller.
+
+    Attributes
+    ----------
+    X, x : (T + 1, n) arrays
+        The noisy state and its nominal twin (``x_{t+1} = f(x_t, u_t)``).
+    u : (T, p) array
+        Inputs applied to both.
+    steps : list
+        The controller's per-step results (``StepResult``), one per t < T.
+    """
+
+    X: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    steps: list
+
+
+def closed_loop(system: System, controller, noise: NoiseModel | None, x0: np.ndarray, T: int,
+                rng: np.random.Generator) -> ClosedLoop:
+    """Run ``controller.step(X_t, x_t, t)`` for t = 0..T-1 with shared inputs.
+
+    ``noise=None`` runs the noise-free loop (then X = x). The controller is reset first.
+    """
+    controller.reset()
+    X = np.empty((T + 1, system.n))
+    x = np.empty((T + 1, system.n))
+    u = np.empty((T, system.p))
+    X[0] = x[0] = system.wrap(np.asarray(x0, dtype=float))
+    steps = []
+    for t in range(T):
+        result = controller.step(X[t], x[t], t)
+        steps.append(result)
+        u[t] = result.u
+        w = noise.sample(rng, ()) if noise is not None else 0.0
+        X[t + 1] = system.wrap(system.step(X[t], u[t]) + w)
+        x[t + 1] = system.step(x[t], u[t])
+    return ClosedLoop(X=X, x=x, u=u, steps=steps)

@@ -159,3 +159,16 @@ def test_paper_lipschitz_constant_is_unsound_for_the_quadrotor():
     assert summary.loc["liu", "coverage_verdict"] == "violated"
     assert summary.loc["liu", "coverage_ci_high"] < 0.9
     assert summary.loc["kohler", "coverage_verdict"] == "consistent"
+
+
+def test_cli_mpc_run_writes_tables_and_recording(tmp_path):
+    result = run_cli("scenario=unicycle_gap", "bound=liu", "delta=1e-3", "T=10",
+                     "mpc.horizon=10", f"hydra.run.dir={tmp_path}")
+    assert result.returncode == 0, result.stderr
+    for name in ("runs.parquet", "steps.parquet", "recording.rrd"):
+        assert (tmp_path / name).stat().st_size > 0
+        assert f"wrote {tmp_path / name}" in result.stdout
+    assert f"view it: rerun {tmp_path / 'recording.rrd'}" in result.stdout
+    assert "feasible at every step" in result.stdout
+    runs = pd.read_parquet(tmp_path / "runs.parquet")
+    assert len(runs) == 1 and runs["bound"].iloc[0] == "liu" and runs["T"].iloc[0] == 10

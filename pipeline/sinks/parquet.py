@@ -10,7 +10,8 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-__all__ = ["SUMMARY_SCHEMA", "TUBE_SCHEMA", "WIDTH_SCHEMA", "read_table", "write_table"]
+__all__ = ["RUNS_SCHEMA", "STEPS_SCHEMA", "SUMMARY_SCHEMA", "TUBE_SCHEMA", "WIDTH_SCHEMA",
+           "read_table", "runs_schema", "write_table"]
 
 #: One row per (bound, t): the radius curves of a tube comparison.
 TUBE_SCHEMA = pa.schema(
@@ -77,6 +78,75 @@ SUMMARY_SCHEMA = pa.schema(
     ]
 )
 
+#: One row per closed-loop run: identity, metrics and provenance. The flattened resolved
+#: config follows as ``cfg.<dotted key>`` string columns (JSON values), see :func:`runs_schema`.
+RUNS_SCHEMA = pa.schema(
+    [
+        ("system", pa.string()),
+        ("scenario", pa.string()),
+        ("bound", pa.string()),
+        ("delta", pa.float64()),
+        ("T", pa.int32()),
+        ("seed", pa.int64()),
+        ("L", pa.float64()),
+        ("lipschitz_source", pa.string()),
+        ("sigma", pa.float64()),
+        ("noise", pa.string()),
+        ("noise_source", pa.string()),
+        ("d_min", pa.float64()),
+        ("horizon", pa.int32()),
+        ("solver", pa.string()),
+        ("trajectory_level", pa.bool_()),
+        ("max_radius", pa.float64()),
+        ("feasible_every_step", pa.bool_()),
+        ("fallback_count", pa.int32()),
+        ("no_plan_count", pa.int32()),
+        ("min_clearance_actual", pa.float64()),
+        ("min_clearance_nominal_inflated", pa.float64()),
+        ("stabiliser_min_clearance_inflated", pa.float64()),
+        ("terminal_reached", pa.bool_()),
+        ("total_cost", pa.float64()),
+        ("nominal_total_cost", pa.float64()),
+        ("solve_time_median", pa.float64()),
+        ("solve_time_p90", pa.float64()),
+        ("step_time_median", pa.float64()),
+        ("step_time_p90", pa.float64()),
+        ("scp_iterations_mean", pa.float64()),
+        ("git_commit", pa.string()),
+        ("package_versions", pa.string()),
+        ("obstacles", pa.string()),
+    ]
+)
+
+#: One row per time step t = 0..T of a closed-loop run (u and solver fields null at t = T).
+STEPS_SCHEMA = pa.schema(
+    [
+        ("t", pa.int32()),
+        ("X", pa.list_(pa.float64())),
+        ("x", pa.list_(pa.float64())),
+        ("u", pa.list_(pa.float64())),
+        ("r_t", pa.float64()),
+        ("status", pa.string()),
+        ("solver_status", pa.string()),
+        ("scp_iterations", pa.int32()),
+        ("horizon", pa.int32()),
+        ("solve_time", pa.float64()),
+        ("wall_time", pa.float64()),
+        ("objective", pa.float64()),
+        ("stage_cost", pa.float64()),
+        ("nominal_stage_cost", pa.float64()),
+        ("clearance_actual", pa.float64()),
+        ("clearance_nominal_inflated", pa.float64()),
+        ("plan_clearance", pa.float64()),
+    ]
+)
+
+
+def runs_schema(frame: pd.DataFrame) -> pa.Schema:
+    """:data:`RUNS_SCHEMA` followed by the frame's ``cfg.*`` columns as strings."""
+    extra = sorted(c for c in frame.columns if c.startswith("cfg."))
+    return pa.schema(list(RUNS_SCHEMA) + [pa.field(c, pa.string()) for c in extra])
+
 
 def write_table(frame: pd.DataFrame, path: str | os.PathLike, schema: pa.Schema) -> Path:
     """Write ``frame`` with exactly ``schema`` (column order and types) to ``path``.
@@ -94,6 +164,9 @@ def write_table(frame: pd.DataFrame, path: str | os.PathLike, schema: pa.Schema)
     os.close(fd)
     try:
         pq.write_table(table, tmp)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes the file private; results are not
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

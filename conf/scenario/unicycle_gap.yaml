@@ -1,0 +1,31 @@
+# @package _global_
+# The paper's unicycle example (Fig. 1): from (2.2, 3.6, π/3) to the origin through one gap of
+# width d_min in a wall of circles. Placed so that the stabiliser alone (u = 0) runs the
+# nominal within 0.04 of a circle: safe, but inside the eroded margin (Fig. 1(c)).
+defaults:
+  - override /system: unicycle
+task: mpc
+scenario:
+  name: unicycle_gap
+  start: [2.2, 3.6, 1.0471975511965976]
+  goal: [0.0, 0.0, 0.0]
+  d_min: 1.04
+  # circles of this radius, per_side on each side of the gap, on the line across
+  # start→goal at `position` (fraction from the start), gap shifted by gap_offset along it
+  layout: {kind: gap, radius: 0.5, per_side: 2, position: 0.35, gap_offset: 0.2}
+  # an explicit list replaces the layout, e.g. [{kind: circle, center: [1, 2], radius: 0.5}]
+  obstacles: null
+  # X_f: a ball around the goal position, invariant under u = 0 (Assumption 3.1)
+  terminal: {radius: 0.3}
+mpc:
+  horizon: 20
+  # the paper's L1 cost: a‖x‖₁ + b‖u‖₁, terminal a‖x‖
+  cost: {kind: l1, a: 1.0, b: 0.1}
+  max_iter: 10
+  tol: 1.0e-3
+  trust_radius: 1.0
+  trust_shrink: 0.5
+  solver: CLARABEL
+  solver_options: {}
+sim:
+  noise: true

@@ -1,0 +1,298 @@
+"""Set-erosion MPC: SCP over the convex restriction, hard constraints, verified plans.
+
+At time t with measured X_t and nominal x_t (THEORY section 7), over a horizon that shrinks
+so that t + m <= T:
+
+1. roll the current input guess out from both states on the true dynamics;
+2. linearise both predictions about those rollouts and take the tangent half-spaces of every
+   obstacle inflated by the tube radius ``r_{t+k}`` at the nominal rollout's positions;
+3. solve the convex restriction (trust region around the guess); repeat until the inputs
+   move less than ``tol`` or ``max_iter`` is reached;
+4. re-check the plan on the true nonlinear nominal rollout: every inflated obstacle and the
+   terminal set. Only a verified plan is applied.
+
+When no verified plan is found the controller falls back to the previous verified plan
+shifted by one step plus the terminal input (the candidate of Thm 1a, which is feasible for
+the nominal because x_{t+1} = f(x_t, u_t) exactly). Every status and fallback is recorded.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pipeline.geometry import halfspaces
+from pipeline.mpc.problem import ConvexRestriction, CostSpec
+from pipeline.scenarios import Scenario
+from pipeline.systems import System
+
+__all__ = ["MPCSettings", "SetErosionMPC", "StepResult", "StepStatus"]
+
+
+class StepStatus:
+    """What a controller step did (stored as strings in the tables)."""
+
+    SOLVED = "solved"                    # a verified plan from this step's SCP
+    FALLBACK = "fallback"                # shifted previous verified plan + terminal input
+    NO_PLAN = "no_plan"                  # nothing verified yet: terminal input only, unsafe
+
+
+@dataclass(frozen=True)
+class MPCSettings:
+    """Settings of the MPC and its SCP loop."""
+
+    #: Prediction horizon m (inputs), shrunk near T so that t + m <= T.
+    horizon: int = 20
+    #: Stage and terminal cost of the prediction from X_t.
+    cost: CostSpec = field(default_factory=lambda: CostSpec("l1"))
+    #: SCP iteration cap.
+    max_iter: int = 10
+    #: SCP convergence: max change of the inputs between iterations.
+    tol: float = 1e-3
+    #: Trust region ``‖u - u_prev‖∞ <= trust_radius`` of the first SCP iteration.
+    trust_radius: float = 1.0
+    #: Factor on the trust radius after each iteration (< 1 makes the SCP converge: an LP-like
+    #: L1 subproblem otherwise jumps between vertices).
+    trust_shrink: float = 0.5
+    #: CVXPY solver name.
+    solver: str = "CLARABEL"
+    #: Allowed violation when re-checking a plan on the true dynamics.
+    check_tol: float = 1e-6
+    #: Slack penalty of the phase-1 problem that finds a first feasible plan.
+    phase1_penalty: float = 1e3
+    #: Iteration cap of phase 1.
+    phase1_max_iter: int = 30
+    #: Options passed to the solver (e.g. ``max_threads``).
+    solver_options: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """One MPC step.
+
+    Attributes
+    ----------
+    u : (p,) array
+        Input applied to both X and x.
+    status : str
+        A :class:`StepStatus` value.
+    solver_status : str
+        CVXPY's status of the last solve this step ("optimal", "infeasible", ...).
+    iterations : int
+        SCP iterations run.
+    solve_time : float
+        Seconds spent inside the solver (sum over iterations).
+    wall_time : float
+        Seconds for the whole step.
+    horizon : int
+        Horizon used (shrinks near T).
+    plan_u, plan_x, plan_z : arrays
+        The applied plan's inputs (m, p), nominal rollout (m+1, n) and prediction from X_t.
+    plan_clearance : float
+        Worst clearance of the plan's true nominal rollout to the inflated obstacles.
+    objective : float
+        The plan's cost (NaN for a fallback).
+    """
+
+    u: np.ndarray
+    status: str
+    solver_status: str
+    iterations: int
+    solve_time: float
+    wall_time: float
+    horizon: int
+    plan_u: np.ndarray
+    plan_x: np.ndarray
+    plan_z: np.ndarray
+    plan_clearance: float
+    objective: float
+
+    @property
+    def fallback(self) -> bool:
+        """True if this step did not apply a freshly solved plan."""
+        return self.status != StepStatus.SOLVED
+
+
+class SetErosionMPC:
+    """The controller of paper eq. (3) for one system, scenario and tube.
+
+    Parameters
+    ----------
+    system : System
+    scenario : Scenario
+    radii : (T + 1,) array
+        Tube radii ``r_0..r_T`` (the erosion depth at each time).
+    settings : MPCSettings
+    terminal_input : (p,) array, optional
+        Input that keeps X_f invariant (default: zeros; the stabiliser inside f does it).
+    """
+
+    def __init__(self, system: System, scenario: Scenario, radii: np.ndarray,
+                 settings: MPCSettings, terminal_input: np.ndarray | None = None) -> None:
+        self.system = system
+        self.scenario = scenario
+        self.radii = np.asarray(radii, dtype=float)
+        self.T = self.radii.shape[0] - 1
+        self.settings = settings
+        self.terminal_input = (np.zeros(system.p) if terminal_input is None
+                               else np.asarray(terminal_input, dtype=float))
+        self.position = (0, 1)
+        self._problems: dict[tuple[int, bool], ConvexRestriction] = {}
+        self._plan_u: np.ndarray | None = None
+
+    # --- problems, built once per horizon ----------------------------------------------------
+
+    def problem(self, m: int, soft: bool = False) -> ConvexRestriction:
+        """The convex restriction for horizon m (built on first use, then re-used).
+
+        ``soft=True`` gives the phase-1 variant with penalised slacks.
+        """
+        key = (m, soft)
+        if key not in self._problems:
+            s = self.scenario
+            self._problems[key] = ConvexRestriction(
+                self.system.n, self.system.p, m, len(s.obstacles), self.position,
+                self.system.u_low, self.system.u_high, s.goal, s.terminal.center,
+                s.terminal.radius, self.settings.cost,
+                soft=self.settings.phase1_penalty if soft else None)
+        return self._problems[key]
+
+    def reset(self) -> None:
+        """Forget the previous plan (start of a new trajectory)."""
+        self._plan_u = None
+
+    # --- helpers -----------------------------------------------------------------------------
+
+    def rollout(self, x0: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """True dynamics from x0 under inputs u, with angles kept continuous.
+
+        ``x0`` may be a batch ``(B, n)`` (e.g. the nominal and the measured state together,
+        which halves the Python-level steps); returns ``(m + 1, n)`` or ``(m + 1, B, n)``.
+        """
+        x0 = np.asarray(x0, dtype=float)
+        states = np.empty((u.shape[0] + 1, *x0.shape))
+        states[0] = x0
+        for k in range(u.shape[0]):
+            # difference() takes the wrapped step back to a continuous chart
+            states[k + 1] = states[k] + self.system.difference(
+                self.system.step(states[k], u[k]), states[k])
+        return states
+
+    def _linearise(self, states: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, ...]:
+        A = self.system.jac_x(states[:-1], u)
+        B = self.system.jac_u(states[:-1], u)
+        c = states[1:] - np.einsum("kij,kj->ki", A, states[:-1]) - np.einsum("kij,kj->ki", B, u)
+        return A, B, c
+
+    def clearance(self, states: np.ndarray, t: int) -> float:
+        """Worst clearance of states ``x_{t+1..t+m}`` to the obstacles inflated by r."""
+        m = states.shape[0] - 1
+        if m == 0 or not self.scenario.obstacles:
+            return np.inf
+        pos = states[1:, list(self.position)]
+        return float(np.min(self.scenario.min_clearance(pos, self.radii[t + 1:t + 1 + m])))
+
+    def verified(self, plan_x: np.ndarray, t: int) -> tuple[bool, float]:
+        """Check a nominal rollout against the inflated obstacles and the terminal set."""
+        clearance = self.clearance(plan_x, t)
+        terminal = bool(self.scenario.terminal.contains(plan_x[-1, list(self.position)],
+                                                        self.settings.check_tol))
+        return clearance >= -self.settings.check_tol and terminal, clearance
+
+    def _guess(self, m: int) -> np.ndarray:
+        if self._plan_u is None:
+            return np.zeros((m, self.system.p))
+        shifted = np.vstack([self._plan_u[1:], self.terminal_input[None]])
+        return shifted[:m]
+
+    def _solve(self, problem: ConvexRestriction) -> tuple[str, float]:
+        status = problem.solve(self.settings.solver, **self.settings.solver_options)
+        stats = problem.problem.solver_stats
+        return status, (stats.solve_time or 0.0) if stats is not None else 0.0
+
+    # --- the step ----------------------------------------------------------------------------
+
+    def _load(self, problem: ConvexRestriction, X_t: np.ndarray, x_t: np.ndarray, t: int,
+              guess: np.ndarray, trust: float, rollouts: np.ndarray) -> None:
+        """Linearise both predictions about the rollouts of ``guess`` and load the problem.
+
+        ``rollouts`` is ``self.rollout([x_t, X_t], guess)``, shape (m + 1, 2, n).
+        """
+        m = guess.shape[0]
+        plan_x, plan_z = rollouts[:, 0], rollouts[:, 1]
+        normals = offsets = None
+        if self.scenario.obstacles:
+            normals, offsets = halfspaces(self.scenario.obstacles,
+                                          plan_x[1:, list(self.position)],
+                                          self.radii[t + 1:t + 1 + m])
+        problem.set(z0=X_t, x0=x_t, lin_z=self._linearise(plan_z, guess),
+                    lin_x=self._linearise(plan_x, guess), normals=normals, offsets=offsets,
+                    u_ref=guess, trust=trust)
+
+    def _phase1(self, X_t: np.ndarray, x_t: np.ndarray, t: int,
+                guess: np.ndarray) -> tuple[np.ndarray, int, float]:
+        """SCP on the penalised problem until the guess's true nominal rollout is feasible."""
+        problem = self.problem(guess.shape[0], soft=True)
+        seconds = 0.0
+        for iteration in range(1, self.settings.phase1_max_iter + 1):
+            rollouts = self.rollout(np.stack([x_t, X_t]), guess)
+            if self.verified(rollouts[:, 0], t)[0]:
+                return guess, iteration - 1, seconds
+            self._load(problem, X_t, x_t, t, guess, self.settings.trust_radius, rollouts)
+            status, spent = self._solve(problem)
+            seconds += spent
+            if status != "optimal":
+                break
+            guess = np.clip(problem.u.value, self.system.u_low, self.system.u_high)
+        return guess, self.settings.phase1_max_iter, seconds
+
+    def step(self, X_t: np.ndarray, x_t: np.ndarray, t: int) -> StepResult:
+        """Compute the input at time t from the measured and the nominal state."""
+        start = time.perf_counter()
+        m = min(self.settings.horizon, self.T - t)
+        if m < 1:
+            raise ValueError(f"no MPC step at t = {t} >= T = {self.T}")
+        cfg = self.settings
+        X_t, x_t = np.asarray(X_t, dtype=float), np.asarray(x_t, dtype=float)
+        guess = self._guess(m)
+        solve_time, iterations = 0.0, 0
+        if self._plan_u is None:  # no verified plan to start from: find one first
+            guess, iterations, solve_time = self._phase1(X_t, x_t, t, guess)
+        problem = self.problem(m)
+        status, candidate, objective = "not_run", None, float("nan")
+        rollouts = self.rollout(np.stack([x_t, X_t]), guess)
+        for k in range(cfg.max_iter):
+            self._load(problem, X_t, x_t, t, guess, cfg.trust_radius * cfg.trust_shrink**k,
+                       rollouts)
+            status, spent = self._solve(problem)
+            solve_time += spent
+            iterations += 1
+            if status != "optimal":  # optimal_inaccurate counts as a failure
+                break
+            new = np.clip(problem.u.value, self.system.u_low, self.system.u_high)
+            change = float(np.max(np.abs(new - guess)))
+            guess = new
+            rollouts = self.rollout(np.stack([x_t, X_t]), new)
+            if self.verified(rollouts[:, 0], t)[0]:
+                candidate, objective = new, float(problem.problem.value)
+            if change < cfg.tol:
+                break
+        if candidate is not None:
+            result_status, plan_u = StepStatus.SOLVED, candidate
+        else:
+            plan_u = self._guess(m)
+            objective = float("nan")
+            result_status = (StepStatus.FALLBACK if self._plan_u is not None
+                             else StepStatus.NO_PLAN)
+        if result_status != StepStatus.NO_PLAN:
+            self._plan_u = plan_u  # the verified plan the next step shifts
+        plans = self.rollout(np.stack([x_t, X_t]), plan_u)
+        _, clearance = self.verified(plans[:, 0], t)
+        return StepResult(
+            u=plan_u[0].copy(), status=result_status, solver_status=status,
+            iterations=iterations, solve_time=solve_time,
+            wall_time=time.perf_counter() - start, horizon=m, plan_u=plan_u,
+            plan_x=plans[:, 0], plan_z=plans[:, 1], plan_clearance=clearance,
+            objective=objective)

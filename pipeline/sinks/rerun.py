@@ -1,0 +1,144 @@
+"""Rerun recordings of closed-loop runs. The only module that imports rerun.
+
+One ``RecordingStream`` per run, saved to a ``.rrd`` file, on a ``step`` timeline:
+
+- ``world/obstacles/j`` the true obstacles (static) and ``world/inflated/j`` their inflation
+  by the tube radius at each step;
+- ``world/terminal`` the terminal set; ``world/nominal`` and ``world/actual`` the trajectories
+  so far; ``world/plan/nominal`` (x̃) and ``world/plan/measured`` (z) the step's predictions;
+  ``world/tube`` the tube circle around the nominal state;
+- ``metrics/...`` scalar series: cost, r_t, clearances, solve time.
+
+The 2D view draws in image coordinates (y down); ``world`` carries a y-flip so the plane
+looks like the paper's figures (y up). The logged coordinates are the true ones.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from pipeline.scenarios import Scenario
+
+__all__ = ["ENTITY_PATHS", "log_closed_loop", "recorded_entity_paths"]
+
+OBSTACLE = [200, 40, 40]
+INFLATED = [255, 160, 190]
+NOMINAL = [40, 90, 220]
+ACTUAL = [220, 110, 20]
+PLAN_NOMINAL = [60, 170, 90]
+PLAN_MEASURED = [150, 60, 190]
+TERMINAL = [30, 150, 30]
+
+#: Entity paths every closed-loop recording contains (for tests and tools).
+ENTITY_PATHS = ("world/terminal", "world/nominal", "world/actual", "world/plan/nominal",
+                "world/plan/measured", "world/tube", "metrics/stage_cost", "metrics/r_t",
+                "metrics/clearance_actual", "metrics/clearance_nominal_inflated",
+                "metrics/solve_time_ms")
+
+_SERIES = {
+    "stage_cost": ("stage cost L(X_t, u_t)", [220, 110, 20]),
+    "r_t": ("tube radius r_t", [255, 120, 160]),
+    "clearance_actual": ("clearance of X_t to obstacles", [200, 40, 40]),
+    "clearance_nominal_inflated": ("clearance of x_t to inflated obstacles", [40, 90, 220]),
+    "solve_time_ms": ("solver time per step [ms]", [90, 90, 90]),
+}
+
+
+def _blueprint() -> rrb.Blueprint:
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Spatial2DView(origin="world", name="plane (y up)"),
+            rrb.Vertical(
+                rrb.TimeSeriesView(origin="metrics", name="cost and radius",
+                                   contents=["metrics/stage_cost", "metrics/r_t"]),
+                rrb.TimeSeriesView(origin="metrics", name="clearances",
+                                   contents=["metrics/clearance_actual",
+                                             "metrics/clearance_nominal_inflated"]),
+                rrb.TimeSeriesView(origin="metrics", name="solve time",
+                                   contents=["metrics/solve_time_ms"]),
+            ),
+            column_shares=[3, 2],
+        ),
+        collapse_panels=True,
+    )
+
+
+def log_closed_loop(path: str | Path, *, scenario: Scenario, radii: np.ndarray,
+                    X: np.ndarray, x: np.ndarray, steps: list, stage_cost: np.ndarray,
+                    clearance_actual: np.ndarray, clearance_nominal: np.ndarray,
+                    position: tuple[int, int] = (0, 1), recording_id: str | None = None,
+                    name: str = "erosion-mpc run") -> Path:
+    """Write the recording of one closed-loop run to ``path``.
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.rrd`` file to write.
+    scenario : Scenario
+    radii : (T + 1,) array
+    X, x : (T + 1, n) arrays
+        Actual and nominal trajectories.
+    steps : list of StepResult
+        One per t < T (their plans are drawn).
+    stage_cost, clearance_actual, clearance_nominal : (T + 1,) arrays
+        Scalar series per step (NaN entries are skipped).
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    rec = rr.RecordingStream("erosion-mpc", recording_id=recording_id)
+    rec.save(path, default_blueprint=_blueprint())  # sink first, so nothing is lost
+    rec.send_recording_name(name)
+    i, j = position
+    rec.log("world", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
+    for k, obstacle in enumerate(scenario.obstacles):
+        rec.log(f"world/obstacles/{k}", rr.LineStrips2D([obstacle.boundary()],
+                                                         colors=OBSTACLE, radii=0.02),
+                static=True)
+    centre, rho = scenario.terminal.center, scenario.terminal.radius
+    angles = np.linspace(0, 2 * np.pi, 97)
+    circle = np.stack([np.cos(angles), np.sin(angles)], axis=-1)
+    rec.log("world/terminal", rr.LineStrips2D([centre + rho * circle], colors=TERMINAL,
+                                               radii=0.015), static=True)
+    for name_, (label, colour) in _SERIES.items():
+        rec.log(f"metrics/{name_}", rr.SeriesLines(names=label, colors=colour), static=True)
+    T = X.shape[0] - 1
+    for t in range(T + 1):
+        rec.set_time("step", sequence=t)
+        for k, obstacle in enumerate(scenario.obstacles):
+            rec.log(f"world/inflated/{k}", rr.LineStrips2D([obstacle.boundary(radii[t])],
+                                                            colors=INFLATED, radii=0.012))
+        rec.log("world/nominal", rr.LineStrips2D([x[:t + 1, [i, j]]], colors=NOMINAL,
+                                                  radii=0.012))
+        rec.log("world/actual", rr.LineStrips2D([X[:t + 1, [i, j]]], colors=ACTUAL,
+                                                 radii=0.012))
+        rec.log("world/state", rr.Points2D([x[t, [i, j]], X[t, [i, j]]],
+                                           colors=[NOMINAL, ACTUAL], radii=0.03,
+                                           labels=["x_t (nominal)", "X_t (actual)"]))
+        rec.log("world/tube", rr.LineStrips2D([x[t, [i, j]] + radii[t] * circle],
+                                               colors=INFLATED, radii=0.008))
+        if t < T:
+            step = steps[t]
+            rec.log("world/plan/nominal", rr.LineStrips2D([step.plan_x[:, [i, j]]],
+                                                           colors=PLAN_NOMINAL, radii=0.01))
+            rec.log("world/plan/measured", rr.LineStrips2D([step.plan_z[:, [i, j]]],
+                                                            colors=PLAN_MEASURED, radii=0.01))
+            rec.log("metrics/solve_time_ms", rr.Scalars(step.solve_time * 1e3))
+        rec.log("metrics/r_t", rr.Scalars(radii[t]))
+        for name_, series in (("stage_cost", stage_cost), ("clearance_actual", clearance_actual),
+                              ("clearance_nominal_inflated", clearance_nominal)):
+            if np.isfinite(series[t]):
+                rec.log(f"metrics/{name_}", rr.Scalars(series[t]))
+    rec.flush()
+    rec.disconnect()
+    return path
+
+
+def recorded_entity_paths(path: str | Path) -> set[str]:
+    """Entity paths in a recording file (reads it back with the pinned SDK's reader)."""
+    from rerun.chunk import RrdReader
+
+    return {str(chunk.entity_path).lstrip("/") for chunk in RrdReader(path).stream()}
