@@ -104,6 +104,7 @@ def run_mpc(cfg: config.RunConfig, raw: dict, out_dir: Path) -> None:
         stage_cost=steps["stage_cost"].to_numpy(),
         clearance_actual=steps["clearance_actual"].to_numpy(),
         clearance_nominal=steps["clearance_nominal_inflated"].to_numpy(),
+        stabiliser_nominal=result.stabiliser_nominal,
         name=f"{cfg.scenario.name} {cfg.bound.name} δ={cfg.delta:g} seed={cfg.seed}"))
     row = result.runs.iloc[0]
     print(f"{row['scenario']} ({row['system']}), bound {row['bound']} at δ = {row['delta']:g}: "

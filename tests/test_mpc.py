@@ -131,7 +131,8 @@ def test_tables_and_recording(tmp_path):
                           steps=result.loop.steps,
                           stage_cost=result.steps["stage_cost"].to_numpy(),
                           clearance_actual=result.steps["clearance_actual"].to_numpy(),
-                          clearance_nominal=result.steps["clearance_nominal_inflated"].to_numpy())
+                          clearance_nominal=result.steps["clearance_nominal_inflated"].to_numpy(),
+                          stabiliser_nominal=result.stabiliser_nominal)
     assert rrd.stat().st_size > 10_000
     paths = recorded_entity_paths(rrd)
     assert set(ENTITY_PATHS) <= paths

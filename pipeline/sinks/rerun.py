@@ -4,7 +4,8 @@ One ``RecordingStream`` per run, saved to a ``.rrd`` file, on a ``step`` timelin
 
 - ``world/obstacles/j`` the true obstacles (static) and ``world/inflated/j`` their inflation
   by the tube radius at each step;
-- ``world/terminal`` the terminal set; ``world/nominal`` and ``world/actual`` the trajectories
+- ``world/terminal`` the terminal set; ``world/stabiliser_nominal`` the nominal under the
+  stabiliser alone; ``world/nominal`` and ``world/actual`` the trajectories
   so far; ``world/plan/nominal`` (x̃) and ``world/plan/measured`` (z) the step's predictions;
   ``world/tube`` the tube circle around the nominal state;
 - ``metrics/...`` scalar series: cost, r_t, clearances, solve time.
@@ -32,12 +33,15 @@ ACTUAL = [220, 110, 20]
 PLAN_NOMINAL = [60, 170, 90]
 PLAN_MEASURED = [150, 60, 190]
 TERMINAL = [30, 150, 30]
+STABILISER = [140, 80, 200]
 
 #: Entity paths every closed-loop recording contains (for tests and tools).
-ENTITY_PATHS = ("world/terminal", "world/nominal", "world/actual", "world/plan/nominal",
-                "world/plan/measured", "world/tube", "metrics/stage_cost", "metrics/r_t",
-                "metrics/clearance_actual", "metrics/clearance_nominal_inflated",
-                "metrics/solve_time_ms")
+ENTITY_PATHS = (
+    "world/terminal", "world/stabiliser_nominal", "world/nominal", "world/actual",
+    "world/plan/nominal", "world/plan/measured", "world/tube",
+    "metrics/stage_cost", "metrics/r_t", "metrics/clearance_actual",
+    "metrics/clearance_nominal_inflated", "metrics/solve_time_ms",
+)
 
 _SERIES = {
     "stage_cost": ("stage cost L(X_t, u_t)", [220, 110, 20]),
@@ -51,7 +55,8 @@ _SERIES = {
 def _blueprint() -> rrb.Blueprint:
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial2DView(origin="world", name="plane (y up)"),
+            # the view's origin is the root so that the y-flip logged on `world` applies
+            rrb.Spatial2DView(origin="/", contents="world/**", name="plane (y up)"),
             rrb.Vertical(
                 rrb.TimeSeriesView(origin="metrics", name="cost and radius",
                                    contents=["metrics/stage_cost", "metrics/r_t"]),
@@ -70,6 +75,7 @@ def _blueprint() -> rrb.Blueprint:
 def log_closed_loop(path: str | Path, *, scenario: Scenario, radii: np.ndarray,
                     X: np.ndarray, x: np.ndarray, steps: list, stage_cost: np.ndarray,
                     clearance_actual: np.ndarray, clearance_nominal: np.ndarray,
+                    stabiliser_nominal: np.ndarray | None = None,
                     position: tuple[int, int] = (0, 1), recording_id: str | None = None,
                     name: str = "erosion-mpc run") -> Path:
     """Write the recording of one closed-loop run to ``path``.
@@ -86,6 +92,8 @@ def log_closed_loop(path: str | Path, *, scenario: Scenario, radii: np.ndarray,
         One per t < T (their plans are drawn).
     stage_cost, clearance_actual, clearance_nominal : (T + 1,) arrays
         Scalar series per step (NaN entries are skipped).
+    stabiliser_nominal : (T + 1, n) array, optional
+        The nominal under the stabiliser alone, drawn for comparison (Fig. 1(c)).
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -103,6 +111,10 @@ def log_closed_loop(path: str | Path, *, scenario: Scenario, radii: np.ndarray,
     circle = np.stack([np.cos(angles), np.sin(angles)], axis=-1)
     rec.log("world/terminal", rr.LineStrips2D([centre + rho * circle], colors=TERMINAL,
                                                radii=0.015), static=True)
+    if stabiliser_nominal is not None:
+        rec.log("world/stabiliser_nominal",
+                rr.LineStrips2D([stabiliser_nominal[:, [i, j]]], colors=STABILISER, radii=0.01,
+                                labels=["stabiliser alone (u = 0)"]), static=True)
     for name_, (label, colour) in _SERIES.items():
         rec.log(f"metrics/{name_}", rr.SeriesLines(names=label, colors=colour), static=True)
     T = X.shape[0] - 1
