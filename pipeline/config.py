@@ -268,7 +268,7 @@ def parse(raw: Mapping[str, Any]) -> RunConfig:
     scenario = mpc = None
     noisy = True
     if task == "mpc":
-        scenario = parse_scenario(_get(raw, "scenario", ""), len(system.x0))
+        scenario = parse_scenario(_get(raw, "scenario", ""), build_system(system))
         mpc = _parse_mpc(_get(raw, "mpc", ""), len(system.x0), T)
         noisy = raw.get("sim", {}).get("noise", True)
         if not isinstance(noisy, bool):

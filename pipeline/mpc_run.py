@@ -16,6 +16,7 @@ from pipeline.provenance import git_commit, package_versions
 from pipeline.scenarios import Scenario
 from pipeline.simulate import ClosedLoop, closed_loop
 from pipeline.systems import System
+from pipeline.terminal import BallTerminal, HoverTerminal
 
 __all__ = ["MPCRun", "check_terminal_set", "run_closed_loop"]
 
@@ -45,35 +46,59 @@ class MPCRun:
 
 def check_terminal_set(system: System, scenario: Scenario, radii: np.ndarray,
                        samples: int = 2000, seed: int = 0) -> None:
-    """Assumption 3.1: X_f lies in the eroded safe set and is invariant under u = 0.
+    """Assumption 3.1: X_f lies in the eroded safe set and its terminal input keeps it.
 
-    The first part is exact for the ball X_f; the invariance is checked on random states in
-    X_f (positions in the ball, any heading or the goal's other coordinates).
+    For a ball: it must keep ``max r_t`` from every obstacle (exact), and states sampled in it
+    (any heading) must stay in it under u = 0. For the hover set: states sampled in E(h) for
+    hover points at the start and the goal must stay in E(h) under ``u_f(h)``.
 
     Raises
     ------
     ParameterError
-        Naming ``scenario.terminal.radius`` and the largest radius that would do.
+        Naming the terminal field and, for the ball, the largest radius that would do.
     """
-    rho, centre = scenario.terminal.radius, scenario.terminal.center
-    room = float(scenario.min_clearance(centre, float(np.max(radii)))[0])
-    if room < rho:
-        raise ParameterError("scenario.terminal.radius", rho,
-                             f"at most {max(room, 0.0):.4g}: X_f must lie in the safe set eroded "
-                             f"by max r_t = {np.max(radii):.4g} (Assumption 3.1)")
+    terminal = scenario.terminal
     rng = np.random.default_rng(seed)
-    states = np.tile(scenario.goal, (samples, 1))
-    angle = rng.uniform(0, 2 * np.pi, samples)
-    radius = rho * np.sqrt(rng.uniform(0, 1, samples))
-    states[:, 0] = centre[0] + radius * np.cos(angle)
-    states[:, 1] = centre[1] + radius * np.sin(angle)
-    if system.name == "unicycle":
-        states[:, 2] = rng.uniform(-np.pi, np.pi, samples)
-    after = system.step(states, np.zeros(system.p))
-    if not np.all(scenario.terminal.contains(after[:, :2])):
-        raise ParameterError("scenario.terminal", scenario.terminal.radius,
-                             "a set that u = 0 keeps invariant (Assumption 3.1); sampled "
-                             "states left it")
+    r_max = float(np.max(radii))
+    if isinstance(terminal, BallTerminal):
+        rho, centre = terminal.radius, terminal.center
+        room = float(scenario.min_clearance(centre, r_max)[0])
+        if room < rho:
+            raise ParameterError("scenario.terminal.radius", rho,
+                                 f"at most {max(room, 0.0):.4g}: X_f must lie in the safe set "
+                                 f"eroded by max r_t = {r_max:.4g} (Assumption 3.1)")
+        states = np.tile(scenario.goal, (samples, 1))
+        angle = rng.uniform(0, 2 * np.pi, samples)
+        radius = rho * np.sqrt(rng.uniform(0, 1, samples))
+        states[:, 0] = centre[0] + radius * np.cos(angle)
+        states[:, 1] = centre[1] + radius * np.sin(angle)
+        if system.name == "unicycle":
+            states[:, 2] = rng.uniform(-np.pi, np.pi, samples)
+        witnesses = [None]
+        batches = [states]
+    elif isinstance(terminal, HoverTerminal):
+        witnesses = [scenario.start[:2], scenario.goal[:2]]
+        batches = []
+        for h in witnesses:
+            # uniform on the boundary of E(h), the hardest place to stay inside
+            directions = rng.standard_normal((samples, system.n))
+            directions /= np.sqrt(np.einsum("ij,jk,ik->i", directions, terminal.P, directions)
+                                  )[:, None] / np.sqrt(terminal.level)
+            batches.append(terminal.embed @ h + directions)
+    else:  # pragma: no cover - parse_scenario builds only these kinds
+        raise TypeError(type(terminal))
+    for witness, states in zip(witnesses, batches, strict=True):
+        after = system.step(states, terminal.terminal_input(witness))
+        if witness is None:
+            inside = terminal.inside(after)
+            field, value = "scenario.terminal.radius", terminal.radius
+        else:
+            inside = terminal.level_of(after, witness) <= terminal.level
+            field, value = "scenario.terminal.level", terminal.level
+        if not np.all(inside):
+            raise ParameterError(field, value,
+                                 "a set its terminal input keeps invariant (Assumption 3.1); "
+                                 f"{int(np.sum(~inside))} of {inside.size} sampled states left it")
 
 
 def _stabiliser_nominal(system: System, x0: np.ndarray, T: int) -> np.ndarray:
@@ -167,7 +192,8 @@ def _runs_row(cfg: RunConfig, flat_config: dict, scenario: Scenario, tube: tubes
         "min_clearance_nominal_inflated": float(steps["clearance_nominal_inflated"].min()),
         "stabiliser_min_clearance_inflated": float(
             np.min(scenario.min_clearance(stabiliser[:, :2], tube.radii))),
-        "terminal_reached": bool(scenario.terminal.contains(loop.x[-1, :2])),
+        "terminal_reached": bool(scenario.terminal.contains(
+            loop.x[-1], loop.steps[-1].witness, tube.max_radius, 1e-6)),
         "total_cost": float(steps["stage_cost"].sum()),
         "nominal_total_cost": float(steps["nominal_stage_cost"].sum()),
         "solve_time_median": float(np.median(timings)),

@@ -17,24 +17,10 @@ import numpy as np
 
 from pipeline.errors import ParameterError, check_range
 from pipeline.geometry import Circle, Obstacle, from_config
+from pipeline.systems import System
+from pipeline.terminal import BallTerminal, HoverTerminal, TerminalSet
 
-__all__ = ["Scenario", "TerminalSet", "gap_wall", "parse_scenario"]
-
-
-@dataclass(frozen=True)
-class TerminalSet:
-    """``X_f = {x : ‖x[position] - center‖ <= radius}``, a ball in the position coordinates.
-
-    For the unicycle with the Aicardi stabiliser it is invariant under u = 0 (the distance to
-    the goal cannot grow when ``ηγ <= 2``), which is what Assumption 3.1 asks of it.
-    """
-
-    center: np.ndarray
-    radius: float
-
-    def contains(self, positions: np.ndarray, tol: float = 1e-7) -> np.ndarray:
-        """Whether each position (..., 2) lies in the set (up to ``tol``)."""
-        return np.linalg.norm(np.asarray(positions) - self.center, axis=-1) <= self.radius + tol
+__all__ = ["Scenario", "gap_wall", "parse_scenario"]
 
 
 @dataclass(frozen=True)
@@ -91,7 +77,7 @@ def gap_wall(start: Sequence[float], goal: Sequence[float], d_min: float, radius
     return circles
 
 
-def parse_scenario(raw: Mapping[str, Any], n: int) -> Scenario:
+def parse_scenario(raw: Mapping[str, Any], system: System) -> Scenario:
     """Validate a ``scenario`` config block and build the :class:`Scenario`.
 
     Raises
@@ -104,6 +90,7 @@ def parse_scenario(raw: Mapping[str, Any], n: int) -> Scenario:
             raise ParameterError(f"scenario.{key}", None, "a value (missing)")
         return raw[key]
 
+    n = system.n
     name = str(get("name"))
     start = _vector("scenario.start", get("start"), n)
     goal = _vector("scenario.goal", get("goal"), n)
@@ -130,11 +117,7 @@ def parse_scenario(raw: Mapping[str, Any], n: int) -> Scenario:
                                  high=1.0, low_open=True, high_open=True),
             gap_offset=check_range("scenario.layout.gap_offset", layout.get("gap_offset", 0.0)),
         )
-    terminal_raw = get("terminal")
-    if not isinstance(terminal_raw, Mapping):
-        raise ParameterError("scenario.terminal", terminal_raw, "{radius: r > 0}")
-    terminal = TerminalSet(center=goal[:2].copy(), radius=check_range(
-        "scenario.terminal.radius", terminal_raw.get("radius"), low=0.0, low_open=True))
+    terminal = _parse_terminal(get("terminal"), system, goal, obstacles)
     scenario = Scenario(name=name, start=start, goal=goal, obstacles=tuple(obstacles),
                         terminal=terminal,
                         d_min=None if d_min is None else float(d_min))
@@ -145,6 +128,23 @@ def parse_scenario(raw: Mapping[str, Any], n: int) -> Scenario:
                                  f"a position outside every obstacle (it is {-clearance:.3g} "
                                  "inside one)")
     return scenario
+
+
+def _parse_terminal(raw: Any, system: System, goal: np.ndarray,
+                    obstacles: list[Obstacle]) -> TerminalSet:
+    kinds = "{kind: ball, radius: r > 0} or {kind: hover, level: c > 0} (quadrotor)"
+    if not isinstance(raw, Mapping) or raw.get("kind", "ball") not in ("ball", "hover"):
+        raise ParameterError("scenario.terminal", raw, kinds)
+    if raw.get("kind", "ball") == "ball":
+        radius = check_range("scenario.terminal.radius", raw.get("radius"), low=0.0,
+                             low_open=True)
+        return BallTerminal(goal[:2].copy(), radius, system.p)
+    if not hasattr(system, "riccati"):
+        raise ParameterError("scenario.terminal.kind", "hover",
+                             f"ball for {system.name} (hover needs the quadrotor's LQR)")
+    level = check_range("scenario.terminal.level", raw.get("level"), low=0.0, low_open=True)
+    return HoverTerminal(system.riccati, system.gain, goal, level, obstacles, system.u_low,
+                         system.u_high)
 
 
 def _vector(field: str, value: Any, length: int) -> np.ndarray:

@@ -56,7 +56,7 @@ def test_mpc_nominal_is_safe_where_the_stabiliser_alone_is_not(noise):
     assert row["min_clearance_actual"] > 0
     # Assumption 3.1 / terminal constraint: x_T in X_f
     assert row["terminal_reached"]
-    assert cfg.scenario.terminal.contains(result.loop.x[-1, :2])
+    assert cfg.scenario.terminal.contains(result.loop.x[-1], None, result.tube.max_radius)
     if noise == "sim.noise=false":
         np.testing.assert_allclose(result.loop.X, result.loop.x)
 
@@ -92,7 +92,7 @@ def test_fallback_shifts_the_previous_verified_plan(monkeypatch):
     second = controller.step(x1, x1, 1)
     assert second.status == StepStatus.FALLBACK and second.fallback
     np.testing.assert_allclose(second.u, first.plan_u[1])
-    np.testing.assert_allclose(second.plan_u[-1], controller.terminal_input)
+    np.testing.assert_allclose(second.plan_u[-1], controller.terminal.terminal_input(None))
     # Thm 1a: the shifted plan is still feasible for the nominal
     assert second.plan_clearance >= -1e-6
     np.testing.assert_allclose(second.plan_x[:-1], first.plan_x[1:], atol=1e-9)
@@ -146,3 +146,55 @@ def test_same_seed_same_rows():
     np.testing.assert_array_equal(a.loop.X, b.loop.X)
     cols = ["t", "r_t", "status", "stage_cost", "clearance_actual"]
     assert a.steps[cols].equals(b.steps[cols])
+
+
+# --- the quadrotor with the hover terminal set ---------------------------------------------
+
+QUAD_TEST = ("scenario=quadrotor_obstacle", "T=300", "sim.noise=false",
+             # a small circle on the stabiliser's path within the first 0.3 s
+             "scenario.obstacles=[{kind:circle,center:[-1.49,0.80],radius:0.04}]")
+
+
+def quad_raw(*overrides: str) -> dict:
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=[*QUAD_TEST, *overrides])
+    return OmegaConf.to_container(cfg, resolve=True)
+
+
+@functools.cache
+def quad_run():
+    raw = quad_raw()
+    cfg = config.parse(raw)
+    return cfg, run_closed_loop(cfg, _flatten(raw))
+
+
+def test_quadrotor_problem_is_dpp():
+    cfg, result = quad_run()
+    controller = SetErosionMPC(config.build_system(cfg.system), cfg.scenario, result.tube.radii,
+                               cfg.mpc)
+    for soft in (False, True):
+        assert controller.problem(20, soft=soft).is_dpp()
+
+
+def test_quadrotor_mpc_avoids_what_the_stabiliser_hits():
+    cfg, result = quad_run()
+    row = result.runs.iloc[0]
+    assert row["feasible_every_step"]
+    assert row["min_clearance_nominal_inflated"] >= -1e-6
+    assert row["stabiliser_min_clearance_inflated"] < 0
+    assert np.min(cfg.scenario.min_clearance(result.stabiliser_nominal[:, :2])) < 0  # a hit
+    # x_T is in the hover set of the last plan's hover point, which is safe and reachable
+    last = result.loop.steps[-1]
+    terminal = cfg.scenario.terminal
+    assert row["terminal_reached"]
+    assert terminal.level_of(result.loop.x[-1], last.witness) <= terminal.level * (1 + 1e-6)
+    assert np.all(np.abs(terminal.terminal_input(last.witness)) <= 3.0 + 1e-9)
+
+
+def test_hover_terminal_set_checks():
+    with pytest.raises(ParameterError) as info:
+        run_closed_loop(config.parse(quad_raw("scenario.terminal.level=1e5")), {})
+    assert info.value.field == "scenario.terminal.level"
+    with pytest.raises(ParameterError) as info:
+        config.parse(raw_config("scenario.terminal.kind=hover"))
+    assert info.value.field == "scenario.terminal.kind"

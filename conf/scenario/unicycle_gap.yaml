@@ -16,7 +16,7 @@ scenario:
   # an explicit list replaces the layout, e.g. [{kind: circle, center: [1, 2], radius: 0.5}]
   obstacles: null
   # X_f: a ball around the goal position, invariant under u = 0 (Assumption 3.1)
-  terminal: {radius: 0.3}
+  terminal: {kind: ball, radius: 0.3}
 mpc:
   horizon: 20
   # the paper's L1 cost: a‖x‖₁ + b‖u‖₁, terminal a‖x‖

@@ -94,6 +94,8 @@ class StepResult:
         Worst clearance of the plan's true nominal rollout to the inflated obstacles.
     objective : float
         The plan's cost (NaN for a fallback).
+    witness : array or None
+        The terminal set's witness of the plan (hover point), if the set has one.
     """
 
     u: np.ndarray
@@ -108,6 +110,7 @@ class StepResult:
     plan_z: np.ndarray
     plan_clearance: float
     objective: float
+    witness: np.ndarray | None = None
 
     @property
     def fallback(self) -> bool:
@@ -125,22 +128,22 @@ class SetErosionMPC:
     radii : (T + 1,) array
         Tube radii ``r_0..r_T`` (the erosion depth at each time).
     settings : MPCSettings
-    terminal_input : (p,) array, optional
-        Input that keeps X_f invariant (default: zeros; the stabiliser inside f does it).
     """
 
     def __init__(self, system: System, scenario: Scenario, radii: np.ndarray,
-                 settings: MPCSettings, terminal_input: np.ndarray | None = None) -> None:
+                 settings: MPCSettings) -> None:
         self.system = system
         self.scenario = scenario
         self.radii = np.asarray(radii, dtype=float)
         self.T = self.radii.shape[0] - 1
         self.settings = settings
-        self.terminal_input = (np.zeros(system.p) if terminal_input is None
-                               else np.asarray(terminal_input, dtype=float))
+        self.terminal = scenario.terminal
+        #: X_f must lie in the safe set eroded by every r_t (Assumption 3.1)
+        self.terminal_inflation = float(np.max(self.radii))
         self.position = (0, 1)
         self._problems: dict[tuple[int, bool], ConvexRestriction] = {}
         self._plan_u: np.ndarray | None = None
+        self._plan_witness: np.ndarray | None = None
 
     # --- problems, built once per horizon ----------------------------------------------------
 
@@ -154,14 +157,14 @@ class SetErosionMPC:
             s = self.scenario
             self._problems[key] = ConvexRestriction(
                 self.system.n, self.system.p, m, len(s.obstacles), self.position,
-                self.system.u_low, self.system.u_high, s.goal, s.terminal.center,
-                s.terminal.radius, self.settings.cost,
+                self.system.u_low, self.system.u_high, s.goal, s.terminal, self.settings.cost,
                 soft=self.settings.phase1_penalty if soft else None)
         return self._problems[key]
 
     def reset(self) -> None:
         """Forget the previous plan (start of a new trajectory)."""
         self._plan_u = None
+        self._plan_witness = None
 
     # --- helpers -----------------------------------------------------------------------------
 
@@ -194,17 +197,19 @@ class SetErosionMPC:
         pos = states[1:, list(self.position)]
         return float(np.min(self.scenario.min_clearance(pos, self.radii[t + 1:t + 1 + m])))
 
-    def verified(self, plan_x: np.ndarray, t: int) -> tuple[bool, float]:
+    def verified(self, plan_x: np.ndarray, t: int,
+                 witness: np.ndarray | None) -> tuple[bool, float]:
         """Check a nominal rollout against the inflated obstacles and the terminal set."""
         clearance = self.clearance(plan_x, t)
-        terminal = bool(self.scenario.terminal.contains(plan_x[-1, list(self.position)],
-                                                        self.settings.check_tol))
+        terminal = self.terminal.contains(plan_x[-1], witness, self.terminal_inflation,
+                                          self.settings.check_tol)
         return clearance >= -self.settings.check_tol and terminal, clearance
 
     def _guess(self, m: int) -> np.ndarray:
         if self._plan_u is None:
             return np.zeros((m, self.system.p))
-        shifted = np.vstack([self._plan_u[1:], self.terminal_input[None]])
+        terminal_input = self.terminal.terminal_input(self._plan_witness)
+        shifted = np.vstack([self._plan_u[1:], terminal_input[None]])
         return shifted[:m]
 
     def _solve(self, problem: ConvexRestriction) -> tuple[str, float]:
@@ -215,7 +220,8 @@ class SetErosionMPC:
     # --- the step ----------------------------------------------------------------------------
 
     def _load(self, problem: ConvexRestriction, X_t: np.ndarray, x_t: np.ndarray, t: int,
-              guess: np.ndarray, trust: float, rollouts: np.ndarray) -> None:
+              guess: np.ndarray, trust: float, rollouts: np.ndarray,
+              witness: np.ndarray | None) -> None:
         """Linearise both predictions about the rollouts of ``guess`` and load the problem.
 
         ``rollouts`` is ``self.rollout([x_t, X_t], guess)``, shape (m + 1, 2, n).
@@ -229,24 +235,27 @@ class SetErosionMPC:
                                           self.radii[t + 1:t + 1 + m])
         problem.set(z0=X_t, x0=x_t, lin_z=self._linearise(plan_z, guess),
                     lin_x=self._linearise(plan_x, guess), normals=normals, offsets=offsets,
-                    u_ref=guess, trust=trust)
+                    u_ref=guess, trust=trust, witness=witness,
+                    inflation=self.terminal_inflation)
 
-    def _phase1(self, X_t: np.ndarray, x_t: np.ndarray, t: int,
-                guess: np.ndarray) -> tuple[np.ndarray, int, float]:
+    def _phase1(self, X_t: np.ndarray, x_t: np.ndarray, t: int, guess: np.ndarray,
+                witness: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None, int, float]:
         """SCP on the penalised problem until the guess's true nominal rollout is feasible."""
         problem = self.problem(guess.shape[0], soft=True)
         seconds = 0.0
         for iteration in range(1, self.settings.phase1_max_iter + 1):
             rollouts = self.rollout(np.stack([x_t, X_t]), guess)
-            if self.verified(rollouts[:, 0], t)[0]:
-                return guess, iteration - 1, seconds
-            self._load(problem, X_t, x_t, t, guess, self.settings.trust_radius, rollouts)
+            if self.verified(rollouts[:, 0], t, witness)[0]:
+                return guess, witness, iteration - 1, seconds
+            self._load(problem, X_t, x_t, t, guess, self.settings.trust_radius, rollouts,
+                       witness)
             status, spent = self._solve(problem)
             seconds += spent
             if status != "optimal":
                 break
             guess = np.clip(problem.u.value, self.system.u_low, self.system.u_high)
-        return guess, self.settings.phase1_max_iter, seconds
+            witness = problem.terminal.witness()
+        return guess, witness, self.settings.phase1_max_iter, seconds
 
     def step(self, X_t: np.ndarray, x_t: np.ndarray, t: int) -> StepResult:
         """Compute the input at time t from the measured and the nominal state."""
@@ -257,15 +266,18 @@ class SetErosionMPC:
         cfg = self.settings
         X_t, x_t = np.asarray(X_t, dtype=float), np.asarray(x_t, dtype=float)
         guess = self._guess(m)
+        witness = self._plan_witness
         solve_time, iterations = 0.0, 0
         if self._plan_u is None:  # no verified plan to start from: find one first
-            guess, iterations, solve_time = self._phase1(X_t, x_t, t, guess)
+            guess, witness, iterations, solve_time = self._phase1(
+                X_t, x_t, t, guess, self.terminal.initial_witness(x_t))
         problem = self.problem(m)
         status, candidate, objective = "not_run", None, float("nan")
+        candidate_witness = None
         rollouts = self.rollout(np.stack([x_t, X_t]), guess)
         for k in range(cfg.max_iter):
             self._load(problem, X_t, x_t, t, guess, cfg.trust_radius * cfg.trust_shrink**k,
-                       rollouts)
+                       rollouts, witness)
             status, spent = self._solve(problem)
             solve_time += spent
             iterations += 1
@@ -273,26 +285,28 @@ class SetErosionMPC:
                 break
             new = np.clip(problem.u.value, self.system.u_low, self.system.u_high)
             change = float(np.max(np.abs(new - guess)))
-            guess = new
+            guess, witness = new, problem.terminal.witness()
             rollouts = self.rollout(np.stack([x_t, X_t]), new)
-            if self.verified(rollouts[:, 0], t)[0]:
+            if self.verified(rollouts[:, 0], t, witness)[0]:
                 candidate, objective = new, float(problem.problem.value)
+                candidate_witness = witness
             if change < cfg.tol:
                 break
         if candidate is not None:
-            result_status, plan_u = StepStatus.SOLVED, candidate
+            result_status, plan_u, plan_witness = StepStatus.SOLVED, candidate, candidate_witness
         else:
-            plan_u = self._guess(m)
+            plan_u, plan_witness = self._guess(m), self._plan_witness
             objective = float("nan")
             result_status = (StepStatus.FALLBACK if self._plan_u is not None
                              else StepStatus.NO_PLAN)
         if result_status != StepStatus.NO_PLAN:
-            self._plan_u = plan_u  # the verified plan the next step shifts
+            # the verified plan the next step shifts (its witness keeps X_f invariant)
+            self._plan_u, self._plan_witness = plan_u, plan_witness
         plans = self.rollout(np.stack([x_t, X_t]), plan_u)
-        _, clearance = self.verified(plans[:, 0], t)
+        _, clearance = self.verified(plans[:, 0], t, plan_witness)
         return StepResult(
             u=plan_u[0].copy(), status=result_status, solver_status=status,
             iterations=iterations, solve_time=solve_time,
             wall_time=time.perf_counter() - start, horizon=m, plan_u=plan_u,
             plan_x=plans[:, 0], plan_z=plans[:, 1], plan_clearance=clearance,
-            objective=objective)
+            objective=objective, witness=plan_witness)

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 import cvxpy as cp
 import numpy as np
 
+from pipeline.terminal import TerminalSet
+
 __all__ = ["ConvexRestriction", "CostSpec"]
 
 
@@ -82,9 +84,8 @@ class ConvexRestriction:
     u_low, u_high : (p,) arrays
         Input box.
     goal : (n,) array
-    terminal_center : (2,) array
-    terminal_radius : float
-        Terminal set ``‖x̃_m[position] - center‖ <= radius``.
+    terminal : TerminalSet
+        The terminal set ``x̃_m ∈ X_f`` (it adds its own variables and Parameters).
     cost : CostSpec
     soft : float, optional
         If given, the obstacle and terminal constraints get non-negative slacks penalised with
@@ -94,8 +95,7 @@ class ConvexRestriction:
 
     def __init__(self, n: int, p: int, m: int, n_obstacles: int, position: tuple[int, int],
                  u_low: np.ndarray, u_high: np.ndarray, goal: np.ndarray,
-                 terminal_center: np.ndarray, terminal_radius: float, cost: CostSpec,
-                 soft: float | None = None) -> None:
+                 terminal: TerminalSet, cost: CostSpec, soft: float | None = None) -> None:
         self.n, self.p, self.m, self.n_obstacles = n, p, m, n_obstacles
         self.u = cp.Variable((m, p), name="u")
         self.z = cp.Variable((m + 1, n), name="z")
@@ -143,8 +143,8 @@ class ConvexRestriction:
         if soft is not None:
             terminal_slack = cp.Variable(nonneg=True, name="terminal_slack")
             penalty += soft * terminal_slack
-        constraints.append(cp.norm(self.x[m, list(position)] - terminal_center, 2)
-                           <= terminal_radius + terminal_slack)
+        self.terminal = terminal.formulate(self.x[m], terminal_slack)
+        constraints += self.terminal.constraints
         self.problem = cp.Problem(cp.Minimize(cost.expression(self.z, self.u, goal) + penalty),
                                   constraints)
 
@@ -154,12 +154,15 @@ class ConvexRestriction:
 
     def set(self, *, z0: np.ndarray, x0: np.ndarray, lin_z: tuple[np.ndarray, ...],
             lin_x: tuple[np.ndarray, ...], normals: np.ndarray | None,
-            offsets: np.ndarray | None, u_ref: np.ndarray, trust: float) -> None:
+            offsets: np.ndarray | None, u_ref: np.ndarray, trust: float,
+            witness: np.ndarray | None = None, inflation: float = 0.0) -> None:
         """Load one SCP iteration's data.
 
         ``lin_*`` are ``(A, B, c)`` with shapes ``(m, n, n)``, ``(m, n, p)``, ``(m, n)``;
-        ``normals`` is ``(m, J, 2)`` and ``offsets`` ``(m, J)``.
+        ``normals`` is ``(m, J, 2)`` and ``offsets`` ``(m, J)``; ``witness`` is the terminal
+        set's reference (hover point) and ``inflation`` the erosion X_f must respect.
         """
+        self.terminal.load(witness, inflation)
         m, n, p = self.m, self.n, self.p
         self.z0.value, self.x0.value = z0, x0
         for (A, B, c), (pa, pb, pc) in ((lin_z, (self.A_z, self.B_z, self.c_z)),

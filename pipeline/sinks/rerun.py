@@ -106,11 +106,12 @@ def log_closed_loop(path: str | Path, *, scenario: Scenario, radii: np.ndarray,
         rec.log(f"world/obstacles/{k}", rr.LineStrips2D([obstacle.boundary()],
                                                          colors=OBSTACLE, radii=0.02),
                 static=True)
-    centre, rho = scenario.terminal.center, scenario.terminal.radius
     angles = np.linspace(0, 2 * np.pi, 97)
     circle = np.stack([np.cos(angles), np.sin(angles)], axis=-1)
-    rec.log("world/terminal", rr.LineStrips2D([centre + rho * circle], colors=TERMINAL,
-                                               radii=0.015), static=True)
+    terminal = scenario.terminal
+    if terminal.kind == "ball":  # fixed; a hover set follows the plan's hover point below
+        rec.log("world/terminal", rr.LineStrips2D([terminal.outline(None)], colors=TERMINAL,
+                                                   radii=0.015), static=True)
     if stabiliser_nominal is not None:
         rec.log("world/stabiliser_nominal",
                 rr.LineStrips2D([stabiliser_nominal[:, [i, j]]], colors=STABILISER, radii=0.01,
@@ -139,6 +140,9 @@ def log_closed_loop(path: str | Path, *, scenario: Scenario, radii: np.ndarray,
             rec.log("world/plan/measured", rr.LineStrips2D([step.plan_z[:, [i, j]]],
                                                             colors=PLAN_MEASURED, radii=0.01))
             rec.log("metrics/solve_time_ms", rr.Scalars(step.solve_time * 1e3))
+            if terminal.kind != "ball":
+                rec.log("world/terminal", rr.LineStrips2D([terminal.outline(step.witness)],
+                                                           colors=TERMINAL, radii=0.004))
         rec.log("metrics/r_t", rr.Scalars(radii[t]))
         for name_, series in (("stage_cost", stage_cost), ("clearance_actual", clearance_actual),
                               ("clearance_nominal_inflated", clearance_nominal)):

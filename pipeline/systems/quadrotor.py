@@ -72,7 +72,7 @@ class PlanarQuadrotor(System):
         self._B = self.eta * np.array(
             [[0, 0], [0, 0], [0, 0], [0, 0], [1 / self.mass, 0], [0, self.arm / self.inertia]]
         )
-        self.gain = self._lqr_gain(np.diag(q), np.diag(r))
+        self.gain, self.riccati = self._lqr(np.diag(q), np.diag(r))
 
     def hover_linearisation(self) -> tuple[np.ndarray, np.ndarray]:
         """Open-loop ``(A, B)`` of the discretised dynamics at hover (θ = 0, v = 0)."""
@@ -81,11 +81,12 @@ class PlanarQuadrotor(System):
         a_cont[3, 2] = -self.g
         return np.eye(6) + self.eta * a_cont, self._B.copy()
 
-    def _lqr_gain(self, q: np.ndarray, r: np.ndarray) -> np.ndarray:
+    def _lqr(self, q: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Gain K and Riccati matrix P of the discrete LQR about hover."""
         a, b = self.hover_linearisation()
         p = solve_discrete_are(a, b, q, r)
         # u = -K (x - goal) with K = (R + BᵀPB)⁻¹ BᵀPA
-        return np.linalg.solve(r + b.T @ p @ b, b.T @ p @ a)
+        return np.linalg.solve(r + b.T @ p @ b, b.T @ p @ a), p
 
     def feedback(self, x: np.ndarray) -> np.ndarray:
         """Stabiliser thrust and torque corrections ``-K (x - goal)``, shape (..., 2)."""

@@ -1,0 +1,32 @@
+# @package _global_
+# The planar quadrotor in the spirit of the paper's Fig. 2: from a hover at (-1.5, 1) to the
+# origin; the LQR stabiliser alone flies the nominal through the circle.
+defaults:
+  - override /system: quadrotor
+task: mpc
+scenario:
+  name: quadrotor_obstacle
+  start: [-1.5, 1.0, 0.0, 0.0, 0.0, 0.0]
+  goal: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+  d_min: null
+  layout: null
+  obstacles:
+    - {kind: circle, center: [-1.25, 0.3], radius: 0.15}
+  # X_f: LQR ellipsoids {(x - ĥ)ᵀP(x - ĥ) <= level} around safe hover states ĥ; the
+  # terminal input u = K(ĥ - goal) holds the hover (pipeline/terminal.py)
+  terminal: {kind: hover, level: 4.0}
+mpc:
+  horizon: 20
+  cost:
+    kind: quadratic
+    q: [1.0, 1.0, 0.1, 0.1, 0.1, 0.1]
+    r: [0.01, 0.01]
+    q_terminal: [50.0, 50.0, 1.0, 1.0, 1.0, 1.0]
+  max_iter: 10
+  tol: 1.0e-4
+  trust_radius: 3.0
+  trust_shrink: 0.5
+  solver: CLARABEL
+  solver_options: {}
+sim:
+  noise: true

@@ -1,0 +1,203 @@
+"""Terminal sets X_f of the MPC (Assumption 3.1): in the eroded safe set, and invariant.
+
+Two kinds:
+
+- :class:`BallTerminal`: ``{x : ‖p - c‖ <= ρ}`` in the position coordinates. For the unicycle
+  with the Aicardi stabiliser it is invariant under u = 0: the distance to the goal obeys
+  ``e+² = e² (1 - ηγ cos²α (2 - ηγ))`` and cannot grow while ``ηγ <= 2``.
+- :class:`HoverTerminal`: ``⋃_h E(h)`` with ``E(h) = {x : (x - ĥ)ᵀ P (x - ĥ) <= c}`` around hover
+  states ``ĥ = (h_x, h_z, 0, 0, 0, 0)``, P the LQR's Riccati matrix. The constant input
+  ``u_f = K (ĥ - goal)`` turns the stabiliser into the LQR about ĥ, which keeps E(h) invariant
+  (checked by sampling on the nonlinear model at start-up). The hover point h is a decision
+  variable of the MPC; it must keep ``ρ_E + max_t r_t`` away from every obstacle, where ρ_E is
+  the reach of E in position, so the union lies in the eroded safe set. That set of h is not
+  convex; like the obstacles it is restricted to tangent half-spaces at the previous h, and the
+  previous plan's h stays feasible (recursive feasibility is kept).
+
+Each kind ``formulate``s its constraint on the last nominal state of a CVXPY problem and
+returns a :class:`TerminalForm` that loads per-solve data and reads the witness h back.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import cvxpy as cp
+import numpy as np
+
+from pipeline.geometry import Obstacle, halfspaces
+
+__all__ = ["BallTerminal", "HoverTerminal", "TerminalForm", "TerminalSet"]
+
+
+@dataclass
+class TerminalForm:
+    """A terminal set's part of one CVXPY problem."""
+
+    constraints: list
+    #: ``load(witness_ref, inflation)``: set the Parameters before a solve.
+    load: Callable[[np.ndarray | None, float], None]
+    #: ``witness()``: the solution's witness (hover point), or None.
+    witness: Callable[[], np.ndarray | None]
+
+
+class TerminalSet(ABC):
+    """A terminal set of states, with the input that keeps it invariant."""
+
+    kind: str
+    center: np.ndarray  # a reference position (for plots and the start-up check)
+
+    @abstractmethod
+    def formulate(self, x_last: cp.Expression, slack: cp.Expression | float) -> TerminalForm:
+        """Constraints ``x_last ∈ X_f`` (relaxed by ``slack`` >= 0 in phase 1)."""
+
+    @abstractmethod
+    def contains(self, state: np.ndarray, witness: np.ndarray | None, inflation: float,
+                 tol: float = 1e-7) -> bool:
+        """Whether ``state`` lies in X_f (for the given witness), checked exactly."""
+
+    @abstractmethod
+    def terminal_input(self, witness: np.ndarray | None) -> np.ndarray:
+        """The input that keeps X_f invariant."""
+
+    def initial_witness(self, state: np.ndarray) -> np.ndarray | None:
+        """A first reference witness (none for sets without one)."""
+        return None
+
+    @abstractmethod
+    def outline(self, witness: np.ndarray | None, num: int = 96) -> np.ndarray:
+        """Closed polyline of the set's reach in the plane, for plots."""
+
+
+class BallTerminal(TerminalSet):
+    """``{x : ‖x[position] - center‖ <= radius}``, invariant under u = 0 (see module doc)."""
+
+    kind = "ball"
+
+    def __init__(self, center: Sequence[float], radius: float, p: int,
+                 position: tuple[int, int] = (0, 1)) -> None:
+        self.center = np.asarray(center, dtype=float)
+        self.radius = float(radius)
+        self.p = p
+        self.position = position
+
+    def formulate(self, x_last: cp.Expression, slack: cp.Expression | float) -> TerminalForm:
+        i, j = self.position
+        constraint = cp.norm(x_last[i:j + 1] - self.center, 2) <= self.radius + slack
+        return TerminalForm([constraint], load=lambda witness, inflation: None,
+                            witness=lambda: None)
+
+    def inside(self, states: np.ndarray, tol: float = 1e-7) -> np.ndarray:
+        """Membership of each state (..., n)."""
+        position = np.asarray(states)[..., list(self.position)]
+        return np.linalg.norm(position - self.center, axis=-1) <= self.radius + tol
+
+    def contains(self, state: np.ndarray, witness: np.ndarray | None, inflation: float,
+                 tol: float = 1e-7) -> bool:
+        return bool(np.all(self.inside(state, tol)))
+
+    def terminal_input(self, witness: np.ndarray | None) -> np.ndarray:
+        return np.zeros(self.p)
+
+    def outline(self, witness: np.ndarray | None, num: int = 96) -> np.ndarray:
+        angles = np.linspace(0, 2 * np.pi, num + 1)
+        return self.center + self.radius * np.stack([np.cos(angles), np.sin(angles)], -1)
+
+
+class HoverTerminal(TerminalSet):
+    """Union of LQR ellipsoids around safe hover states (see module doc).
+
+    Parameters
+    ----------
+    P : (n, n) array
+        Riccati matrix of the stabiliser's LQR (a Lyapunov matrix of its linearisation).
+    gain : (p, n) array
+        The LQR gain K (stabiliser input ``-K (x - goal)``).
+    goal : (n,) array
+    level : float
+        c in ``(x - ĥ)ᵀ P (x - ĥ) <= c``.
+    obstacles : sequence of Obstacle
+    u_low, u_high : (p,) arrays
+        The input box; ``u_f = K (ĥ - goal)`` must lie in it.
+    position : indices of the position coordinates.
+    """
+
+    kind = "hover"
+
+    def __init__(self, P: np.ndarray, gain: np.ndarray, goal: np.ndarray, level: float,
+                 obstacles: Sequence[Obstacle], u_low: np.ndarray, u_high: np.ndarray,
+                 position: tuple[int, int] = (0, 1)) -> None:
+        self.P = np.asarray(P, dtype=float)
+        self.sqrt_P = np.linalg.cholesky(self.P).T  # ‖S e‖² = eᵀ P e
+        self.gain = np.asarray(gain, dtype=float)
+        self.goal = np.asarray(goal, dtype=float)
+        self.level = float(level)
+        self.obstacles = tuple(obstacles)
+        self.u_low, self.u_high = np.asarray(u_low, float), np.asarray(u_high, float)
+        self.position = position
+        n = self.P.shape[0]
+        self.embed = np.zeros((n, 2))  # ĥ = embed @ h
+        self.embed[position[0], 0] = self.embed[position[1], 1] = 1.0
+        inverse_block = np.linalg.inv(self.P)[np.ix_(position, position)]
+        #: how far a state in E(h) can be from h in position: sqrt(c λ_max(P⁻¹ block))
+        self.reach = float(np.sqrt(self.level * np.linalg.eigvalsh(inverse_block).max()))
+        self.center = self.goal[list(position)]
+        self._inverse_block = inverse_block
+
+    def _hover_state(self, h: np.ndarray) -> np.ndarray:
+        return self.embed @ np.asarray(h, dtype=float)
+
+    def formulate(self, x_last: cp.Expression, slack: cp.Expression | float) -> TerminalForm:
+        h = cp.Variable(2, name="hover_point")
+        constraints = [
+            cp.norm(self.sqrt_P @ (x_last - self.embed @ h), 2) <= np.sqrt(self.level) + slack,
+            self.gain @ (self.embed @ h - self.goal) >= self.u_low,
+            self.gain @ (self.embed @ h - self.goal) <= self.u_high,
+        ]
+        normals = offsets = None
+        if self.obstacles:
+            J = len(self.obstacles)
+            normals = cp.Parameter((J, 2), name="hover_normals")
+            offsets = cp.Parameter(J, name="hover_offsets")
+            constraints.append(normals @ h >= offsets - slack)
+
+        def load(witness: np.ndarray | None, inflation: float) -> None:
+            if normals is not None:
+                n_, o_ = halfspaces(self.obstacles, np.asarray(witness)[None],
+                                    np.array([inflation + self.reach]))
+                normals.value, offsets.value = n_[0], o_[0]
+
+        return TerminalForm(constraints, load=load, witness=lambda: np.array(h.value))
+
+    def level_of(self, states: np.ndarray, witness: np.ndarray) -> np.ndarray:
+        """``(x - ĥ)ᵀ P (x - ĥ)`` for states (..., n)."""
+        e = np.asarray(states, dtype=float) - self._hover_state(witness)
+        return np.einsum("...i,ij,...j->...", e, self.P, e)
+
+    def contains(self, state: np.ndarray, witness: np.ndarray | None, inflation: float,
+                 tol: float = 1e-7) -> bool:
+        if witness is None:
+            return False
+        inside = self.level_of(state, witness) <= self.level * (1 + 1e-9) + tol
+        u_f = self.terminal_input(witness)
+        in_box = np.all(u_f >= self.u_low - tol) and np.all(u_f <= self.u_high + tol)
+        clear = True
+        if self.obstacles:
+            clear = min(float(o.clearance(np.asarray(witness)[None], inflation + self.reach)[0])
+                        for o in self.obstacles) >= -tol
+        return bool(inside and in_box and clear)
+
+    def terminal_input(self, witness: np.ndarray | None) -> np.ndarray:
+        return self.gain @ (self._hover_state(witness) - self.goal)
+
+    def initial_witness(self, state: np.ndarray) -> np.ndarray:
+        return np.asarray(state, dtype=float)[list(self.position)].copy()
+
+    def outline(self, witness: np.ndarray | None, num: int = 96) -> np.ndarray:
+        centre = self.center if witness is None else np.asarray(witness)
+        angles = np.linspace(0, 2 * np.pi, num + 1)
+        circle = np.stack([np.cos(angles), np.sin(angles)], -1)
+        shape = np.linalg.cholesky(self.level * self._inverse_block)
+        return centre + circle @ shape.T
