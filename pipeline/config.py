@@ -26,10 +26,12 @@ from pipeline.systems import build as build_system_model
 
 __all__ = [
     "BoundConfig",
+    "Model",
     "NoiseConfig",
     "RunConfig",
     "SystemConfig",
     "TubesConfig",
+    "build_model",
     "build_noise",
     "build_system",
     "parse",
@@ -335,3 +337,29 @@ def build_noise(cfg: NoiseConfig, system: SystemConfig, n: int) -> tuple[NoiseMo
         return build_noise_model("uniform", n, half_width=cfg.half_width), "given"
     return (build_noise_model("uniform", n, half_width=math.sqrt(variance)),
             f"paper {cfg.reading} (same σ)")
+
+
+@dataclass(frozen=True)
+class Model:
+    """The system, its noise and the Lipschitz constant a run uses, with their sources."""
+
+    system: System
+    noise: NoiseModel
+    noise_source: str
+    L: float
+    lipschitz_source: str
+
+
+def build_model(cfg: RunConfig) -> Model:
+    """Build the system and noise of ``cfg`` and resolve its ``lipschitz`` choice."""
+    from pipeline import lipschitz
+
+    system = build_system(cfg.system)
+    noise, noise_source = build_noise(cfg.noise, cfg.system, system.n)
+    L, source = lipschitz.resolve(
+        cfg.lipschitz, system,
+        lambda: lipschitz.estimate(system, cfg.system.lipschitz_low, cfg.system.lipschitz_high,
+                                   seed=cfg.seed),
+    )
+    return Model(system=system, noise=noise, noise_source=noise_source, L=L,
+                 lipschitz_source=source)

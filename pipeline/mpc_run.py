@@ -8,8 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from pipeline import lipschitz, tubes
-from pipeline.config import RunConfig, build_noise, build_system
+from pipeline import tubes
+from pipeline.config import RunConfig, build_model
 from pipeline.errors import ParameterError
 from pipeline.mpc import SetErosionMPC, StepStatus
 from pipeline.provenance import git_commit, package_versions
@@ -119,13 +119,8 @@ def run_closed_loop(cfg: RunConfig, flat_config: dict) -> MPCRun:
     flat_config : dict
         The resolved config flattened to dotted keys (stored with the run).
     """
-    system = build_system(cfg.system)
-    noise, noise_source = build_noise(cfg.noise, cfg.system, system.n)
-    L, source = lipschitz.resolve(
-        cfg.lipschitz, system,
-        lambda: lipschitz.estimate(system, cfg.system.lipschitz_low, cfg.system.lipschitz_high,
-                                   seed=cfg.seed),
-    )
+    model = build_model(cfg)
+    system, noise, L, source = model.system, model.noise, model.L, model.lipschitz_source
     tube = tubes.compute(cfg.bound.name, L=L, sigma=noise.sigma, n=system.n, T=cfg.T,
                          delta=cfg.delta, **cfg.bound.options())
     scenario = cfg.scenario
@@ -137,7 +132,7 @@ def run_closed_loop(cfg: RunConfig, flat_config: dict) -> MPCRun:
     stabiliser = _stabiliser_nominal(system, scenario.start, cfg.T)
     steps = _steps_table(cfg, scenario, tube.radii, loop)
     runs = _runs_row(cfg, flat_config, scenario, tube, loop, steps, stabiliser, L, source,
-                     noise.sigma, noise.describe(), noise_source)
+                     noise.sigma, noise.describe(), model.noise_source)
     return MPCRun(loop=loop, tube=tube, runs=runs, steps=steps, stabiliser_nominal=stabiliser)
 
 

@@ -7,8 +7,8 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from pipeline import lipschitz, tubes
-from pipeline.config import RunConfig, build_noise, build_system
+from pipeline import tubes
+from pipeline.config import RunConfig, build_model
 from pipeline.errors import ParameterError
 from pipeline.metrics import clopper_pearson, tube_coverage
 from pipeline.provenance import git_commit, package_versions
@@ -61,13 +61,9 @@ def compare(cfg: RunConfig) -> TubeComparison:
     """
     if cfg.tubes is None:
         raise ValueError("compare() needs a config with task 'tubes'")
-    system = build_system(cfg.system)
-    noise, noise_source = build_noise(cfg.noise, cfg.system, system.n)
-    L, source = lipschitz.resolve(
-        cfg.lipschitz, system,
-        lambda: lipschitz.estimate(system, cfg.system.lipschitz_low, cfg.system.lipschitz_high,
-                                   seed=cfg.seed),
-    )
+    model = build_model(cfg)
+    system, noise, noise_source = model.system, model.noise, model.noise_source
+    L, source = model.L, model.lipschitz_source
     common = {"L": L, "sigma": noise.sigma, "n": system.n, "T": cfg.T}
     fit_rng, check_rng = (np.random.default_rng(s)
                           for s in np.random.SeedSequence(cfg.seed).spawn(2))

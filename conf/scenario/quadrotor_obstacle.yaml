@@ -14,7 +14,7 @@ scenario:
     - {kind: circle, center: [-1.25, 0.3], radius: 0.15}
   # X_f: LQR ellipsoids {(x - ĥ)ᵀP(x - ĥ) <= level} around safe hover states ĥ; the
   # terminal input u = K(ĥ - goal) holds the hover (pipeline/terminal.py)
-  terminal: {kind: hover, level: 4.0}
+  terminal: {kind: hover, level: 400.0}
 mpc:
   horizon: 20
   cost:

@@ -35,6 +35,10 @@ PLAN_MEASURED = [150, 60, 190]
 TERMINAL = [30, 150, 30]
 STABILISER = [140, 80, 200]
 
+# Negative radii are UI points in Rerun: lines keep their width whatever the scene's scale
+# (the unicycle spans metres, the quadrotor's tube centimetres).
+UI_THICK, UI_LINE, UI_THIN, UI_POINT = -2.5, -1.5, -1.0, -4.0
+
 #: Entity paths every closed-loop recording contains (for tests and tools).
 ENTITY_PATHS = (
     "world/terminal", "world/stabiliser_nominal", "world/nominal", "world/actual",
@@ -104,17 +108,17 @@ def log_closed_loop(path: str | Path, *, scenario: Scenario, radii: np.ndarray,
     rec.log("world", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
     for k, obstacle in enumerate(scenario.obstacles):
         rec.log(f"world/obstacles/{k}", rr.LineStrips2D([obstacle.boundary()],
-                                                         colors=OBSTACLE, radii=0.02),
+                                                         colors=OBSTACLE, radii=UI_THICK),
                 static=True)
     angles = np.linspace(0, 2 * np.pi, 97)
     circle = np.stack([np.cos(angles), np.sin(angles)], axis=-1)
     terminal = scenario.terminal
     if terminal.kind == "ball":  # fixed; a hover set follows the plan's hover point below
         rec.log("world/terminal", rr.LineStrips2D([terminal.outline(None)], colors=TERMINAL,
-                                                   radii=0.015), static=True)
+                                                   radii=UI_THICK), static=True)
     if stabiliser_nominal is not None:
         rec.log("world/stabiliser_nominal",
-                rr.LineStrips2D([stabiliser_nominal[:, [i, j]]], colors=STABILISER, radii=0.01,
+                rr.LineStrips2D([stabiliser_nominal[:, [i, j]]], colors=STABILISER, radii=UI_LINE,
                                 labels=["stabiliser alone (u = 0)"]), static=True)
     for name_, (label, colour) in _SERIES.items():
         rec.log(f"metrics/{name_}", rr.SeriesLines(names=label, colors=colour), static=True)
@@ -123,26 +127,27 @@ def log_closed_loop(path: str | Path, *, scenario: Scenario, radii: np.ndarray,
         rec.set_time("step", sequence=t)
         for k, obstacle in enumerate(scenario.obstacles):
             rec.log(f"world/inflated/{k}", rr.LineStrips2D([obstacle.boundary(radii[t])],
-                                                            colors=INFLATED, radii=0.012))
-        rec.log("world/nominal", rr.LineStrips2D([x[:t + 1, [i, j]]], colors=NOMINAL,
-                                                  radii=0.012))
-        rec.log("world/actual", rr.LineStrips2D([X[:t + 1, [i, j]]], colors=ACTUAL,
-                                                 radii=0.012))
+                                                            colors=INFLATED, radii=UI_LINE))
+        history = _history(t)  # at most ~MAX_VERTICES per line: the file grows like T, not T²
+        rec.log("world/nominal", rr.LineStrips2D([x[history][:, [i, j]]], colors=NOMINAL,
+                                                  radii=UI_LINE))
+        rec.log("world/actual", rr.LineStrips2D([X[history][:, [i, j]]], colors=ACTUAL,
+                                                 radii=UI_LINE))
         rec.log("world/state", rr.Points2D([x[t, [i, j]], X[t, [i, j]]],
-                                           colors=[NOMINAL, ACTUAL], radii=0.03,
+                                           colors=[NOMINAL, ACTUAL], radii=UI_POINT,
                                            labels=["x_t (nominal)", "X_t (actual)"]))
         rec.log("world/tube", rr.LineStrips2D([x[t, [i, j]] + radii[t] * circle],
-                                               colors=INFLATED, radii=0.008))
+                                               colors=INFLATED, radii=UI_THIN))
         if t < T:
             step = steps[t]
             rec.log("world/plan/nominal", rr.LineStrips2D([step.plan_x[:, [i, j]]],
-                                                           colors=PLAN_NOMINAL, radii=0.01))
+                                                           colors=PLAN_NOMINAL, radii=UI_LINE))
             rec.log("world/plan/measured", rr.LineStrips2D([step.plan_z[:, [i, j]]],
-                                                            colors=PLAN_MEASURED, radii=0.01))
+                                                            colors=PLAN_MEASURED, radii=UI_LINE))
             rec.log("metrics/solve_time_ms", rr.Scalars(step.solve_time * 1e3))
             if terminal.kind != "ball":
                 rec.log("world/terminal", rr.LineStrips2D([terminal.outline(step.witness)],
-                                                           colors=TERMINAL, radii=0.004))
+                                                           colors=TERMINAL, radii=UI_THIN))
         rec.log("metrics/r_t", rr.Scalars(radii[t]))
         for name_, series in (("stage_cost", stage_cost), ("clearance_actual", clearance_actual),
                               ("clearance_nominal_inflated", clearance_nominal)):
@@ -151,6 +156,15 @@ def log_closed_loop(path: str | Path, *, scenario: Scenario, radii: np.ndarray,
     rec.flush()
     rec.disconnect()
     return path
+
+
+MAX_VERTICES = 400
+
+
+def _history(t: int) -> np.ndarray:
+    """Indices 0..t, thinned to about MAX_VERTICES, always ending at t."""
+    stride = max(1, (t + 1) // MAX_VERTICES)
+    return np.unique(np.append(np.arange(0, t + 1, stride), t))
 
 
 def recorded_entity_paths(path: str | Path) -> set[str]:
