@@ -51,6 +51,9 @@ class MPCSettings:
     max_iter: int = 10
     #: SCP convergence: max change of the inputs between iterations.
     tol: float = 1e-3
+    #: SCP convergence, alternatively: relative change of the objective between two verified
+    #: iterates (an L1 cost has flat directions where the inputs can keep moving).
+    objective_tol: float = 1e-4
     #: Trust region ``‖u - u_prev‖∞ <= trust_radius`` of the first SCP iteration.
     trust_radius: float = 1.0
     #: Factor on the trust radius after each iteration (< 1 makes the SCP converge: an LP-like
@@ -288,8 +291,11 @@ class SetErosionMPC:
             guess, witness = new, problem.terminal.witness()
             rollouts = self.rollout(np.stack([x_t, X_t]), new)
             if self.verified(rollouts[:, 0], t, witness)[0]:
+                previous = objective
                 candidate, objective = new, float(problem.problem.value)
                 candidate_witness = witness
+                if abs(objective - previous) <= cfg.objective_tol * max(1.0, abs(objective)):
+                    break
             if change < cfg.tol:
                 break
         if candidate is not None:

@@ -12,9 +12,8 @@ __all__ = ["System", "wrap_angle"]
 
 def wrap_angle(angle: np.ndarray) -> np.ndarray:
     """Wrap angles into ``(-π, π]``."""
-    wrapped = np.mod(np.asarray(angle, dtype=float) + np.pi, 2.0 * np.pi) - np.pi
-    # np.mod maps odd multiples of π to -π; the half-open interval wants +π.
-    return np.where(wrapped == -np.pi, np.pi, wrapped)
+    # π - mod(π - a, 2π) lies in (-π, π] and maps odd multiples of π to +π, in one pass
+    return np.pi - np.mod(np.pi - np.asarray(angle, dtype=float), 2.0 * np.pi)
 
 
 class System(ABC):

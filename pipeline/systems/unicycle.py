@@ -92,7 +92,7 @@ class Unicycle(System):
     def stabiliser(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Stabilising speed and turn rate ``(v_st, ω_st)`` at states ``x`` of shape (..., 3)."""
         _, _, e, _, phi, alpha = self._polar(np.asarray(x, dtype=float))
-        c, _ = self._sinc_cos(alpha)
+        c = np.sinc(2.0 * alpha / np.pi)  # = sin 2α / 2α = cos α sin α / α, exact at α = 0
         v = self.gamma * np.cos(alpha) * e
         omega = self.k * alpha + self.gamma * c * (alpha + self.h * phi)
         return v, omega
