@@ -134,6 +134,14 @@ class RunConfig:
     mpc: MPCSettings | None = field(default=None)
     #: Simulate with noise (False: the noise-free closed loop, X = x).
     noisy: bool = True
+    #: ``mpc`` (the set-erosion MPC) or ``stabiliser`` (u = 0, for comparison).
+    controller: str = "mpc"
+    #: Number of closed-loop trajectories (Monte Carlo when > 1).
+    n_trajectories: int = 1
+    #: Worker processes for the Monte Carlo.
+    workers: int = 1
+    #: Trajectories drawn in the recording (the first ones).
+    record_trajectories: int = 20
 
 
 def _get(mapping: Mapping[str, Any], key: str, prefix: str) -> Any:
@@ -272,12 +280,27 @@ def parse(raw: Mapping[str, Any]) -> RunConfig:
     if task == "mpc":
         scenario = parse_scenario(_get(raw, "scenario", ""), build_system(system))
         mpc = _parse_mpc(_get(raw, "mpc", ""), len(system.x0), T)
-        noisy = raw.get("sim", {}).get("noise", True)
+        sim = _get(raw, "sim", "")
+        noisy = sim.get("noise", True)
         if not isinstance(noisy, bool):
             raise ParameterError("sim.noise", noisy, "true or false")
+        controller = sim.get("controller", "mpc")
+        if controller not in ("mpc", "stabiliser"):
+            raise ParameterError("sim.controller", controller, "one of mpc, stabiliser")
+        extra = {
+            "controller": controller,
+            "n_trajectories": check_range("sim.n_trajectories", sim.get("n_trajectories", 1),
+                                          low=1, integer=True),
+            "workers": check_range("sim.workers", sim.get("workers", 1), low=1, integer=True),
+            "record_trajectories": check_range("sim.record_trajectories",
+                                               sim.get("record_trajectories", 20), low=1,
+                                               integer=True),
+        }
+    else:
+        extra = {}
     return RunConfig(task=task, seed=seed, delta=delta, T=T, lipschitz=lipschitz, system=system,
                      noise=noise, bound=bound, tubes=tubes_cfg, scenario=scenario, mpc=mpc,
-                     noisy=noisy)
+                     noisy=noisy, **extra)
 
 
 def _parse_mpc(raw: Mapping[str, Any], n: int, T: int) -> MPCSettings:

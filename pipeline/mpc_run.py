@@ -11,7 +11,8 @@ import pandas as pd
 from pipeline import tubes
 from pipeline.config import RunConfig, build_model
 from pipeline.errors import ParameterError
-from pipeline.mpc import SetErosionMPC, StepStatus
+from pipeline.metrics import clopper_pearson
+from pipeline.montecarlo import TrajectoryOutcome, make_controller, run_trajectories, summarise
 from pipeline.provenance import git_commit, package_versions
 from pipeline.scenarios import Scenario
 from pipeline.simulate import ClosedLoop, closed_loop
@@ -23,16 +24,21 @@ __all__ = ["MPCRun", "check_terminal_set", "run_closed_loop"]
 
 @dataclass(frozen=True)
 class MPCRun:
-    """A closed-loop run and its tables.
+    """A closed-loop run (one trajectory or a Monte Carlo) and its tables.
 
     Attributes
     ----------
     loop : ClosedLoop
+        Trajectory 0 (its steps are the steps table).
     tube : Tube
     runs : pandas.DataFrame
         One row (:data:`pipeline.sinks.parquet.RUNS_SCHEMA`).
     steps : pandas.DataFrame
-        One row per t = 0..T (:data:`pipeline.sinks.parquet.STEPS_SCHEMA`).
+        One row per t = 0..T of trajectory 0 (:data:`pipeline.sinks.parquet.STEPS_SCHEMA`).
+    trajectories : pandas.DataFrame
+        One row per trajectory (:data:`pipeline.sinks.parquet.TRAJECTORIES_SCHEMA`).
+    samples : list of (T + 1, n) arrays
+        Actual trajectories kept for the recording.
     stabiliser_nominal : (T + 1, n) array
         The nominal trajectory under the stabiliser alone (u = 0), for comparison.
     """
@@ -41,6 +47,8 @@ class MPCRun:
     tube: tubes.Tube
     runs: pd.DataFrame
     steps: pd.DataFrame
+    trajectories: pd.DataFrame
+    samples: list
     stabiliser_nominal: np.ndarray
 
 
@@ -109,8 +117,8 @@ def _stabiliser_nominal(system: System, x0: np.ndarray, T: int) -> np.ndarray:
     return states
 
 
-def run_closed_loop(cfg: RunConfig, flat_config: dict) -> MPCRun:
-    """Run the configured closed loop once (seeded) and tabulate it.
+def run_closed_loop(cfg: RunConfig, flat_config: dict, progress: bool = False) -> MPCRun:
+    """Run the configured closed loop (``sim.n_trajectories`` seeded trajectories) and tabulate.
 
     Parameters
     ----------
@@ -118,22 +126,55 @@ def run_closed_loop(cfg: RunConfig, flat_config: dict) -> MPCRun:
         A validated config with task ``mpc``.
     flat_config : dict
         The resolved config flattened to dotted keys (stored with the run).
+    progress : bool
+        Show a progress bar for a Monte Carlo.
     """
     model = build_model(cfg)
-    system, noise, L, source = model.system, model.noise, model.L, model.lipschitz_source
-    tube = tubes.compute(cfg.bound.name, L=L, sigma=noise.sigma, n=system.n, T=cfg.T,
+    system, noise = model.system, model.noise
+    tube = tubes.compute(cfg.bound.name, L=model.L, sigma=noise.sigma, n=system.n, T=cfg.T,
                          delta=cfg.delta, **cfg.bound.options())
     scenario = cfg.scenario
     check_terminal_set(system, scenario, tube.radii, seed=cfg.seed)
-    controller = SetErosionMPC(system, scenario, tube.radii, cfg.mpc)
-    rng = np.random.default_rng(cfg.seed)
-    loop = closed_loop(system, controller, noise if cfg.noisy else None, scenario.start, cfg.T,
-                       rng)
+    outcomes = run_trajectories(cfg, tube.radii, cfg.n_trajectories, cfg.workers,
+                                keep=cfg.record_trajectories, progress=progress)
+    deterministic = float("nan")
+    if cfg.n_trajectories > 1 and cfg.noisy:  # the noise-free closed loop, for the costs
+        controller = make_controller(cfg, model, tube.radii)
+        free = closed_loop(system, controller, None, scenario.start, cfg.T,
+                           np.random.default_rng(0))
+        deterministic = summarise(0, cfg, model, tube.radii, free, keep=False).cost
+    loop = outcomes[0].loop
     stabiliser = _stabiliser_nominal(system, scenario.start, cfg.T)
     steps = _steps_table(cfg, scenario, tube.radii, loop)
-    runs = _runs_row(cfg, flat_config, scenario, tube, loop, steps, stabiliser, L, source,
-                     noise.sigma, noise.describe(), model.noise_source)
-    return MPCRun(loop=loop, tube=tube, runs=runs, steps=steps, stabiliser_nominal=stabiliser)
+    runs = _runs_row(cfg, flat_config, model, tube, outcomes, stabiliser, deterministic)
+    return MPCRun(loop=loop, tube=tube, runs=runs, steps=steps,
+                  trajectories=_trajectories_table(outcomes),
+                  samples=[o.loop.X for o in outcomes if o.loop is not None],
+                  stabiliser_nominal=stabiliser)
+
+
+def thm2_bound(L: float, sigma: float, n: int, T: int, lipschitz_cost: float) -> float:
+    """Thm 2: ``J(X,u) - J̃(x,u) <= Σ_{t=0}^{T} sqrt(n L_c² σ² (L^{2t} - 1)/(L² - 1))``."""
+    return float(np.sum(np.sqrt(n * lipschitz_cost**2 * sigma**2
+                                * tubes.geometric_sum(L * L, np.arange(T + 1)))))
+
+
+def _trajectories_table(outcomes: list[TrajectoryOutcome]) -> pd.DataFrame:
+    return pd.DataFrame({
+        "trajectory": [o.index for o in outcomes],
+        "safe": [o.safe for o in outcomes],
+        "covered": [o.covered for o in outcomes],
+        "covered_position": [o.covered_position for o in outcomes],
+        "feasible": [o.feasible for o in outcomes],
+        "min_clearance": [o.min_clearance for o in outcomes],
+        "nominal_min_clearance_inflated": [o.nominal_min_clearance for o in outcomes],
+        "fallback_count": [o.fallback_count for o in outcomes],
+        "no_plan_count": [o.no_plan_count for o in outcomes],
+        "cost": [o.cost for o in outcomes],
+        "nominal_cost": [o.nominal_cost for o in outcomes],
+        "solve_time_median": [float(np.median(o.solve_times)) for o in outcomes],
+        "stage_cost": [o.stage_cost for o in outcomes],
+    })
 
 
 def _steps_table(cfg: RunConfig, scenario: Scenario, radii: np.ndarray,
@@ -167,35 +208,58 @@ def _steps_table(cfg: RunConfig, scenario: Scenario, radii: np.ndarray,
     })
 
 
-def _runs_row(cfg: RunConfig, flat_config: dict, scenario: Scenario, tube: tubes.Tube,
-              loop: ClosedLoop, steps: pd.DataFrame, stabiliser: np.ndarray, L: float,
-              source: str, sigma: float, noise: str, noise_source: str) -> pd.DataFrame:
-    statuses = steps["status"].iloc[:-1]
-    timings = steps["solve_time"].iloc[:-1].to_numpy()
-    walls = steps["wall_time"].iloc[:-1].to_numpy()
+def _runs_row(cfg: RunConfig, flat_config: dict, model, tube: tubes.Tube,
+              outcomes: list[TrajectoryOutcome], stabiliser: np.ndarray,
+              deterministic_cost: float) -> pd.DataFrame:
+    scenario, system = cfg.scenario, model.system
+    N = len(outcomes)
+    solve = np.concatenate([o.solve_times for o in outcomes])
+    walls = np.concatenate([o.step_times for o in outcomes])
+    safe = sum(o.safe for o in outcomes)
+    covered = sum(o.covered for o in outcomes)
+    safety_low, safety_high = clopper_pearson(safe, N)
+    coverage_low, coverage_high = clopper_pearson(covered, N)
+    costs = np.array([o.cost for o in outcomes])
+    nominal_costs = np.array([o.nominal_cost for o in outcomes])
+    # the L1 cost a‖x‖₁ + b‖u‖₁ is a√n-Lipschitz in x (Euclidean); a quadratic one is not
+    lipschitz_cost = cfg.mpc.cost.a * np.sqrt(system.n) if cfg.mpc.cost.kind == "l1" else np.nan
+    last = outcomes[0].loop
     row = {
         "system": cfg.system.name, "scenario": scenario.name, "bound": cfg.bound.name,
-        "delta": cfg.delta, "T": cfg.T, "seed": cfg.seed, "L": L, "lipschitz_source": source,
-        "sigma": sigma, "noise": noise if cfg.noisy else "none", "noise_source": noise_source,
+        "controller": cfg.controller, "delta": cfg.delta, "T": cfg.T, "seed": cfg.seed,
+        "L": model.L, "lipschitz_source": model.lipschitz_source, "sigma": model.noise.sigma,
+        "noise": model.noise.describe() if cfg.noisy else "none",
+        "noise_source": model.noise_source,
         "d_min": scenario.d_min if scenario.d_min is not None else np.nan,
         "horizon": cfg.mpc.horizon, "solver": cfg.mpc.solver,
         "trajectory_level": tube.trajectory_level, "max_radius": tube.max_radius,
-        "feasible_every_step": bool((statuses == StepStatus.SOLVED).all()),
-        "fallback_count": int((statuses == StepStatus.FALLBACK).sum()),
-        "no_plan_count": int((statuses == StepStatus.NO_PLAN).sum()),
-        "min_clearance_actual": float(steps["clearance_actual"].min()),
-        "min_clearance_nominal_inflated": float(steps["clearance_nominal_inflated"].min()),
+        "n_trajectories": N,
+        "safety_rate": safe / N, "safety_ci_low": safety_low, "safety_ci_high": safety_high,
+        "target_safety": 1.0 - cfg.delta,
+        # with zero failures in N, the one-sided 95% bound 0.05^(1/N) is all N can confirm
+        "confirmable_delta": 1.0 - 0.05 ** (1.0 / N),
+        "coverage_rate": covered / N, "coverage_ci_low": coverage_low,
+        "coverage_ci_high": coverage_high,
+        "coverage_position_rate": sum(o.covered_position for o in outcomes) / N,
+        "feasible_every_step": all(o.feasible for o in outcomes),
+        "feasible_rate": sum(o.feasible for o in outcomes) / N,
+        "fallback_count": int(sum(o.fallback_count for o in outcomes)),
+        "no_plan_count": int(sum(o.no_plan_count for o in outcomes)),
+        "min_clearance_actual": float(min(o.min_clearance for o in outcomes)),
+        "min_clearance_nominal_inflated": float(min(o.nominal_min_clearance
+                                                    for o in outcomes)),
         "stabiliser_min_clearance_inflated": float(
             np.min(scenario.min_clearance(stabiliser[:, :2], tube.radii))),
         "terminal_reached": bool(scenario.terminal.contains(
-            loop.x[-1], loop.steps[-1].witness, tube.max_radius, 1e-6)),
-        "total_cost": float(steps["stage_cost"].sum()),
-        "nominal_total_cost": float(steps["nominal_stage_cost"].sum()),
-        "solve_time_median": float(np.median(timings)),
-        "solve_time_p90": float(np.quantile(timings, 0.9)),
+            last.x[-1], last.steps[-1].witness, tube.max_radius, 1e-6)),
+        "total_cost": float(costs.mean()), "nominal_total_cost": float(nominal_costs.mean()),
+        "deterministic_cost": deterministic_cost,
+        "cost_gap": float(np.mean(costs - nominal_costs)),
+        "thm2_bound": thm2_bound(model.L, model.noise.sigma, system.n, cfg.T, lipschitz_cost),
+        "solve_time_median": float(np.median(solve)),
+        "solve_time_p90": float(np.quantile(solve, 0.9)),
         "step_time_median": float(np.median(walls)),
         "step_time_p90": float(np.quantile(walls, 0.9)),
-        "scp_iterations_mean": float(steps["scp_iterations"].iloc[:-1].mean()),
         "git_commit": git_commit(),
         "package_versions": json.dumps(package_versions(), sort_keys=True),
         "obstacles": json.dumps(scenario.obstacle_configs()),

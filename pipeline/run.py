@@ -89,13 +89,20 @@ def _flatten(tree: dict, prefix: str = "") -> dict:
 def run_mpc(cfg: config.RunConfig, raw: dict, out_dir: Path) -> None:
     """One closed-loop MPC run: runs.parquet, steps.parquet, recording.rrd and a summary."""
     from pipeline.mpc_run import run_closed_loop
-    from pipeline.sinks.parquet import STEPS_SCHEMA, runs_schema, write_table
+    from pipeline.sinks.parquet import (
+        STEPS_SCHEMA,
+        TRAJECTORIES_SCHEMA,
+        runs_schema,
+        write_table,
+    )
     from pipeline.sinks.rerun import log_closed_loop
 
-    result = run_closed_loop(cfg, _flatten(raw))
+    result = run_closed_loop(cfg, _flatten(raw), progress=True)
     written = [
         write_table(result.runs, out_dir / "runs.parquet", runs_schema(result.runs)),
         write_table(result.steps, out_dir / "steps.parquet", STEPS_SCHEMA),
+        write_table(result.trajectories, out_dir / "trajectories.parquet",
+                    TRAJECTORIES_SCHEMA),
     ]
     steps = result.steps
     written.append(log_closed_loop(
@@ -104,12 +111,22 @@ def run_mpc(cfg: config.RunConfig, raw: dict, out_dir: Path) -> None:
         stage_cost=steps["stage_cost"].to_numpy(),
         clearance_actual=steps["clearance_actual"].to_numpy(),
         clearance_nominal=steps["clearance_nominal_inflated"].to_numpy(),
-        stabiliser_nominal=result.stabiliser_nominal,
+        stabiliser_nominal=result.stabiliser_nominal, samples=result.samples[1:],
         name=f"{cfg.scenario.name} {cfg.bound.name} δ={cfg.delta:g} seed={cfg.seed}"))
     row = result.runs.iloc[0]
-    print(f"{row['scenario']} ({row['system']}), bound {row['bound']} at δ = {row['delta']:g}: "
-          f"max r_t = {row['max_radius']:.4g}, L = {row['L']:.4g} [{row['lipschitz_source']}], "
-          f"noise {row['noise']}")
+    print(f"{row['scenario']} ({row['system']}, {row['controller']}), bound {row['bound']} at "
+          f"δ = {row['delta']:g}: max r_t = {row['max_radius']:.4g}, L = {row['L']:.4g} "
+          f"[{row['lipschitz_source']}], noise {row['noise']}")
+    if row["n_trajectories"] > 1:
+        print(f"  {row['n_trajectories']} trajectories: safe {row['safety_rate']:.4f} "
+              f"(95% CI {row['safety_ci_low']:.4f}-{row['safety_ci_high']:.4f}; target 1 - δ = "
+              f"{row['target_safety']:.4g}; this N confirms δ >= {row['confirmable_delta']:.2g} "
+              f"at best), tube held {row['coverage_rate']:.4f} (95% CI "
+              f"{row['coverage_ci_low']:.4f}-{row['coverage_ci_high']:.4f}; in position "
+              f"{row['coverage_position_rate']:.4f})")
+        print(f"  mean cost {row['total_cost']:.4g}, noise-free closed loop "
+              f"{row['deterministic_cost']:.4g}, gap J(X,u) - J̃(x,u) = {row['cost_gap']:.4g} "
+              f"(Thm 2 bound {row['thm2_bound']:.4g})")
     print(f"  feasible at every step: {row['feasible_every_step']}  "
           f"(fallbacks {row['fallback_count']}, steps without a plan {row['no_plan_count']})")
     print(f"  min clearance: actual X to obstacles {row['min_clearance_actual']:.4f}, "

@@ -30,3 +30,10 @@ mpc:
   solver_options: {}
 sim:
   noise: true
+  # mpc: the set-erosion MPC; stabiliser: u = 0 (the comparison of Fig. 1(c))
+  controller: mpc
+  # closed-loop trajectories (Monte Carlo when > 1), each seeded from `seed`
+  n_trajectories: 1
+  workers: 1
+  # trajectories drawn in recording.rrd
+  record_trajectories: 20

@@ -28,7 +28,7 @@ from pipeline.mpc.problem import ConvexRestriction, CostSpec
 from pipeline.scenarios import Scenario
 from pipeline.systems import System
 
-__all__ = ["MPCSettings", "SetErosionMPC", "StepResult", "StepStatus"]
+__all__ = ["MPCSettings", "SetErosionMPC", "StabiliserOnly", "StepResult", "StepStatus"]
 
 
 class StepStatus:
@@ -316,3 +316,28 @@ class SetErosionMPC:
             wall_time=time.perf_counter() - start, horizon=m, plan_u=plan_u,
             plan_x=plans[:, 0], plan_z=plans[:, 1], plan_clearance=clearance,
             objective=objective, witness=plan_witness)
+
+
+class StabiliserOnly:
+    """The comparison controller: u = 0, the system's own stabiliser alone (no erosion).
+
+    It has the controller interface, so the same closed loop, tables and Monte Carlo apply;
+    its steps are reported with status ``stabiliser``.
+    """
+
+    STATUS = "stabiliser"
+
+    def __init__(self, system: System) -> None:
+        self.system = system
+
+    def reset(self) -> None:
+        """Nothing to forget."""
+
+    def step(self, X_t: np.ndarray, x_t: np.ndarray, t: int) -> StepResult:
+        """Return u = 0."""
+        zero = np.zeros(self.system.p)
+        return StepResult(u=zero, status=self.STATUS, solver_status="none", iterations=0,
+                          solve_time=0.0, wall_time=0.0, horizon=0,
+                          plan_u=np.zeros((0, self.system.p)), plan_x=np.asarray(x_t)[None],
+                          plan_z=np.asarray(X_t)[None], plan_clearance=float("nan"),
+                          objective=float("nan"))

@@ -10,8 +10,17 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-__all__ = ["RUNS_SCHEMA", "STEPS_SCHEMA", "SUMMARY_SCHEMA", "TUBE_SCHEMA", "WIDTH_SCHEMA",
-           "read_table", "runs_schema", "write_table"]
+__all__ = [
+    "RUNS_SCHEMA",
+    "STEPS_SCHEMA",
+    "SUMMARY_SCHEMA",
+    "TRAJECTORIES_SCHEMA",
+    "TUBE_SCHEMA",
+    "WIDTH_SCHEMA",
+    "read_table",
+    "runs_schema",
+    "write_table",
+]
 
 #: One row per (bound, t): the radius curves of a tube comparison.
 TUBE_SCHEMA = pa.schema(
@@ -85,6 +94,7 @@ RUNS_SCHEMA = pa.schema(
         ("system", pa.string()),
         ("scenario", pa.string()),
         ("bound", pa.string()),
+        ("controller", pa.string()),
         ("delta", pa.float64()),
         ("T", pa.int32()),
         ("seed", pa.int64()),
@@ -98,7 +108,18 @@ RUNS_SCHEMA = pa.schema(
         ("solver", pa.string()),
         ("trajectory_level", pa.bool_()),
         ("max_radius", pa.float64()),
+        ("n_trajectories", pa.int32()),
+        ("safety_rate", pa.float64()),
+        ("safety_ci_low", pa.float64()),
+        ("safety_ci_high", pa.float64()),
+        ("target_safety", pa.float64()),
+        ("confirmable_delta", pa.float64()),
+        ("coverage_rate", pa.float64()),
+        ("coverage_ci_low", pa.float64()),
+        ("coverage_ci_high", pa.float64()),
+        ("coverage_position_rate", pa.float64()),
         ("feasible_every_step", pa.bool_()),
+        ("feasible_rate", pa.float64()),
         ("fallback_count", pa.int32()),
         ("no_plan_count", pa.int32()),
         ("min_clearance_actual", pa.float64()),
@@ -107,14 +128,35 @@ RUNS_SCHEMA = pa.schema(
         ("terminal_reached", pa.bool_()),
         ("total_cost", pa.float64()),
         ("nominal_total_cost", pa.float64()),
+        ("deterministic_cost", pa.float64()),
+        ("cost_gap", pa.float64()),
+        ("thm2_bound", pa.float64()),
         ("solve_time_median", pa.float64()),
         ("solve_time_p90", pa.float64()),
         ("step_time_median", pa.float64()),
         ("step_time_p90", pa.float64()),
-        ("scp_iterations_mean", pa.float64()),
         ("git_commit", pa.string()),
         ("package_versions", pa.string()),
         ("obstacles", pa.string()),
+    ]
+)
+
+#: One row per closed-loop trajectory of a run (its Monte Carlo outcome).
+TRAJECTORIES_SCHEMA = pa.schema(
+    [
+        ("trajectory", pa.int32()),
+        ("safe", pa.bool_()),
+        ("covered", pa.bool_()),
+        ("covered_position", pa.bool_()),
+        ("feasible", pa.bool_()),
+        ("min_clearance", pa.float64()),
+        ("nominal_min_clearance_inflated", pa.float64()),
+        ("fallback_count", pa.int32()),
+        ("no_plan_count", pa.int32()),
+        ("cost", pa.float64()),
+        ("nominal_cost", pa.float64()),
+        ("solve_time_median", pa.float64()),
+        ("stage_cost", pa.list_(pa.float64())),
     ]
 )
 

@@ -34,6 +34,7 @@ PLAN_NOMINAL = [60, 170, 90]
 PLAN_MEASURED = [150, 60, 190]
 TERMINAL = [30, 150, 30]
 STABILISER = [140, 80, 200]
+SAMPLE = [230, 150, 90]
 
 # Negative radii are UI points in Rerun: lines keep their width whatever the scene's scale
 # (the unicycle spans metres, the quadrotor's tube centimetres).
@@ -80,6 +81,7 @@ def log_closed_loop(path: str | Path, *, scenario: Scenario, radii: np.ndarray,
                     X: np.ndarray, x: np.ndarray, steps: list, stage_cost: np.ndarray,
                     clearance_actual: np.ndarray, clearance_nominal: np.ndarray,
                     stabiliser_nominal: np.ndarray | None = None,
+                    samples: list | None = None,
                     position: tuple[int, int] = (0, 1), recording_id: str | None = None,
                     name: str = "erosion-mpc run") -> Path:
     """Write the recording of one closed-loop run to ``path``.
@@ -98,6 +100,8 @@ def log_closed_loop(path: str | Path, *, scenario: Scenario, radii: np.ndarray,
         Scalar series per step (NaN entries are skipped).
     stabiliser_nominal : (T + 1, n) array, optional
         The nominal under the stabiliser alone, drawn for comparison (Fig. 1(c)).
+    samples : list of (T + 1, n) arrays, optional
+        Further actual trajectories of a Monte Carlo, drawn whole (static, thin).
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -120,6 +124,9 @@ def log_closed_loop(path: str | Path, *, scenario: Scenario, radii: np.ndarray,
         rec.log("world/stabiliser_nominal",
                 rr.LineStrips2D([stabiliser_nominal[:, [i, j]]], colors=STABILISER, radii=UI_LINE,
                                 labels=["stabiliser alone (u = 0)"]), static=True)
+    for k, sample in enumerate(samples or [], start=1):
+        rec.log(f"world/samples/{k}", rr.LineStrips2D([sample[:, [i, j]]], colors=SAMPLE,
+                                                       radii=UI_THIN), static=True)
     for name_, (label, colour) in _SERIES.items():
         rec.log(f"metrics/{name_}", rr.SeriesLines(names=label, colors=colour), static=True)
     T = X.shape[0] - 1

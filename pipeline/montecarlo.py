@@ -1,0 +1,174 @@
+"""Monte Carlo over closed-loop trajectories, in parallel worker processes.
+
+Trajectory i draws its noise from child i of ``SeedSequence(seed)``, so the results do not
+depend on how many workers run them or in which order. Each worker builds its own controller
+(and with it its CVXPY problems) once, and runs the solver single-threaded.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, replace
+
+import numpy as np
+from tqdm import tqdm
+
+from pipeline.config import RunConfig, build_model
+from pipeline.mpc import SetErosionMPC, StabiliserOnly, StepStatus
+from pipeline.simulate import ClosedLoop, closed_loop
+
+__all__ = ["TrajectoryOutcome", "make_controller", "run_trajectories"]
+
+
+@dataclass(frozen=True)
+class TrajectoryOutcome:
+    """What one trajectory did (scalars), plus its states when they are kept.
+
+    Attributes
+    ----------
+    index : int
+    safe : bool
+        Every X_t, t <= T, strictly outside every true obstacle.
+    covered : bool
+        ``‖X_t - x_t‖ <= r_t`` for every t (the tube held, in the full state).
+    covered_position : bool
+        The same for the position part only (what the obstacle erosion relies on).
+    feasible : bool
+        Every MPC step applied a freshly solved, verified plan.
+    min_clearance : float
+        Smallest clearance of X to the true obstacles.
+    nominal_min_clearance : float
+        Smallest clearance of x to the obstacles inflated by r_t.
+    fallback_count, no_plan_count : int
+    cost, nominal_cost : float
+        ``Σ L(X_t, u_t) + Φ(X_T)`` and the same along the nominal x.
+    solve_times, step_times : (T,) arrays
+        Solver seconds and whole-step seconds of each MPC step.
+    stage_cost : (T + 1,) array
+        Instantaneous cost ``L(X_t, u_t)`` (``Φ(X_T)`` last).
+    loop : ClosedLoop or None
+        The full trajectory, kept for the first ``keep`` indices only.
+    """
+
+    index: int
+    safe: bool
+    covered: bool
+    covered_position: bool
+    feasible: bool
+    min_clearance: float
+    nominal_min_clearance: float
+    fallback_count: int
+    no_plan_count: int
+    cost: float
+    nominal_cost: float
+    solve_times: np.ndarray
+    step_times: np.ndarray
+    stage_cost: np.ndarray
+    loop: ClosedLoop | None
+
+
+def make_controller(cfg: RunConfig, model, radii: np.ndarray):
+    """The configured controller: the set-erosion MPC or the stabiliser alone."""
+    if cfg.controller == "stabiliser":
+        return StabiliserOnly(model.system)
+    return SetErosionMPC(model.system, cfg.scenario, radii, cfg.mpc)
+
+
+def trajectory_seeds(seed: int, count: int) -> list[np.random.SeedSequence]:
+    """Independent, reproducible seed sequences, one per trajectory."""
+    return np.random.SeedSequence(seed).spawn(count)
+
+
+def summarise(index: int, cfg: RunConfig, model, radii: np.ndarray, loop: ClosedLoop,
+              keep: bool) -> TrajectoryOutcome:
+    """Reduce one closed loop to its outcome."""
+    scenario, cost = cfg.scenario, cfg.mpc.cost
+    T = loop.u.shape[0]
+    clearance = scenario.min_clearance(loop.X[:, :2])
+    difference = model.system.difference(loop.X, loop.x)
+    error = np.linalg.norm(difference, axis=-1)
+    position_error = np.linalg.norm(difference[:, :2], axis=-1)
+    stage = np.append(cost.stage(loop.X[:T], loop.u, scenario.goal),
+                      cost.terminal(loop.X[T], scenario.goal))
+    nominal = np.append(cost.stage(loop.x[:T], loop.u, scenario.goal),
+                        cost.terminal(loop.x[T], scenario.goal))
+    statuses = [s.status for s in loop.steps]
+    return TrajectoryOutcome(
+        index=index, safe=bool(np.all(clearance > 0)),
+        covered=bool(np.all(error <= radii + 1e-12)),
+        covered_position=bool(np.all(position_error <= radii + 1e-12)),
+        feasible=all(s == StepStatus.SOLVED for s in statuses),
+        min_clearance=float(clearance.min()),
+        nominal_min_clearance=float(np.min(scenario.min_clearance(loop.x[:, :2], radii))),
+        fallback_count=statuses.count(StepStatus.FALLBACK),
+        no_plan_count=statuses.count(StepStatus.NO_PLAN),
+        cost=float(stage.sum()), nominal_cost=float(nominal.sum()),
+        solve_times=np.array([s.solve_time for s in loop.steps]),
+        step_times=np.array([s.wall_time for s in loop.steps]),
+        stage_cost=stage, loop=loop if keep else None)
+
+
+# --- worker processes --------------------------------------------------------------------------
+
+_WORKER: dict = {}
+
+
+def _init_worker(cfg: RunConfig, radii: np.ndarray, keep: int) -> None:
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    model = build_model(cfg)
+    _WORKER.update(cfg=cfg, model=model, radii=radii, keep=keep,
+                   controller=make_controller(cfg, model, radii))
+
+
+def _run_index(job: tuple[int, np.random.SeedSequence]) -> TrajectoryOutcome:
+    index, seed = job
+    w = _WORKER
+    noise = w["model"].noise if w["cfg"].noisy else None
+    loop = closed_loop(w["model"].system, w["controller"], noise, w["cfg"].scenario.start,
+                       w["cfg"].T, np.random.default_rng(seed))
+    return summarise(index, w["cfg"], w["model"], w["radii"], loop, keep=index < w["keep"])
+
+
+def run_trajectories(cfg: RunConfig, radii: np.ndarray, count: int, workers: int = 1,
+                     keep: int = 1, progress: bool = True) -> list[TrajectoryOutcome]:
+    """Run ``count`` closed-loop trajectories and return their outcomes in index order.
+
+    Parameters
+    ----------
+    cfg : RunConfig
+    radii : (T + 1,) array
+        The tube the controller erodes with.
+    count : int
+        Number of trajectories.
+    workers : int
+        Worker processes (1: run in this process).
+    keep : int
+        Keep the full trajectories of the first ``keep`` indices.
+    progress : bool
+        Show a progress bar on stderr.
+    """
+    if workers > 1:  # one solver thread per process: the processes are the parallelism
+        cfg = replace(cfg, mpc=replace(cfg.mpc, solver_options={
+            **cfg.mpc.solver_options, **_single_thread(cfg.mpc.solver)}))
+    jobs = list(enumerate(trajectory_seeds(cfg.seed, count)))
+    bar = tqdm(total=count, desc="trajectories", disable=not progress or count == 1,
+               unit="traj")
+    outcomes: list[TrajectoryOutcome] = []
+    if workers <= 1:
+        _init_worker(cfg, radii, keep)
+        for job in jobs:
+            outcomes.append(_run_index(job))
+            bar.update()
+    else:
+        with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker,
+                                 initargs=(cfg, radii, keep)) as pool:
+            for outcome in pool.map(_run_index, jobs, chunksize=max(1, count // (8 * workers))):
+                outcomes.append(outcome)
+                bar.update()
+    bar.close()
+    return outcomes
+
+
+def _single_thread(solver: str) -> dict:
+    return {"max_threads": 1} if solver.upper() == "CLARABEL" else {}

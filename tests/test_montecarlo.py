@@ -1,0 +1,57 @@
+"""Monte Carlo over closed-loop trajectories: reproducible, worker-independent, able to fail."""
+
+from __future__ import annotations
+
+import pyarrow.parquet as pq
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from pipeline import config
+from pipeline.mpc_run import run_closed_loop
+from pipeline.run import CONF_DIR
+from pipeline.sinks.parquet import TRAJECTORIES_SCHEMA, write_table
+
+DETERMINISTIC = ["trajectory", "safe", "covered", "covered_position", "feasible",
+                 "min_clearance", "nominal_min_clearance_inflated", "fallback_count",
+                 "no_plan_count", "cost", "nominal_cost"]
+
+
+def parsed(*overrides: str) -> config.RunConfig:
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=["scenario=unicycle_gap", *overrides])
+    return config.parse(OmegaConf.to_container(cfg, resolve=True))
+
+
+def test_small_monte_carlo_is_identical_with_one_and_two_workers(tmp_path):
+    common = ("sim.n_trajectories=4", "T=8", "mpc.horizon=8")
+    one = run_closed_loop(parsed(*common, "sim.workers=1"), {})
+    two = run_closed_loop(parsed(*common, "sim.workers=2"), {})
+    assert one.trajectories[DETERMINISTIC].equals(two.trajectories[DETERMINISTIC])
+    assert len(one.trajectories) == 4 and one.trajectories["trajectory"].tolist() == [0, 1, 2, 3]
+    # different trajectories really got different noise
+    assert one.trajectories["cost"].nunique() == 4
+    path = write_table(one.trajectories, tmp_path / "trajectories.parquet", TRAJECTORIES_SCHEMA)
+    assert pq.read_schema(path).remove_metadata() == TRAJECTORIES_SCHEMA
+    row = one.runs.iloc[0]
+    assert row["n_trajectories"] == 4 and 0 <= row["safety_ci_low"] <= row["safety_rate"]
+
+
+def test_stabiliser_alone_is_measurably_unsafe():
+    """The same metric that reports the MPC safe reports the stabiliser alone unsafe."""
+    result = run_closed_loop(parsed("sim.controller=stabiliser", "sim.n_trajectories=300"), {})
+    row = result.runs.iloc[0]
+    assert row["safety_rate"] < 0.9
+    assert row["safety_ci_high"] < row["target_safety"]
+    assert row["no_plan_count"] == 0 and row["fallback_count"] == 0
+    # the tube itself held for the stabiliser (u = 0 is the regime it was checked in)
+    assert row["coverage_position_rate"] > 0.99
+
+
+def test_monte_carlo_of_the_mpc_is_safe_and_reports_its_confidence():
+    result = run_closed_loop(parsed("sim.n_trajectories=6", "sim.workers=2"), {})
+    row = result.runs.iloc[0]
+    assert row["safety_rate"] == 1.0 and row["feasible_every_step"]
+    assert row["confirmable_delta"] > 0.3  # six samples confirm almost nothing
+    assert row["coverage_position_rate"] == 1.0
+    assert row["deterministic_cost"] > 0 and abs(row["cost_gap"]) <= row["thm2_bound"]
+    assert len(result.samples) == 6
