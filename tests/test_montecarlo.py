@@ -53,5 +53,6 @@ def test_monte_carlo_of_the_mpc_is_safe_and_reports_its_confidence():
     assert row["safety_rate"] == 1.0 and row["feasible_every_step"]
     assert row["confirmable_delta"] > 0.3  # six samples confirm almost nothing
     assert row["coverage_position_rate"] == 1.0
-    assert row["deterministic_cost"] > 0 and abs(row["cost_gap"]) <= row["thm2_bound"]
+    # Thm 2 bounds the gap from above only (the MPC optimises the cost of X, not of x)
+    assert row["deterministic_cost"] > 0 and row["cost_gap"] <= row["thm2_bound"]
     assert len(result.samples) == 6
