@@ -7,7 +7,6 @@ depend on how many workers run them or in which order. Each worker builds its ow
 
 from __future__ import annotations
 
-import os
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
 
@@ -36,6 +35,8 @@ class TrajectoryOutcome:
         The same for the position part only (what the obstacle erosion relies on).
     feasible : bool
         Every MPC step applied a freshly solved, verified plan.
+    terminal_reached : bool
+        The nominal x_T lies in the terminal set (of the last plan's witness).
     min_clearance : float
         Smallest clearance of X to the true obstacles.
     nominal_min_clearance : float
@@ -56,6 +57,7 @@ class TrajectoryOutcome:
     covered: bool
     covered_position: bool
     feasible: bool
+    terminal_reached: bool
     min_clearance: float
     nominal_min_clearance: float
     fallback_count: int
@@ -99,6 +101,8 @@ def summarise(index: int, cfg: RunConfig, model, radii: np.ndarray, loop: Closed
         covered=bool(np.all(error <= radii + 1e-12)),
         covered_position=bool(np.all(position_error <= radii + 1e-12)),
         feasible=all(s == StepStatus.SOLVED for s in statuses),
+        terminal_reached=scenario.terminal.contains(loop.x[-1], loop.steps[-1].witness,
+                                                    float(np.max(radii)), 1e-6),
         min_clearance=float(clearance.min()),
         nominal_min_clearance=float(np.min(scenario.min_clearance(loop.x[:, :2], radii))),
         fallback_count=statuses.count(StepStatus.FALLBACK),
@@ -115,7 +119,6 @@ _WORKER: dict = {}
 
 
 def _init_worker(cfg: RunConfig, radii: np.ndarray, keep: int) -> None:
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
     model = build_model(cfg)
     _WORKER.update(cfg=cfg, model=model, radii=radii, keep=keep,
                    controller=make_controller(cfg, model, radii))

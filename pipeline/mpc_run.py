@@ -166,6 +166,7 @@ def _trajectories_table(outcomes: list[TrajectoryOutcome]) -> pd.DataFrame:
         "covered": [o.covered for o in outcomes],
         "covered_position": [o.covered_position for o in outcomes],
         "feasible": [o.feasible for o in outcomes],
+        "terminal_reached": [o.terminal_reached for o in outcomes],
         "min_clearance": [o.min_clearance for o in outcomes],
         "nominal_min_clearance_inflated": [o.nominal_min_clearance for o in outcomes],
         "fallback_count": [o.fallback_count for o in outcomes],
@@ -223,7 +224,6 @@ def _runs_row(cfg: RunConfig, flat_config: dict, model, tube: tubes.Tube,
     nominal_costs = np.array([o.nominal_cost for o in outcomes])
     # the L1 cost a‖x‖₁ + b‖u‖₁ is a√n-Lipschitz in x (Euclidean); a quadratic one is not
     lipschitz_cost = cfg.mpc.cost.a * np.sqrt(system.n) if cfg.mpc.cost.kind == "l1" else np.nan
-    last = outcomes[0].loop
     row = {
         "system": cfg.system.name, "scenario": scenario.name, "bound": cfg.bound.name,
         "controller": cfg.controller, "delta": cfg.delta, "T": cfg.T, "seed": cfg.seed,
@@ -250,8 +250,7 @@ def _runs_row(cfg: RunConfig, flat_config: dict, model, tube: tubes.Tube,
                                                     for o in outcomes)),
         "stabiliser_min_clearance_inflated": float(
             np.min(scenario.min_clearance(stabiliser[:, :2], tube.radii))),
-        "terminal_reached": bool(scenario.terminal.contains(
-            last.x[-1], last.steps[-1].witness, tube.max_radius, 1e-6)),
+        "terminal_reached": all(o.terminal_reached for o in outcomes),
         "total_cost": float(costs.mean()), "nominal_total_cost": float(nominal_costs.mean()),
         "deterministic_cost": deterministic_cost,
         "cost_gap": float(np.mean(costs - nominal_costs)),

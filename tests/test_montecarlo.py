@@ -11,9 +11,11 @@ from pipeline.mpc_run import run_closed_loop
 from pipeline.run import CONF_DIR
 from pipeline.sinks.parquet import TRAJECTORIES_SCHEMA, write_table
 
-DETERMINISTIC = ["trajectory", "safe", "covered", "covered_position", "feasible",
-                 "min_clearance", "nominal_min_clearance_inflated", "fallback_count",
-                 "no_plan_count", "cost", "nominal_cost"]
+DETERMINISTIC = [
+    "trajectory", "safe", "covered", "covered_position", "feasible", "terminal_reached",
+    "min_clearance", "nominal_min_clearance_inflated", "fallback_count", "no_plan_count",
+    "cost", "nominal_cost",
+]
 
 
 def parsed(*overrides: str) -> config.RunConfig:

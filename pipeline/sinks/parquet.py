@@ -149,6 +149,7 @@ TRAJECTORIES_SCHEMA = pa.schema(
         ("covered", pa.bool_()),
         ("covered_position", pa.bool_()),
         ("feasible", pa.bool_()),
+        ("terminal_reached", pa.bool_()),
         ("min_clearance", pa.float64()),
         ("nominal_min_clearance_inflated", pa.float64()),
         ("fallback_count", pa.int32()),
