@@ -4,9 +4,11 @@ defaults:
   - system: unicycle
   - noise: gaussian
   - bound: liu
-  - experiment: tubes
-  # a scenario (e.g. scenario=unicycle_gap) switches the task to the closed-loop MPC
+  # a scenario (e.g. scenario=unicycle_gap) makes the task the closed-loop MPC; without one
+  # the task is the tube comparison
   - optional scenario: null
+  # presets that override all of the above (e.g. experiment=feasibility for a sweep)
+  - optional experiment: null
   - _self_
 
 # Seed of every random number in a run.
@@ -17,6 +19,19 @@ delta: 1.0e-3
 T: ${system.T}
 # Lipschitz constant L of f in x: paper | estimated | a number >= 0 (THEORY section 6).
 lipschitz: paper
+
+# Tube comparison (the task when no scenario is chosen): every bound's radius curve at δ, and
+# the path width 2·max_t r_t vs δ.
+tubes:
+  compare: [liu, kohler, kohler_union, empirical]
+  # log-spaced δ grid for the width-vs-δ panel (the axes of the paper's Fig. 1(d))
+  delta_min: 1.0e-8
+  delta_max: 1.0e-1
+  delta_points: 29
+  # stabiliser-only (u = 0) error samples for the empirical tube
+  empirical_samples: 20000
+  # a path width to draw for reference (the paper's d_min = 1.04 for the unicycle); null: none
+  reference_width: null
 
 hydra:
   run:

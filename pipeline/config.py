@@ -142,6 +142,9 @@ class RunConfig:
     workers: int = 1
     #: Trajectories drawn in the recording (the first ones).
     record_trajectories: int = 20
+    #: Record an unsatisfiable set-up (Assumption 3.1 fails for this tube) as an infeasible
+    #: run instead of stopping with an error (for feasibility sweeps).
+    record_setup_errors: bool = False
 
 
 def _get(mapping: Mapping[str, Any], key: str, prefix: str) -> Any:
@@ -258,7 +261,8 @@ def parse(raw: Mapping[str, Any]) -> RunConfig:
     ParameterError
         On the first invalid value, naming the field, the value and what is allowed.
     """
-    task = _get(raw, "task", "")
+    # a scenario means the closed loop, unless an experiment names the task
+    task = raw.get("task") or ("mpc" if raw.get("scenario") else "tubes")
     if task not in TASKS:
         raise ParameterError("task", task, f"one of {', '.join(TASKS)}")
     seed = check_range("seed", _get(raw, "seed", ""), low=0, integer=True)
@@ -295,7 +299,11 @@ def parse(raw: Mapping[str, Any]) -> RunConfig:
             "record_trajectories": check_range("sim.record_trajectories",
                                                sim.get("record_trajectories", 20), low=1,
                                                integer=True),
+            "record_setup_errors": sim.get("record_setup_errors", False),
         }
+        if not isinstance(extra["record_setup_errors"], bool):
+            raise ParameterError("sim.record_setup_errors", extra["record_setup_errors"],
+                                 "true or false")
     else:
         extra = {}
     return RunConfig(task=task, seed=seed, delta=delta, T=T, lipschitz=lipschitz, system=system,

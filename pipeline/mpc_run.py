@@ -134,7 +134,15 @@ def run_closed_loop(cfg: RunConfig, flat_config: dict, progress: bool = False) -
     tube = tubes.compute(cfg.bound.name, L=model.L, sigma=noise.sigma, n=system.n, T=cfg.T,
                          delta=cfg.delta, **cfg.bound.options())
     scenario = cfg.scenario
-    check_terminal_set(system, scenario, tube.radii, seed=cfg.seed)
+    try:
+        check_terminal_set(system, scenario, tube.radii, seed=cfg.seed)
+    except ParameterError as error:
+        if not cfg.record_setup_errors:
+            raise
+        # the eroded safe set leaves no room for X_f: no MPC of this tube can be set up
+        return MPCRun(loop=None, tube=tube, runs=_runs_row(cfg, flat_config, model, tube, [],
+                                                           None, float("nan"), str(error)),
+                      steps=None, trajectories=None, samples=[], stabiliser_nominal=None)
     outcomes = run_trajectories(cfg, tube.radii, cfg.n_trajectories, cfg.workers,
                                 keep=cfg.record_trajectories, progress=progress)
     deterministic = float("nan")
@@ -210,9 +218,29 @@ def _steps_table(cfg: RunConfig, scenario: Scenario, radii: np.ndarray,
 
 
 def _runs_row(cfg: RunConfig, flat_config: dict, model, tube: tubes.Tube,
-              outcomes: list[TrajectoryOutcome], stabiliser: np.ndarray,
-              deterministic_cost: float) -> pd.DataFrame:
+              outcomes: list[TrajectoryOutcome], stabiliser: np.ndarray | None,
+              deterministic_cost: float, setup_error: str = "") -> pd.DataFrame:
     scenario, system = cfg.scenario, model.system
+    identity = {
+        "system": cfg.system.name, "scenario": scenario.name, "bound": cfg.bound.name,
+        "controller": cfg.controller, "delta": cfg.delta, "T": cfg.T, "seed": cfg.seed,
+        "L": model.L, "lipschitz_source": model.lipschitz_source, "sigma": model.noise.sigma,
+        "noise": model.noise.describe() if cfg.noisy else "none",
+        "noise_source": model.noise_source,
+        "d_min": scenario.d_min if scenario.d_min is not None else np.nan,
+        "horizon": cfg.mpc.horizon, "solver": cfg.mpc.solver,
+        "trajectory_level": tube.trajectory_level, "max_radius": tube.max_radius,
+        "setup_error": setup_error,
+        "git_commit": git_commit(),
+        "package_versions": json.dumps(package_versions(), sort_keys=True),
+        "obstacles": json.dumps(scenario.obstacle_configs()),
+    }
+    identity.update({f"cfg.{key}": json.dumps(value)
+                     for key, value in sorted(flat_config.items())})
+    if not outcomes:  # set-up failed: infeasible, nothing measured
+        return pd.DataFrame([{**identity, "n_trajectories": 0, "feasible_every_step": False,
+                              "feasible_rate": 0.0, "fallback_count": 0, "no_plan_count": 0,
+                              "terminal_reached": False}])
     N = len(outcomes)
     solve = np.concatenate([o.solve_times for o in outcomes])
     walls = np.concatenate([o.step_times for o in outcomes])
@@ -225,14 +253,7 @@ def _runs_row(cfg: RunConfig, flat_config: dict, model, tube: tubes.Tube,
     # the L1 cost a‖x‖₁ + b‖u‖₁ is a√n-Lipschitz in x (Euclidean); a quadratic one is not
     lipschitz_cost = cfg.mpc.cost.a * np.sqrt(system.n) if cfg.mpc.cost.kind == "l1" else np.nan
     row = {
-        "system": cfg.system.name, "scenario": scenario.name, "bound": cfg.bound.name,
-        "controller": cfg.controller, "delta": cfg.delta, "T": cfg.T, "seed": cfg.seed,
-        "L": model.L, "lipschitz_source": model.lipschitz_source, "sigma": model.noise.sigma,
-        "noise": model.noise.describe() if cfg.noisy else "none",
-        "noise_source": model.noise_source,
-        "d_min": scenario.d_min if scenario.d_min is not None else np.nan,
-        "horizon": cfg.mpc.horizon, "solver": cfg.mpc.solver,
-        "trajectory_level": tube.trajectory_level, "max_radius": tube.max_radius,
+        **identity,
         "n_trajectories": N,
         "safety_rate": safe / N, "safety_ci_low": safety_low, "safety_ci_high": safety_high,
         "target_safety": 1.0 - cfg.delta,
@@ -259,9 +280,5 @@ def _runs_row(cfg: RunConfig, flat_config: dict, model, tube: tubes.Tube,
         "solve_time_p90": float(np.quantile(solve, 0.9)),
         "step_time_median": float(np.median(walls)),
         "step_time_p90": float(np.quantile(walls, 0.9)),
-        "git_commit": git_commit(),
-        "package_versions": json.dumps(package_versions(), sort_keys=True),
-        "obstacles": json.dumps(scenario.obstacle_configs()),
     }
-    row.update({f"cfg.{key}": json.dumps(value) for key, value in sorted(flat_config.items())})
     return pd.DataFrame([row])

@@ -98,6 +98,12 @@ def run_mpc(cfg: config.RunConfig, raw: dict, out_dir: Path) -> None:
     from pipeline.sinks.rerun import log_closed_loop
 
     result = run_closed_loop(cfg, _flatten(raw), progress=True)
+    if result.loop is None:  # recorded set-up failure (feasibility sweeps)
+        path = write_table(result.runs, out_dir / "runs.parquet", runs_schema(result.runs),
+                           allow_missing=True)
+        print(f"infeasible: {result.runs['setup_error'].iloc[0]}")
+        print(f"wrote {path}")
+        return
     written = [
         write_table(result.runs, out_dir / "runs.parquet", runs_schema(result.runs)),
         write_table(result.steps, out_dir / "steps.parquet", STEPS_SCHEMA),

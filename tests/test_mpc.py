@@ -198,3 +198,15 @@ def test_hover_terminal_set_checks():
     with pytest.raises(ParameterError) as info:
         config.parse(raw_config("scenario.terminal.kind=hover"))
     assert info.value.field == "scenario.terminal.kind"
+
+
+def test_a_tube_with_no_room_for_the_terminal_set_is_an_error_or_an_infeasible_row():
+    overrides = ("bound=kohler", "delta=1e-5")
+    with pytest.raises(ParameterError) as info:
+        run_closed_loop(config.parse(raw_config(*overrides)), {})
+    assert info.value.field == "scenario.terminal.radius" and "Assumption 3.1" in str(info.value)
+    result = run_closed_loop(config.parse(raw_config(*overrides, "sim.record_setup_errors=true")),
+                             {})
+    row = result.runs.iloc[0]
+    assert not row["feasible_every_step"] and row["n_trajectories"] == 0
+    assert "Assumption 3.1" in row["setup_error"] and result.loop is None

@@ -3,7 +3,6 @@
 # origin; the LQR stabiliser alone flies the nominal through the circle.
 defaults:
   - override /system: quadrotor
-task: mpc
 scenario:
   name: quadrotor_obstacle
   start: [-1.5, 1.0, 0.0, 0.0, 0.0, 0.0]
@@ -37,3 +36,6 @@ sim:
   workers: 1
   # trajectories drawn in recording.rrd
   record_trajectories: 20
+  # true: a tube that leaves no room for X_f (Assumption 3.1) is recorded as an infeasible
+  # run instead of stopping with an error (feasibility sweeps)
+  record_setup_errors: false

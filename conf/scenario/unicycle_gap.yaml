@@ -4,7 +4,6 @@
 # nominal within 0.04 of a circle: safe, but inside the eroded margin (Fig. 1(c)).
 defaults:
   - override /system: unicycle
-task: mpc
 scenario:
   name: unicycle_gap
   start: [2.2, 3.6, 1.0471975511965976]
@@ -36,3 +35,6 @@ sim:
   workers: 1
   # trajectories drawn in recording.rrd
   record_trajectories: 20
+  # true: a tube that leaves no room for X_f (Assumption 3.1) is recorded as an infeasible
+  # run instead of stopping with an error (feasibility sweeps)
+  record_setup_errors: false

@@ -135,6 +135,7 @@ RUNS_SCHEMA = pa.schema(
         ("solve_time_p90", pa.float64()),
         ("step_time_median", pa.float64()),
         ("step_time_p90", pa.float64()),
+        ("setup_error", pa.string()),
         ("git_commit", pa.string()),
         ("package_versions", pa.string()),
         ("obstacles", pa.string()),
@@ -191,17 +192,20 @@ def runs_schema(frame: pd.DataFrame) -> pa.Schema:
     return pa.schema(list(RUNS_SCHEMA) + [pa.field(c, pa.string()) for c in extra])
 
 
-def write_table(frame: pd.DataFrame, path: str | os.PathLike, schema: pa.Schema) -> Path:
+def write_table(frame: pd.DataFrame, path: str | os.PathLike, schema: pa.Schema,
+                allow_missing: bool = False) -> Path:
     """Write ``frame`` with exactly ``schema`` (column order and types) to ``path``.
 
     The file is written next to its destination and renamed into place, so a reader never
-    sees a partial table.
+    sees a partial table. ``allow_missing`` fills absent columns with nulls (a run that
+    measured nothing); otherwise a missing column is an error.
     """
     path = Path(path)
     missing = [name for name in schema.names if name not in frame.columns]
-    if missing:
+    if missing and not allow_missing:
         raise KeyError(f"table for {path.name} lacks columns {missing}")
-    table = pa.Table.from_pandas(frame[schema.names], schema=schema, preserve_index=False)
+    table = pa.Table.from_pandas(frame.reindex(columns=schema.names) if allow_missing
+                                 else frame[schema.names], schema=schema, preserve_index=False)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
