@@ -8,9 +8,10 @@ import matplotlib
 
 matplotlib.use("Agg")  # headless: figures are files
 import matplotlib.pyplot as plt
+import numpy as np
 import pandas as pd
 
-__all__ = ["BOUND_STYLE", "plot_tube_comparison"]
+__all__ = ["BOUND_STYLE", "plot_feasibility", "plot_tube_comparison"]
 
 #: Colour, line style and legend label of each bound, shared by every figure.
 BOUND_STYLE = {
@@ -71,6 +72,61 @@ def plot_tube_comparison(curves: pd.DataFrame, widths: pd.DataFrame, path: str |
         f"({first['noise_source']}), L = {first['L']:.4g} ({first['lipschitz_source']})",
         fontsize=10,
     )
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
+def plot_feasibility(rows: pd.DataFrame, path: str | Path) -> Path:
+    """Smallest feasible gap width ``d_min`` vs δ for each bound (the paper's Fig. 1(d)).
+
+    Parameters
+    ----------
+    rows : pandas.DataFrame
+        Gathered runs of a feasibility sweep (``bound``, ``delta``, ``d_min``,
+        ``feasible_every_step``, ``max_radius``).
+    path : path-like
+        PNG to write.
+
+    Notes
+    -----
+    A bound with no feasible ``d_min`` among the swept ones at some δ is drawn as an open
+    triangle above the largest swept width. The thin lines are the widths ``2·max_t r_t`` the
+    bounds erode by, a lower bound on any feasible gap.
+    """
+    from pipeline.sweep import required_width
+
+    widths = required_width(rows)
+    top = float(rows["d_min"].max())
+    fig, ax = plt.subplots(figsize=(7, 4.6), constrained_layout=True)
+    for index, (bound, group) in enumerate(widths.groupby("bound", sort=False)):
+        colour, style, label = _style(bound)
+        feasible = group[np.isfinite(group["min_feasible_d_min"])]
+        if len(feasible):
+            ax.semilogx(feasible["delta"], feasible["min_feasible_d_min"], color=colour,
+                        linestyle=style, marker="o", lw=2,
+                        label=f"{label}: smallest feasible d_min")
+        none = group[~np.isfinite(group["min_feasible_d_min"])]
+        if len(none):
+            # one row of markers per bound, so that they do not hide each other
+            ax.scatter(none["delta"], np.full(len(none), top * (1.04 + 0.05 * index)), marker="^",
+                       facecolors="none", edgecolors=colour, s=60,
+                       label=f"{bound}: infeasible for every d_min <= {top:g}")
+        erosion = rows[rows["bound"] == bound].groupby("delta")["max_radius"].first()
+        ax.semilogx(erosion.index, 2 * erosion.to_numpy(), color=colour, lw=0.8, alpha=0.6)
+    ax.set_xscale("log")
+    ax.invert_xaxis()
+    ax.set_ylim(0, top * 1.25)
+    ax.set_xlabel("δ (1 - δ grows to the right)")
+    ax.set_ylabel("gap width d_min")
+    swept = ", ".join(f"{d:g}" for d in sorted(rows["d_min"].unique()))
+    ax.set_title(f"smallest gap d_min (swept: {swept}) the MPC gets through, noise-free\n"
+                 "thin lines: 2·max_t r_t (the gap is crossed before r_t peaks, so less can do)",
+                 fontsize=8)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7, loc="lower left")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=130)

@@ -51,11 +51,15 @@ def required_width(rows: pd.DataFrame) -> pd.DataFrame:
 
 
 def write_sweep(rows: pd.DataFrame, name: str, out_dir: str | Path = "results") -> list[Path]:
-    """Write the gathered table and a recording of it; return the paths."""
+    """Write the gathered table, a recording of it and (for a d_min sweep) the figure."""
     out_dir = Path(out_dir)
     table = write_table(rows, out_dir / f"{name}.parquet", _schema(rows), allow_missing=True)
-    recording = _record(rows, out_dir / f"{name}.rrd", name)
-    return [table, recording]
+    written = [table, _record(rows, out_dir / f"{name}.rrd", name)]
+    if rows["d_min"].nunique() > 1:  # a gap-width sweep: draw Fig. 1(d)
+        from pipeline.report import plot_feasibility
+
+        written.append(plot_feasibility(rows, out_dir / f"{name}.png"))
+    return written
 
 
 def _schema(rows: pd.DataFrame):
