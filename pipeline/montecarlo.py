@@ -48,6 +48,8 @@ class TrajectoryOutcome:
         Solver seconds and whole-step seconds of each MPC step.
     stage_cost : (T + 1,) array
         Instantaneous cost ``L(X_t, u_t)`` (``Φ(X_T)`` last).
+    positions : (K, 2) array
+        Positions of X, thinned to at most about 500 points (for figures).
     loop : ClosedLoop or None
         The full trajectory, kept for the first ``keep`` indices only.
     """
@@ -67,6 +69,7 @@ class TrajectoryOutcome:
     solve_times: np.ndarray
     step_times: np.ndarray
     stage_cost: np.ndarray
+    positions: np.ndarray
     loop: ClosedLoop | None
 
 
@@ -110,7 +113,8 @@ def summarise(index: int, cfg: RunConfig, model, radii: np.ndarray, loop: Closed
         cost=float(stage.sum()), nominal_cost=float(nominal.sum()),
         solve_times=np.array([s.solve_time for s in loop.steps]),
         step_times=np.array([s.wall_time for s in loop.steps]),
-        stage_cost=stage, loop=loop if keep else None)
+        stage_cost=stage, positions=loop.X[::max(1, (T + 1) // 500), :2],
+        loop=loop if keep else None)
 
 
 # --- worker processes --------------------------------------------------------------------------
@@ -151,9 +155,10 @@ def run_trajectories(cfg: RunConfig, radii: np.ndarray, count: int, workers: int
     progress : bool
         Show a progress bar on stderr.
     """
-    if workers > 1:  # one solver thread per process: the processes are the parallelism
-        cfg = replace(cfg, mpc=replace(cfg.mpc, solver_options={
-            **cfg.mpc.solver_options, **_single_thread(cfg.mpc.solver)}))
+    # one solver thread per process: the processes are the parallelism (and the same setting
+    # in every case keeps the results independent of the number of workers)
+    cfg = replace(cfg, mpc=replace(cfg.mpc, solver_options={
+        **_single_thread(cfg.mpc.solver), **cfg.mpc.solver_options}))
     jobs = list(enumerate(trajectory_seeds(cfg.seed, count)))
     bar = tqdm(total=count, desc="trajectories", disable=not progress or count == 1,
                unit="traj")

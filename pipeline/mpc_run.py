@@ -28,8 +28,9 @@ class MPCRun:
 
     Attributes
     ----------
-    loop : ClosedLoop
-        Trajectory 0 (its steps are the steps table).
+    loop : ClosedLoop or None
+        Trajectory 0 (its steps are the steps table); None when the set-up was infeasible
+        (then only ``runs`` is filled).
     tube : Tube
     runs : pandas.DataFrame
         One row (:data:`pipeline.sinks.parquet.RUNS_SCHEMA`).
@@ -43,13 +44,13 @@ class MPCRun:
         The nominal trajectory under the stabiliser alone (u = 0), for comparison.
     """
 
-    loop: ClosedLoop
+    loop: ClosedLoop | None
     tube: tubes.Tube
     runs: pd.DataFrame
-    steps: pd.DataFrame
-    trajectories: pd.DataFrame
+    steps: pd.DataFrame | None
+    trajectories: pd.DataFrame | None
     samples: list
-    stabiliser_nominal: np.ndarray
+    stabiliser_nominal: np.ndarray | None
 
 
 def check_terminal_set(system: System, scenario: Scenario, radii: np.ndarray,
@@ -141,16 +142,16 @@ def run_closed_loop(cfg: RunConfig, flat_config: dict, progress: bool = False) -
             raise
         # the eroded safe set leaves no room for X_f: no MPC of this tube can be set up
         return MPCRun(loop=None, tube=tube, runs=_runs_row(cfg, flat_config, model, tube, [],
-                                                           None, float("nan"), str(error)),
+                                                           None, None, str(error)),
                       steps=None, trajectories=None, samples=[], stabiliser_nominal=None)
     outcomes = run_trajectories(cfg, tube.radii, cfg.n_trajectories, cfg.workers,
                                 keep=cfg.record_trajectories, progress=progress)
-    deterministic = float("nan")
+    deterministic = None
     if cfg.n_trajectories > 1 and cfg.noisy:  # the noise-free closed loop, for the costs
         controller = make_controller(cfg, model, tube.radii)
         free = closed_loop(system, controller, None, scenario.start, cfg.T,
                            np.random.default_rng(0))
-        deterministic = summarise(0, cfg, model, tube.radii, free, keep=False).cost
+        deterministic = summarise(0, cfg, model, tube.radii, free, keep=False)
     loop = outcomes[0].loop
     stabiliser = _stabiliser_nominal(system, scenario.start, cfg.T)
     steps = _steps_table(cfg, scenario, tube.radii, loop)
@@ -169,6 +170,8 @@ def thm2_bound(L: float, sigma: float, n: int, T: int, lipschitz_cost: float) ->
 
 def _trajectories_table(outcomes: list[TrajectoryOutcome]) -> pd.DataFrame:
     return pd.DataFrame({
+        # positions thinned to at most ~500 points, so long runs stay small on disk
+        "positions": [list(o.positions) for o in outcomes],
         "trajectory": [o.index for o in outcomes],
         "safe": [o.safe for o in outcomes],
         "covered": [o.covered for o in outcomes],
@@ -219,7 +222,7 @@ def _steps_table(cfg: RunConfig, scenario: Scenario, radii: np.ndarray,
 
 def _runs_row(cfg: RunConfig, flat_config: dict, model, tube: tubes.Tube,
               outcomes: list[TrajectoryOutcome], stabiliser: np.ndarray | None,
-              deterministic_cost: float, setup_error: str = "") -> pd.DataFrame:
+              deterministic: TrajectoryOutcome | None, setup_error: str = "") -> pd.DataFrame:
     scenario, system = cfg.scenario, model.system
     identity = {
         "system": cfg.system.name, "scenario": scenario.name, "bound": cfg.bound.name,
@@ -273,7 +276,9 @@ def _runs_row(cfg: RunConfig, flat_config: dict, model, tube: tubes.Tube,
             np.min(scenario.min_clearance(stabiliser[:, :2], tube.radii))),
         "terminal_reached": all(o.terminal_reached for o in outcomes),
         "total_cost": float(costs.mean()), "nominal_total_cost": float(nominal_costs.mean()),
-        "deterministic_cost": deterministic_cost,
+        "deterministic_cost": deterministic.cost if deterministic else np.nan,
+        "deterministic_stage_cost": (list(deterministic.stage_cost) if deterministic
+                                     else None),
         "cost_gap": float(np.mean(costs - nominal_costs)),
         "thm2_bound": thm2_bound(model.L, model.noise.sigma, system.n, cfg.T, lipschitz_cost),
         "solve_time_median": float(np.median(solve)),

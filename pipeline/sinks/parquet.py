@@ -129,6 +129,7 @@ RUNS_SCHEMA = pa.schema(
         ("total_cost", pa.float64()),
         ("nominal_total_cost", pa.float64()),
         ("deterministic_cost", pa.float64()),
+        ("deterministic_stage_cost", pa.list_(pa.float64())),
         ("cost_gap", pa.float64()),
         ("thm2_bound", pa.float64()),
         ("solve_time_median", pa.float64()),
@@ -159,6 +160,7 @@ TRAJECTORIES_SCHEMA = pa.schema(
         ("nominal_cost", pa.float64()),
         ("solve_time_median", pa.float64()),
         ("stage_cost", pa.list_(pa.float64())),
+        ("positions", pa.list_(pa.list_(pa.float64()))),
     ]
 )
 

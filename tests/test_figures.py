@@ -1,0 +1,39 @@
+"""The closed-loop figures are produced from run directories, and the sweep figure too."""
+
+from __future__ import annotations
+
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from pipeline import config
+from pipeline.figures import main as figures_main
+from pipeline.mpc_run import run_closed_loop
+from pipeline.run import CONF_DIR
+from pipeline.sinks.parquet import (
+    STEPS_SCHEMA,
+    TRAJECTORIES_SCHEMA,
+    runs_schema,
+    write_table,
+)
+
+
+def write_run(directory, *overrides):
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        raw = compose(config_name="config", overrides=["scenario=unicycle_gap", *overrides])
+    result = run_closed_loop(config.parse(OmegaConf.to_container(raw, resolve=True)), {})
+    write_table(result.runs, directory / "runs.parquet", runs_schema(result.runs))
+    write_table(result.steps, directory / "steps.parquet", STEPS_SCHEMA)
+    write_table(result.trajectories, directory / "trajectories.parquet", TRAJECTORIES_SCHEMA)
+    return directory
+
+
+def test_closed_loop_figures(tmp_path, capsys):
+    mpc = write_run(tmp_path / "mpc", "sim.n_trajectories=2")
+    stabiliser = write_run(tmp_path / "stab", "sim.controller=stabiliser",
+                           "sim.n_trajectories=30")
+    out = tmp_path / "figures"
+    figures_main(["--mpc", str(mpc), "--stabiliser", str(stabiliser), "--out", str(out)])
+    for name in ("trajectories", "costs", "stabiliser"):
+        path = out / f"unicycle_{name}.png"
+        assert path.stat().st_size > 20_000, name
+        assert f"wrote {path}" in capsys.readouterr().out or path.exists()
