@@ -6,6 +6,7 @@ import os
 import tempfile
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -206,8 +207,13 @@ def write_table(frame: pd.DataFrame, path: str | os.PathLike, schema: pa.Schema,
     missing = [name for name in schema.names if name not in frame.columns]
     if missing and not allow_missing:
         raise KeyError(f"table for {path.name} lacks columns {missing}")
-    table = pa.Table.from_pandas(frame.reindex(columns=schema.names) if allow_missing
-                                 else frame[schema.names], schema=schema, preserve_index=False)
+    frame = frame.reindex(columns=schema.names) if allow_missing else frame[schema.names]
+    for field in schema:
+        if pa.types.is_list(field.type):  # a missing list (NaN after a concat) is a null
+            frame = frame.assign(**{field.name: [
+                value if isinstance(value, list | tuple | np.ndarray) else None
+                for value in frame[field.name]]})
+    table = pa.Table.from_pandas(frame, schema=schema, preserve_index=False)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
