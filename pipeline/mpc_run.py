@@ -168,25 +168,24 @@ def thm2_bound(L: float, sigma: float, n: int, T: int, lipschitz_cost: float) ->
                                 * tubes.geometric_sum(L * L, np.arange(T + 1)))))
 
 
+#: trajectories.parquet column -> TrajectoryOutcome attribute
+_TRAJECTORY_COLUMNS = {
+    "trajectory": "index", "safe": "safe", "covered": "covered",
+    "covered_position": "covered_position", "feasible": "feasible",
+    "terminal_reached": "terminal_reached", "min_clearance": "min_clearance",
+    "nominal_min_clearance_inflated": "nominal_min_clearance",
+    "fallback_count": "fallback_count", "no_plan_count": "no_plan_count", "cost": "cost",
+    "nominal_cost": "nominal_cost", "stage_cost": "stage_cost",
+}
+
+
 def _trajectories_table(outcomes: list[TrajectoryOutcome]) -> pd.DataFrame:
-    return pd.DataFrame({
-        # positions thinned to at most ~500 points, so long runs stay small on disk
-        "positions": [list(o.positions) for o in outcomes],
-        "trajectory": [o.index for o in outcomes],
-        "safe": [o.safe for o in outcomes],
-        "covered": [o.covered for o in outcomes],
-        "covered_position": [o.covered_position for o in outcomes],
-        "feasible": [o.feasible for o in outcomes],
-        "terminal_reached": [o.terminal_reached for o in outcomes],
-        "min_clearance": [o.min_clearance for o in outcomes],
-        "nominal_min_clearance_inflated": [o.nominal_min_clearance for o in outcomes],
-        "fallback_count": [o.fallback_count for o in outcomes],
-        "no_plan_count": [o.no_plan_count for o in outcomes],
-        "cost": [o.cost for o in outcomes],
-        "nominal_cost": [o.nominal_cost for o in outcomes],
-        "solve_time_median": [float(np.median(o.solve_times)) for o in outcomes],
-        "stage_cost": [o.stage_cost for o in outcomes],
-    })
+    frame = pd.DataFrame({column: [getattr(o, attr) for o in outcomes]
+                          for column, attr in _TRAJECTORY_COLUMNS.items()})
+    frame["solve_time_median"] = [float(np.median(o.solve_times)) for o in outcomes]
+    # positions thinned to at most ~500 points, so long runs stay small on disk
+    frame["positions"] = [list(o.positions) for o in outcomes]
+    return frame
 
 
 def _steps_table(cfg: RunConfig, scenario: Scenario, radii: np.ndarray,

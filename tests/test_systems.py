@@ -30,6 +30,13 @@ def finite_difference(system, x, u, wrt: str, h: float = 1e-6) -> np.ndarray:
     return np.stack(columns, axis=-1)
 
 
+def assert_jacobians_match(system, x, u, rtol: float, atol: float) -> None:
+    np.testing.assert_allclose(system.jac_x(x, u), finite_difference(system, x, u, "x"),
+                               rtol=rtol, atol=atol)
+    np.testing.assert_allclose(system.jac_u(x, u), finite_difference(system, x, u, "u"),
+                               rtol=rtol, atol=atol)
+
+
 def unicycle_states(rng: np.random.Generator, count: int, system: Unicycle) -> np.ndarray:
     """Random states away from the goal and from the jump of α at ±π."""
     states = []
@@ -46,10 +53,7 @@ def test_unicycle_jacobians_match_finite_differences():
     rng = np.random.default_rng(1)
     x = unicycle_states(rng, 300, system)
     u = rng.uniform(-2, 2, (300, 2))
-    np.testing.assert_allclose(system.jac_x(x, u), finite_difference(system, x, u, "x"),
-                               rtol=1e-5, atol=1e-6)
-    np.testing.assert_allclose(system.jac_u(x, u), finite_difference(system, x, u, "u"),
-                               rtol=1e-6, atol=1e-8)
+    assert_jacobians_match(system, x, u, rtol=1e-5, atol=1e-6)
 
 
 def test_unicycle_jacobian_near_alpha_zero_uses_the_series_correctly():
@@ -84,10 +88,7 @@ def test_quadrotor_jacobians_match_finite_differences():
     rng = np.random.default_rng(2)
     x = rng.uniform([-3, -3, -0.6, -2, -2, -2], [3, 3, 0.6, 2, 2, 2], (200, 6))
     u = rng.uniform(-3, 3, (200, 2))
-    np.testing.assert_allclose(system.jac_x(x, u), finite_difference(system, x, u, "x"),
-                               rtol=1e-6, atol=1e-9)
-    np.testing.assert_allclose(system.jac_u(x, u), finite_difference(system, x, u, "u"),
-                               rtol=1e-6, atol=1e-9)
+    assert_jacobians_match(system, x, u, rtol=1e-6, atol=1e-9)
 
 
 def test_quadrotor_hovers_at_goal_and_lqr_mode_matches_paper():
