@@ -33,7 +33,8 @@ def test_closed_loop_figures(tmp_path, capsys):
                            "sim.n_trajectories=30")
     out = tmp_path / "figures"
     figures_main(["--mpc", str(mpc), "--stabiliser", str(stabiliser), "--out", str(out)])
+    printed = capsys.readouterr().out
     for name in ("trajectories", "costs", "stabiliser"):
         path = out / f"unicycle_{name}.png"
         assert path.stat().st_size > 20_000, name
-        assert f"wrote {path}" in capsys.readouterr().out or path.exists()
+        assert f"wrote {path}" in printed

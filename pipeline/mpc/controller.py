@@ -290,26 +290,29 @@ class SetErosionMPC:
             change = float(np.max(np.abs(new - guess)))
             guess, witness = new, problem.terminal.witness()
             rollouts = self.rollout(np.stack([x_t, X_t]), new)
-            if self.verified(rollouts[:, 0], t, witness)[0]:
+            ok, clearance = self.verified(rollouts[:, 0], t, witness)
+            if ok:
                 previous = objective
                 candidate, objective = new, float(problem.problem.value)
-                candidate_witness = witness
+                candidate_witness, candidate_rollouts = witness, rollouts
+                candidate_clearance = clearance
                 if abs(objective - previous) <= cfg.objective_tol * max(1.0, abs(objective)):
                     break
             if change < cfg.tol:
                 break
-        if candidate is not None:
+        if candidate is not None:  # its rollouts and clearance are known from the loop
             result_status, plan_u, plan_witness = StepStatus.SOLVED, candidate, candidate_witness
+            plans, clearance = candidate_rollouts, candidate_clearance
         else:
             plan_u, plan_witness = self._guess(m), self._plan_witness
             objective = float("nan")
             result_status = (StepStatus.FALLBACK if self._plan_u is not None
                              else StepStatus.NO_PLAN)
+            plans = self.rollout(np.stack([x_t, X_t]), plan_u)
+            _, clearance = self.verified(plans[:, 0], t, plan_witness)
         if result_status != StepStatus.NO_PLAN:
             # the verified plan the next step shifts (its witness keeps X_f invariant)
             self._plan_u, self._plan_witness = plan_u, plan_witness
-        plans = self.rollout(np.stack([x_t, X_t]), plan_u)
-        _, clearance = self.verified(plans[:, 0], t, plan_witness)
         return StepResult(
             u=plan_u[0].copy(), status=result_status, solver_status=status,
             iterations=iterations, solve_time=solve_time,
