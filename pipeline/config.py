@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from pipeline import tubes
-from pipeline.errors import ParameterError, check_range
+from pipeline.errors import ParameterError, check_range, check_vector
 from pipeline.mpc import CostSpec, MPCSettings
 from pipeline.noise import NoiseModel
 from pipeline.noise import build as build_noise_model
@@ -156,18 +156,7 @@ def _get(mapping: Mapping[str, Any], key: str, prefix: str) -> Any:
 
 
 def _vector(name: str, value: Any, length: int | None = None) -> tuple[float, ...]:
-    allowed = f"a list of {length} finite numbers" if length else "a list of finite numbers"
-    if isinstance(value, str | bytes) or not isinstance(value, Sequence):
-        raise ParameterError(name, value, allowed)
-    try:
-        array = np.asarray(list(value), dtype=float)
-    except (TypeError, ValueError):
-        raise ParameterError(name, list(value), allowed) from None
-    if array.ndim != 1 or (length is not None and array.size != length) or not np.all(
-        np.isfinite(array)
-    ):
-        raise ParameterError(name, list(value), allowed)
-    return tuple(array.tolist())
+    return tuple(check_vector(name, value, length).tolist())
 
 
 def _optional(value: Any, check) -> Any:
@@ -192,9 +181,9 @@ def parse_system(raw: Mapping[str, Any]) -> SystemConfig:
         check_range(f"system.noise_variance.{reading}", _get(variances, reading,
                     "system.noise_variance."), low=0.0, low_open=True)
     region = _get(raw, "lipschitz_region", "system.")
-    low = _vector("system.lipschitz_region.low", _get(region, "low", "lipschitz_region."),
+    low = _vector("system.lipschitz_region.low", _get(region, "low", "system.lipschitz_region."),
                   system.n)
-    high = _vector("system.lipschitz_region.high", _get(region, "high", "lipschitz_region."),
+    high = _vector("system.lipschitz_region.high", _get(region, "high", "system.lipschitz_region."),
                    system.n)
     if any(lo > hi for lo, hi in zip(low, high, strict=True)):
         raise ParameterError("system.lipschitz_region", {"low": low, "high": high},

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["ParameterError", "check_range"]
+__all__ = ["ParameterError", "check_range", "check_vector"]
 
 
 class ParameterError(ValueError):
@@ -81,3 +81,21 @@ def check_range(
     if too_low or too_high:
         raise ParameterError(field, value, allowed)
     return int(value) if integer else float(value)
+
+
+def check_vector(field: str, value: Any, length: int | None = None) -> np.ndarray:
+    """Return ``value`` as a 1-D float array of finite numbers (of ``length``), else raise.
+
+    Strings and non-sequences are rejected rather than converted.
+    """
+    allowed = f"a list of {length} finite numbers" if length else "a list of finite numbers"
+    if isinstance(value, str | bytes):
+        raise ParameterError(field, value, allowed)
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(field, value, allowed) from None
+    if (array.ndim != 1 or (length is not None and array.size != length)
+            or not np.all(np.isfinite(array))):
+        raise ParameterError(field, value, allowed)
+    return array

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.errors import ParameterError, check_range
+from pipeline.errors import ParameterError, check_range, check_vector
 
 __all__ = ["Circle", "Ellipse", "Obstacle", "Polygon", "from_config", "halfspaces"]
 
@@ -89,7 +89,7 @@ class Circle(Obstacle):
     kind = "circle"
 
     def __init__(self, center: Sequence[float], radius: float, *, field: str = "obstacle"):
-        self.center = _vector2(center, f"{field}.center")
+        self.center = check_vector(f"{field}.center", center, 2)
         self.radius = check_range(f"{field}.radius", radius, low=0.0, low_open=True)
 
     def signed_distance(self, points: np.ndarray) -> np.ndarray:
@@ -114,8 +114,8 @@ class Ellipse(Obstacle):
 
     def __init__(self, center: Sequence[float], axes: Sequence[float], angle: float = 0.0, *,
                  field: str = "obstacle"):
-        self.center = _vector2(center, f"{field}.center")
-        axes = _vector2(axes, f"{field}.axes")
+        self.center = check_vector(f"{field}.center", center, 2)
+        axes = check_vector(f"{field}.axes", axes, 2)
         if np.any(axes <= 0):
             raise ParameterError(f"{field}.axes", axes.tolist(), "two positive semi-axes")
         self.axes = axes
@@ -243,12 +243,6 @@ def _is_matrix(value: Any) -> bool:
     except (TypeError, ValueError):
         return False
     return True
-
-
-def _vector2(value: Any, field: str) -> np.ndarray:
-    if not _is_matrix(value) or np.shape(value) != (2,) or not np.all(np.isfinite(value)):
-        raise ParameterError(field, value, "two finite numbers [x, y]")
-    return np.asarray(value, dtype=float)
 
 
 def _polygon_from_halfspaces(A: Any, b: Any, field: str) -> Polygon:

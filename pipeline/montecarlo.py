@@ -46,8 +46,8 @@ class TrajectoryOutcome:
         ``Σ L(X_t, u_t) + Φ(X_T)`` and the same along the nominal x.
     solve_times, step_times : (T,) arrays
         Solver seconds and whole-step seconds of each MPC step.
-    stage_cost : (T + 1,) array
-        Instantaneous cost ``L(X_t, u_t)`` (``Φ(X_T)`` last).
+    stage_cost, nominal_stage_cost : (T + 1,) arrays
+        Instantaneous cost ``L(X_t, u_t)`` (``Φ(X_T)`` last), and the same along x.
     positions : (K, 2) array
         Positions of X, thinned to at most about 500 points (for figures).
     loop : ClosedLoop or None
@@ -69,6 +69,7 @@ class TrajectoryOutcome:
     solve_times: np.ndarray
     step_times: np.ndarray
     stage_cost: np.ndarray
+    nominal_stage_cost: np.ndarray
     positions: np.ndarray
     loop: ClosedLoop | None
 
@@ -113,8 +114,8 @@ def summarise(index: int, cfg: RunConfig, model, radii: np.ndarray, loop: Closed
         cost=float(stage.sum()), nominal_cost=float(nominal.sum()),
         solve_times=np.array([s.solve_time for s in loop.steps]),
         step_times=np.array([s.wall_time for s in loop.steps]),
-        stage_cost=stage, positions=loop.X[::max(1, (T + 1) // 500), :2],
-        loop=loop if keep else None)
+        stage_cost=stage, nominal_stage_cost=nominal,
+        positions=loop.X[::max(1, (T + 1) // 500), :2], loop=loop if keep else None)
 
 
 # --- worker processes --------------------------------------------------------------------------

@@ -13,6 +13,7 @@ from pipeline.config import RunConfig, build_model
 from pipeline.errors import ParameterError
 from pipeline.metrics import clopper_pearson
 from pipeline.montecarlo import TrajectoryOutcome, make_controller, run_trajectories, summarise
+from pipeline.mpc import StabiliserOnly
 from pipeline.provenance import git_commit, package_versions
 from pipeline.scenarios import Scenario
 from pipeline.simulate import ClosedLoop, closed_loop
@@ -110,14 +111,6 @@ def check_terminal_set(system: System, scenario: Scenario, radii: np.ndarray,
                                  f"{int(np.sum(~inside))} of {inside.size} sampled states left it")
 
 
-def _stabiliser_nominal(system: System, x0: np.ndarray, T: int) -> np.ndarray:
-    states = np.empty((T + 1, system.n))
-    states[0] = x0
-    for t in range(T):
-        states[t + 1] = system.step(states[t], np.zeros(system.p))
-    return states
-
-
 def run_closed_loop(cfg: RunConfig, flat_config: dict, progress: bool = False) -> MPCRun:
     """Run the configured closed loop (``sim.n_trajectories`` seeded trajectories) and tabulate.
 
@@ -153,8 +146,10 @@ def run_closed_loop(cfg: RunConfig, flat_config: dict, progress: bool = False) -
                            np.random.default_rng(0))
         deterministic = summarise(0, cfg, model, tube.radii, free, keep=False)
     loop = outcomes[0].loop
-    stabiliser = _stabiliser_nominal(system, scenario.start, cfg.T)
-    steps = _steps_table(cfg, scenario, tube.radii, loop)
+    # the nominal under u = 0 is noise-free: the same closed loop, stabiliser alone
+    stabiliser = closed_loop(system, StabiliserOnly(system), None, scenario.start, cfg.T,
+                             np.random.default_rng(0)).x
+    steps = _steps_table(cfg, scenario, tube.radii, outcomes[0])
     runs = _runs_row(cfg, flat_config, model, tube, outcomes, stabiliser, deterministic)
     return MPCRun(loop=loop, tube=tube, runs=runs, steps=steps,
                   trajectories=_trajectories_table(outcomes),
@@ -189,13 +184,8 @@ def _trajectories_table(outcomes: list[TrajectoryOutcome]) -> pd.DataFrame:
 
 
 def _steps_table(cfg: RunConfig, scenario: Scenario, radii: np.ndarray,
-                 loop: ClosedLoop) -> pd.DataFrame:
-    T = cfg.T
-    goal = scenario.goal
-    cost = cfg.mpc.cost
-    stage = np.append(cost.stage(loop.X[:T], loop.u, goal), cost.terminal(loop.X[T], goal))
-    nominal_stage = np.append(cost.stage(loop.x[:T], loop.u, goal),
-                              cost.terminal(loop.x[T], goal))
+                 outcome: TrajectoryOutcome) -> pd.DataFrame:
+    T, loop = cfg.T, outcome.loop
     steps = loop.steps
     pad = [None]
     return pd.DataFrame({
@@ -211,8 +201,8 @@ def _steps_table(cfg: RunConfig, scenario: Scenario, radii: np.ndarray,
         "solve_time": [s.solve_time for s in steps] + [np.nan],
         "wall_time": [s.wall_time for s in steps] + [np.nan],
         "objective": [s.objective for s in steps] + [np.nan],
-        "stage_cost": stage,
-        "nominal_stage_cost": nominal_stage,
+        "stage_cost": outcome.stage_cost,
+        "nominal_stage_cost": outcome.nominal_stage_cost,
         "clearance_actual": scenario.min_clearance(loop.X[:, :2]),
         "clearance_nominal_inflated": scenario.min_clearance(loop.x[:, :2], radii),
         "plan_clearance": [s.plan_clearance for s in steps] + [np.nan],

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.errors import ParameterError, check_range
+from pipeline.errors import ParameterError, check_range, check_vector
 from pipeline.geometry import Circle, Obstacle, from_config
 from pipeline.systems import System
 from pipeline.terminal import BallTerminal, HoverTerminal, TerminalSet
@@ -92,8 +92,8 @@ def parse_scenario(raw: Mapping[str, Any], system: System) -> Scenario:
 
     n = system.n
     name = str(get("name"))
-    start = _vector("scenario.start", get("start"), n)
-    goal = _vector("scenario.goal", get("goal"), n)
+    start = check_vector("scenario.start", get("start"), n)
+    goal = check_vector("scenario.goal", get("goal"), n)
     d_min = raw.get("d_min")
     if raw.get("obstacles") is not None:
         specs = raw["obstacles"]
@@ -145,13 +145,3 @@ def _parse_terminal(raw: Any, system: System, goal: np.ndarray,
     level = check_range("scenario.terminal.level", raw.get("level"), low=0.0, low_open=True)
     return HoverTerminal(system.riccati, system.gain, goal, level, obstacles, system.u_low,
                          system.u_high)
-
-
-def _vector(field: str, value: Any, length: int) -> np.ndarray:
-    try:
-        array = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ParameterError(field, value, f"a list of {length} finite numbers") from None
-    if array.shape != (length,) or not np.all(np.isfinite(array)):
-        raise ParameterError(field, value, f"a list of {length} finite numbers")
-    return array

@@ -20,7 +20,7 @@ def test_linear_estimate_is_exact_norm_and_spectral_radius():
     assert est.n_states == 50 + 8 and est.n_inputs_per_state == 3
 
 
-def test_estimate_is_seeded_and_a_lower_bound_that_grows_with_samples():
+def test_estimate_is_seeded_and_above_one_for_the_unicycle():
     system = Unicycle()
     low, high = [0.5, 0.5, -np.pi], [3.0, 4.0, np.pi]
     a = lipschitz.estimate(system, low, high, n_samples=2000, seed=3)
