@@ -327,6 +327,22 @@ def _parse_mpc(raw: Mapping[str, Any], n: int, T: int) -> MPCSettings:
     if solver not in cvxpy.installed_solvers():
         raise ParameterError("mpc.solver", solver,
                              f"an installed CVXPY solver: {', '.join(cvxpy.installed_solvers())}")
+    backend = raw.get("backend", "direct")
+    if backend not in ("direct", "cvxpy"):
+        raise ParameterError("mpc.backend", backend, "one of direct, cvxpy")
+    solver_options = dict(raw.get("solver_options") or {})
+    if backend == "direct":
+        if solver != "CLARABEL":
+            raise ParameterError("mpc.solver", solver,
+                                 "CLARABEL with mpc.backend=direct (other solvers: "
+                                 "mpc.backend=cvxpy)")
+        import clarabel
+
+        settings = clarabel.DefaultSettings()
+        for name in solver_options:
+            if not hasattr(settings, name):
+                raise ParameterError(f"mpc.solver_options.{name}", solver_options[name],
+                                     "a Clarabel setting (see clarabel.DefaultSettings)")
     return MPCSettings(
         horizon=check_range("mpc.horizon", _get(raw, "horizon", "mpc."), low=1, high=T,
                             integer=True),
@@ -336,8 +352,9 @@ def _parse_mpc(raw: Mapping[str, Any], n: int, T: int) -> MPCSettings:
         tol=number("tol", **positive),
         trust_radius=number("trust_radius", **positive),
         trust_shrink=number("trust_shrink", low=0.0, high=1.0, low_open=True),
+        backend=backend,
         solver=solver,
-        solver_options=dict(raw.get("solver_options") or {}),
+        solver_options=solver_options,
     )
 
 

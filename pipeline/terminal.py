@@ -15,7 +15,9 @@ Two kinds:
   previous plan's h stays feasible (recursive feasibility is kept).
 
 Each kind ``formulate``s its constraint on the last nominal state of a CVXPY problem and
-returns a :class:`TerminalForm` that loads per-solve data and reads the witness h back.
+returns a :class:`TerminalForm` that loads per-solve data and reads the witness h back; and
+``formulate_conic``s the same rows into a :class:`~pipeline.mpc.conic.ConicTemplate` for the
+direct Clarabel path (a :class:`ConicTerminalForm`).
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ import numpy as np
 
 from pipeline.geometry import Obstacle, halfspaces
 
-__all__ = ["BallTerminal", "HoverTerminal", "TerminalForm", "TerminalSet"]
+__all__ = ["BallTerminal", "ConicTerminalForm", "HoverTerminal", "TerminalForm", "TerminalSet"]
 
 
 @dataclass
@@ -43,6 +45,16 @@ class TerminalForm:
     witness: Callable[[], np.ndarray | None]
 
 
+@dataclass
+class ConicTerminalForm:
+    """A terminal set's rows of a :class:`~pipeline.mpc.conic.ConicProgram`."""
+
+    #: ``load(program, witness_ref, inflation)``: write the per-solve values.
+    load: Callable[[object, np.ndarray | None, float], None]
+    #: ``witness(x)``: the witness (hover point) in the solution vector x, or None.
+    witness: Callable[[np.ndarray], np.ndarray | None]
+
+
 class TerminalSet(ABC):
     """A terminal set of states, with the input that keeps it invariant."""
 
@@ -52,6 +64,11 @@ class TerminalSet(ABC):
     @abstractmethod
     def formulate(self, x_last: cp.Expression, slack: cp.Expression | float) -> TerminalForm:
         """Constraints ``x_last ∈ X_f`` (relaxed by ``slack`` >= 0 in phase 1)."""
+
+    @abstractmethod
+    def formulate_conic(self, template, x_last: np.ndarray,
+                        slack: int | None) -> ConicTerminalForm:
+        """The same constraints on the columns ``x_last`` of a conic template."""
 
     @abstractmethod
     def contains(self, state: np.ndarray, witness: np.ndarray | None, inflation: float,
@@ -88,6 +105,17 @@ class BallTerminal(TerminalSet):
         constraint = cp.norm(x_last[i:j + 1] - self.center, 2) <= self.radius + slack
         return TerminalForm([constraint], load=lambda witness, inflation: None,
                             witness=lambda: None)
+
+    def formulate_conic(self, template, x_last: np.ndarray,
+                        slack: int | None) -> ConicTerminalForm:
+        rows = template.rows("soc", 3)  # (radius + slack, p - center)
+        template.rhs(rows[0], self.radius)
+        if slack is not None:
+            template.coefficients(rows[0], slack, -1.0)
+        template.coefficients(rows[1:], x_last[list(self.position)], -1.0)
+        template.rhs(rows[1:], -self.center)
+        return ConicTerminalForm(load=lambda program, witness, inflation: None,
+                                 witness=lambda x: None)
 
     def inside(self, states: np.ndarray, tol: float = 1e-7) -> np.ndarray:
         """Membership of each state (..., n)."""
@@ -170,6 +198,41 @@ class HoverTerminal(TerminalSet):
                 normals.value, offsets.value = n_[0], o_[0]
 
         return TerminalForm(constraints, load=load, witness=lambda: np.array(h.value))
+
+    def formulate_conic(self, template, x_last: np.ndarray,
+                        slack: int | None) -> ConicTerminalForm:
+        h = template.variable(2)
+        n = x_last.size
+        # (sqrt(c) + slack, S (x_m - ĥ)) in the second-order cone
+        rows = template.rows("soc", n + 1)
+        template.rhs(rows[0], np.sqrt(self.level))
+        template.coefficients(rows[1:, None], x_last[None, :], -self.sqrt_P)
+        template.coefficients(rows[1:, None], h[None, :], self.sqrt_P @ self.embed)
+        # u_f = K (ĥ - goal) in the input box
+        G, offset = self.gain @ self.embed, self.gain @ self.goal
+        high, low = template.rows("nonneg", G.shape[0]), template.rows("nonneg", G.shape[0])
+        template.coefficients(high[:, None], h[None, :], G)
+        template.rhs(high, self.u_high + offset)
+        template.coefficients(low[:, None], h[None, :], -G)
+        template.rhs(low, -(self.u_low + offset))
+        slacks = [rows[0]]
+        halfspace_rows = block = None
+        if self.obstacles:  # normals · h >= offsets - slack
+            halfspace_rows = template.rows("nonneg", len(self.obstacles))
+            block = template.coefficients(halfspace_rows[:, None], h[None, :])
+            slacks.append(halfspace_rows)
+        if slack is not None:
+            for r in slacks:
+                template.coefficients(r, slack, -1.0)
+
+        def load(program, witness: np.ndarray | None, inflation: float) -> None:
+            if block is not None:
+                n_, o_ = halfspaces(self.obstacles, np.asarray(witness)[None],
+                                    np.array([inflation + self.reach]))
+                program.set(block, -n_[0])
+                program.b[halfspace_rows] = -o_[0]
+
+        return ConicTerminalForm(load=load, witness=lambda x: np.array(x[h]))
 
     def level_of(self, states: np.ndarray, witness: np.ndarray) -> np.ndarray:
         """``(x - ĥ)ᵀ P (x - ĥ)`` for states (..., n)."""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+from dataclasses import replace
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -32,8 +33,8 @@ def gap_run(*overrides: str):
     return cfg, run_closed_loop(cfg, _flatten(raw))
 
 
-def test_problem_is_dpp_for_every_horizon_and_variant():
-    cfg = config.parse(raw_config())
+def test_reference_problem_is_dpp_for_every_horizon_and_variant():
+    cfg = config.parse(raw_config("mpc.backend=cvxpy"))
     result = gap_run()[1]
     controller = SetErosionMPC(config.build_system(cfg.system), cfg.scenario, result.tube.radii,
                                cfg.mpc)
@@ -168,10 +169,10 @@ def quad_run():
     return cfg, run_closed_loop(cfg, _flatten(raw))
 
 
-def test_quadrotor_problem_is_dpp():
+def test_quadrotor_reference_problem_is_dpp():
     cfg, result = quad_run()
     controller = SetErosionMPC(config.build_system(cfg.system), cfg.scenario, result.tube.radii,
-                               cfg.mpc)
+                               replace(cfg.mpc, backend="cvxpy"))
     for soft in (False, True):
         assert controller.problem(20, soft=soft).is_dpp()
 

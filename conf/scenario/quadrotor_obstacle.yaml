@@ -25,6 +25,8 @@ mpc:
   tol: 1.0e-4
   trust_radius: 3.0
   trust_shrink: 0.5
+  # direct: our Clarabel layout (fast); cvxpy: the CVXPY DPP reference (any solver)
+  backend: direct
   solver: CLARABEL
   solver_options: {}
 sim:

@@ -24,8 +24,13 @@ mpc:
   tol: 1.0e-3
   trust_radius: 1.0
   trust_shrink: 0.5
+  # direct: our Clarabel layout (fast); cvxpy: the CVXPY DPP reference (any solver)
+  backend: direct
   solver: CLARABEL
-  solver_options: {}
+  # Clarabel settings (both backends). Without iterative refinement each interior-point
+  # iteration costs about half here; the direct backend repeats a solve that does not reach
+  # "Solved" with refinement on, so this trades time, not answers.
+  solver_options: {iterative_refinement_enable: false}
 sim:
   noise: true
   # mpc: the set-erosion MPC; stabiliser: u = 0 (the comparison of Fig. 1(c))

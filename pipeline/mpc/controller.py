@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pipeline.geometry import halfspaces
+from pipeline.mpc.direct import DirectRestriction
 from pipeline.mpc.problem import ConvexRestriction, CostSpec
 from pipeline.scenarios import Scenario
 from pipeline.systems import System
@@ -59,7 +60,11 @@ class MPCSettings:
     #: Factor on the trust radius after each iteration (< 1 makes the SCP converge: an LP-like
     #: L1 subproblem otherwise jumps between vertices).
     trust_shrink: float = 0.5
-    #: CVXPY solver name.
+    #: How the convex restriction is solved: "direct" (laid out once and handed to Clarabel
+    #: through its data update, :mod:`pipeline.mpc.direct`) or "cvxpy" (the DPP reference
+    #: model, any installed CVXPY solver). The tests hold both to the same answers.
+    backend: str = "direct"
+    #: CVXPY solver name (the "cvxpy" backend; "direct" is Clarabel).
     solver: str = "CLARABEL"
     #: Allowed violation when re-checking a plan on the true dynamics.
     check_tol: float = 1e-6
@@ -144,24 +149,28 @@ class SetErosionMPC:
         #: X_f must lie in the safe set eroded by every r_t (Assumption 3.1)
         self.terminal_inflation = float(np.max(self.radii))
         self.position = (0, 1)
-        self._problems: dict[tuple[int, bool], ConvexRestriction] = {}
+        self._problems: dict[tuple[int, bool], ConvexRestriction | DirectRestriction] = {}
         self._plan_u: np.ndarray | None = None
         self._plan_witness: np.ndarray | None = None
 
     # --- problems, built once per horizon ----------------------------------------------------
 
-    def problem(self, m: int, soft: bool = False) -> ConvexRestriction:
+    def problem(self, m: int, soft: bool = False) -> ConvexRestriction | DirectRestriction:
         """The convex restriction for horizon m (built on first use, then re-used).
 
         ``soft=True`` gives the phase-1 variant with penalised slacks.
         """
         key = (m, soft)
         if key not in self._problems:
-            s = self.scenario
-            self._problems[key] = ConvexRestriction(
-                self.system.n, self.system.p, m, len(s.obstacles), self.position,
-                self.system.u_low, self.system.u_high, s.goal, s.terminal, self.settings.cost,
-                soft=self.settings.phase1_penalty if soft else None)
+            s, cfg = self.scenario, self.settings
+            args = (self.system.n, self.system.p, m, len(s.obstacles), self.position,
+                    self.system.u_low, self.system.u_high, s.goal, s.terminal, cfg.cost)
+            soft_weight = cfg.phase1_penalty if soft else None
+            if cfg.backend == "direct":
+                self._problems[key] = DirectRestriction(*args, soft=soft_weight,
+                                                        solver_options=cfg.solver_options)
+            else:
+                self._problems[key] = ConvexRestriction(*args, soft=soft_weight)
         return self._problems[key]
 
     def reset(self) -> None:
@@ -172,25 +181,22 @@ class SetErosionMPC:
     # --- helpers -----------------------------------------------------------------------------
 
     def rollout(self, x0: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """True dynamics from x0 under inputs u, with angles kept continuous.
+        """True dynamics from each row of x0 (B, n) under inputs u: (m + 1, B, n).
 
-        ``x0`` may be a batch ``(B, n)`` (e.g. the nominal and the measured state together,
-        which halves the Python-level steps); returns ``(m + 1, n)`` or ``(m + 1, B, n)``.
+        Rolling out the nominal and the measured state together halves the Python-level
+        steps; angles stay continuous (:meth:`System.rollout`).
         """
-        x0 = np.asarray(x0, dtype=float)
-        states = np.empty((u.shape[0] + 1, *x0.shape))
-        states[0] = x0
-        for k in range(u.shape[0]):
-            # difference() takes the wrapped step back to a continuous chart
-            states[k + 1] = states[k] + self.system.difference(
-                self.system.step(states[k], u[k]), states[k])
-        return states
+        return self.system.rollout(x0, u)
 
-    def _linearise(self, states: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, ...]:
-        A = self.system.jac_x(states[:-1], u)
-        B = self.system.jac_u(states[:-1], u)
-        c = states[1:] - np.einsum("kij,kj->ki", A, states[:-1]) - np.einsum("kij,kj->ki", B, u)
-        return A, B, c
+    def _linearise(self, rollouts: np.ndarray, u: np.ndarray) -> tuple[tuple[np.ndarray, ...],
+                                                                       ...]:
+        """``(A, B, c)`` of each rollout in ``(m + 1, B, n)`` about itself, in one batch."""
+        states, after = rollouts[:-1], rollouts[1:]
+        inputs = np.broadcast_to(u[:, None], (*states.shape[:2], u.shape[1]))
+        A = self.system.jac_x(states, inputs)
+        B = self.system.jac_u(states, inputs)
+        c = after - np.einsum("kbij,kbj->kbi", A, states) - np.einsum("kbij,kbj->kbi", B, inputs)
+        return tuple((A[:, b], B[:, b], c[:, b]) for b in range(states.shape[1]))
 
     def clearance(self, states: np.ndarray, t: int) -> float:
         """Worst clearance of states ``x_{t+1..t+m}`` to the obstacles inflated by r."""
@@ -215,29 +221,28 @@ class SetErosionMPC:
         shifted = np.vstack([self._plan_u[1:], terminal_input[None]])
         return shifted[:m]
 
-    def _solve(self, problem: ConvexRestriction) -> tuple[str, float]:
+    def _solve(self, problem: ConvexRestriction | DirectRestriction) -> tuple[str, float]:
         status = problem.solve(self.settings.solver, **self.settings.solver_options)
-        stats = problem.problem.solver_stats
-        return status, (stats.solve_time or 0.0) if stats is not None else 0.0
+        return status, problem.solve_time
 
     # --- the step ----------------------------------------------------------------------------
 
-    def _load(self, problem: ConvexRestriction, X_t: np.ndarray, x_t: np.ndarray, t: int,
-              guess: np.ndarray, trust: float, rollouts: np.ndarray,
+    def _load(self, problem: ConvexRestriction | DirectRestriction, X_t: np.ndarray,
+              x_t: np.ndarray, t: int, guess: np.ndarray, trust: float, rollouts: np.ndarray,
               witness: np.ndarray | None) -> None:
         """Linearise both predictions about the rollouts of ``guess`` and load the problem.
 
         ``rollouts`` is ``self.rollout([x_t, X_t], guess)``, shape (m + 1, 2, n).
         """
         m = guess.shape[0]
-        plan_x, plan_z = rollouts[:, 0], rollouts[:, 1]
+        plan_x = rollouts[:, 0]
         normals = offsets = None
         if self.scenario.obstacles:
             normals, offsets = halfspaces(self.scenario.obstacles,
                                           plan_x[1:, list(self.position)],
                                           self.radii[t + 1:t + 1 + m])
-        problem.set(z0=X_t, x0=x_t, lin_z=self._linearise(plan_z, guess),
-                    lin_x=self._linearise(plan_x, guess), normals=normals, offsets=offsets,
+        lin_x, lin_z = self._linearise(rollouts, guess)
+        problem.set(z0=X_t, x0=x_t, lin_z=lin_z, lin_x=lin_x, normals=normals, offsets=offsets,
                     u_ref=guess, trust=trust, witness=witness,
                     inflation=self.terminal_inflation)
 
@@ -256,8 +261,8 @@ class SetErosionMPC:
             seconds += spent
             if status != "optimal":
                 break
-            guess = np.clip(problem.u.value, self.system.u_low, self.system.u_high)
-            witness = problem.terminal.witness()
+            u, _, witness = problem.solution()
+            guess = np.clip(u, self.system.u_low, self.system.u_high)
         return guess, witness, self.settings.phase1_max_iter, seconds
 
     def step(self, X_t: np.ndarray, x_t: np.ndarray, t: int) -> StepResult:
@@ -286,14 +291,15 @@ class SetErosionMPC:
             iterations += 1
             if status != "optimal":  # optimal_inaccurate counts as a failure
                 break
-            new = np.clip(problem.u.value, self.system.u_low, self.system.u_high)
+            u, value, new_witness = problem.solution()
+            new = np.clip(u, self.system.u_low, self.system.u_high)
             change = float(np.max(np.abs(new - guess)))
-            guess, witness = new, problem.terminal.witness()
+            guess, witness = new, new_witness
             rollouts = self.rollout(np.stack([x_t, X_t]), new)
             ok, clearance = self.verified(rollouts[:, 0], t, witness)
             if ok:
                 previous = objective
-                candidate, objective = new, float(problem.problem.value)
+                candidate, objective = new, value
                 candidate_witness, candidate_rollouts = witness, rollouts
                 candidate_clearance = clearance
                 if abs(objective - previous) <= cfg.objective_tol * max(1.0, abs(objective)):

@@ -185,6 +185,16 @@ class ConvexRestriction:
             return "solver_error"
         return self.problem.status
 
+    @property
+    def solve_time(self) -> float:
+        """Seconds inside the solver in the last solve, as CVXPY reports them."""
+        stats = self.problem.solver_stats
+        return (stats.solve_time or 0.0) if stats is not None else 0.0
+
+    def solution(self) -> tuple[np.ndarray, float, np.ndarray | None]:
+        """The last solution: inputs (m, p), objective value and the terminal witness."""
+        return np.array(self.u.value), float(self.problem.value), self.terminal.witness()
+
 
 def _spread(n: int, q: int) -> tuple[np.ndarray, np.ndarray]:
     """Constant matrices E (q, n q) and S (n q, n) with E[j, i q + j] = 1 and S[i q + j, i] = 1."""

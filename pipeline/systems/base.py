@@ -63,6 +63,21 @@ class System(ABC):
         """``a - b`` in the state's chart (angle differences wrapped)."""
         return np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
 
+    def rollout(self, x0: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """States under the inputs ``u`` (m, p) from each row of ``x0`` (B, n), no noise.
+
+        Returns ``(m + 1, B, n)``. Angles are kept continuous along the rollout (each step
+        is taken back to the chart of the previous state), so linearising about it never
+        sees a 2π jump. Subclasses may override this with a faster loop of the same maths.
+        """
+        x0 = np.atleast_2d(np.asarray(x0, dtype=float))
+        u = np.asarray(u, dtype=float)
+        states = np.empty((u.shape[0] + 1, *x0.shape))
+        states[0] = x0
+        for k in range(u.shape[0]):
+            states[k + 1] = states[k] + self.difference(self.step(states[k], u[k]), states[k])
+        return states
+
     def input_vertices(self) -> np.ndarray:
         """The ``2**p`` vertices of the input box, shape ``(2**p, p)``."""
         return np.array(list(itertools.product(*zip(self.u_low, self.u_high, strict=True))))

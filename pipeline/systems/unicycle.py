@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from pipeline.errors import check_range
@@ -13,6 +15,11 @@ __all__ = ["Unicycle"]
 _AT_GOAL = 1e-9
 # Below this |α| use the Taylor series of sin(2α)/(2α) and its derivative.
 _SMALL_ALPHA = 1e-4
+
+
+def _wrap(angle: float) -> float:
+    """Scalar :func:`wrap_angle`: into (-π, π]."""
+    return angle if -math.pi < angle <= math.pi else math.pi - (math.pi - angle) % (2 * math.pi)
 
 
 class Unicycle(System):
@@ -108,6 +115,34 @@ class Unicycle(System):
             [speed * np.cos(theta), speed * np.sin(theta), omega + u[..., 1]], axis=-1
         )
         return self.wrap(out)
+
+    def rollout(self, x0: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """:meth:`System.rollout` as a scalar loop of :meth:`step`'s maths.
+
+        The MPC rolls out two states over m steps a few times per SCP iteration; numpy's
+        per-call overhead on 3-vectors made that most of a step's time. Equal to the generic
+        rollout up to rounding (tested).
+        """
+        x0 = np.atleast_2d(np.asarray(x0, dtype=float))
+        m = u.shape[0]
+        out = np.empty((m + 1, *x0.shape))
+        out[0] = x0
+        eta, gamma, k_gain, h = self.eta, self.gamma, self.k, self.h
+        gx, gy = float(self.goal[0]), float(self.goal[1])
+        inputs = np.asarray(u, dtype=float).tolist()
+        for b, (px, py, theta) in enumerate(x0.tolist()):
+            for k, (u_v, u_w) in enumerate(inputs):
+                dx, dy = px - gx, py - gy
+                e = math.hypot(dx, dy)
+                phi = 0.0 if e < _AT_GOAL else math.atan2(-dy, -dx)
+                alpha = _wrap(phi - theta)
+                c = math.sin(2.0 * alpha) / (2.0 * alpha) if alpha != 0.0 else 1.0
+                speed = gamma * math.cos(alpha) * e + u_v
+                omega = k_gain * alpha + gamma * c * (alpha + h * phi)
+                px, py = px + eta * speed * math.cos(theta), py + eta * speed * math.sin(theta)
+                theta = theta + _wrap(eta * (omega + u_w))  # continuous chart
+                out[k + 1, b] = (px, py, theta)
+        return out
 
     def jac_x(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         x, u = self._batch(x, u)

@@ -1,0 +1,151 @@
+"""The convex restriction of :mod:`pipeline.mpc.problem`, laid out by hand for Clarabel.
+
+The same program as the CVXPY reference (:class:`~pipeline.mpc.problem.ConvexRestriction`),
+row for row where it matters: the input box and the trust region ``|u - u_ref| <= trust``
+stay separate rows, and ``|·|`` becomes the epigraph pair ``±(·) <= s`` as CVXPY's
+canonicalisation does, so the interior-point method sees the same constraints and, where an
+L1 optimum is not unique, lands near the same point of the optimal face.
+
+What makes it fast is what it leaves out: no expression trees, no parameter validation, no
+re-stuffing of the problem data and no re-factorisation setup per solve. The program is
+compiled once per horizon (:mod:`pipeline.mpc.conic`); each SCP iteration writes its
+Jacobians and half-spaces into fixed positions of ``A.data`` and ``b`` and calls Clarabel's
+data update. The tests check that both paths give the same inputs, statuses and objectives.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pipeline.mpc.conic import ClarabelSession, ConicTemplate
+from pipeline.mpc.problem import CostSpec
+from pipeline.terminal import TerminalSet
+
+__all__ = ["DirectRestriction"]
+
+
+class DirectRestriction:
+    """The convex subproblem for horizon ``m`` with ``J`` obstacles, solved by Clarabel directly.
+
+    Same parameters as :class:`~pipeline.mpc.problem.ConvexRestriction`, plus
+    ``solver_options`` (Clarabel settings by name).
+    """
+
+    def __init__(self, n: int, p: int, m: int, n_obstacles: int, position: tuple[int, int],
+                 u_low: np.ndarray, u_high: np.ndarray, goal: np.ndarray,
+                 terminal: TerminalSet, cost: CostSpec, soft: float | None = None,
+                 solver_options: dict | None = None) -> None:
+        self.n, self.p, self.m, self.n_obstacles = n, p, m, n_obstacles
+        t = ConicTemplate()
+        self._u = u = t.variable(m, p)
+        z, x = t.variable(m + 1, n), t.variable(m + 1, n)
+        goal = np.asarray(goal, dtype=float)
+        # --- equalities: initial states and both linearised predictions
+        self._rows_z0, self._rows_x0 = t.rows("zero", n), t.rows("zero", n)
+        t.coefficients(self._rows_z0, z[0], 1.0)
+        t.coefficients(self._rows_x0, x[0], 1.0)
+        self._dynamics = []
+        for state in (z, x):
+            rows = t.rows("zero", m * n).reshape(m, n)
+            t.coefficients(rows, state[1:], 1.0)
+            jac_x = t.coefficients(rows[:, :, None], state[:-1, None, :])  # (m, n, n)
+            jac_u = t.coefficients(rows[:, :, None], u[:, None, :])        # (m, n, p)
+            self._dynamics.append((rows, jac_x, jac_u))
+        # --- inequalities A x <= b: input box, then the trust region around u_ref
+        box_high, box_low = t.rows("nonneg", m * p), t.rows("nonneg", m * p)
+        t.coefficients(box_high, u.ravel(), 1.0)
+        t.coefficients(box_low, u.ravel(), -1.0)
+        t.rhs(box_high, np.tile(u_high, m))
+        t.rhs(box_low, -np.tile(u_low, m))
+        self._trust_high, self._trust_low = t.rows("nonneg", m * p), t.rows("nonneg", m * p)
+        t.coefficients(self._trust_high, u.ravel(), 1.0)
+        t.coefficients(self._trust_low, u.ravel(), -1.0)
+        # --- cost
+        self._constant = self._cost(t, cost, z, u, goal)
+        # --- obstacles: normal · x_{k+1}[position] >= offset - slack
+        if n_obstacles:
+            rows = t.rows("nonneg", m * n_obstacles).reshape(m, n_obstacles)
+            i, j = position
+            self._obstacle_rows = rows
+            self._normal_x = t.coefficients(rows, x[1:, i:i + 1])
+            self._normal_y = t.coefficients(rows, x[1:, j:j + 1])
+        terminal_slack = None
+        if soft is not None:
+            if n_obstacles:
+                slack = t.variable(m, n_obstacles)
+                t.coefficients(self._obstacle_rows, slack, -1.0)
+                t.coefficients(t.rows("nonneg", slack.size), slack.ravel(), -1.0)
+                t.linear_cost(slack, soft)
+            terminal_slack = int(t.variable(1)[0])
+            t.coefficients(t.rows("nonneg", 1), terminal_slack, -1.0)
+            t.linear_cost(terminal_slack, soft)
+        self.terminal = terminal.formulate_conic(t, x[m], terminal_slack)
+        self.program = t.compile()
+        self.session = ClarabelSession(self.program, solver_options)
+
+    @staticmethod
+    def _cost(t: ConicTemplate, cost: CostSpec, z: np.ndarray, u: np.ndarray,
+              goal: np.ndarray) -> float:
+        """Add the stage and terminal costs; returns the constant part of the objective."""
+        m, n = u.shape[0], z.shape[1]
+        if cost.kind == "l1":
+            for variable, centre, weight in ((z[:m], goal, cost.a), (u, 0.0, cost.b)):
+                bound = t.variable(*variable.shape)  # s >= |variable - centre|
+                centre = np.broadcast_to(centre, variable.shape)
+                above, below = t.rows("nonneg", variable.size), t.rows("nonneg", variable.size)
+                t.coefficients(above, variable.ravel(), 1.0)
+                t.coefficients(above, bound.ravel(), -1.0)
+                t.rhs(above, centre.ravel())
+                t.coefficients(below, variable.ravel(), -1.0)
+                t.coefficients(below, bound.ravel(), -1.0)
+                t.rhs(below, -centre.ravel())
+                t.linear_cost(bound, weight)
+            epigraph = int(t.variable(1)[0])  # (s, z_m - goal) in the second-order cone
+            rows = t.rows("soc", n + 1)
+            t.coefficients(rows[0], epigraph, -1.0)
+            t.coefficients(rows[1:], z[m], -1.0)
+            t.rhs(rows[1:], -goal)
+            t.linear_cost(epigraph, cost.a)
+            return 0.0
+        q, r, q_f = (np.asarray(w, dtype=float) for w in (cost.q, cost.r, cost.q_terminal))
+        # (z - g)ᵀQ(z - g) = zᵀQz - 2 gᵀQ z + gᵀQg
+        t.quadratic_cost(z[:m], q)
+        t.quadratic_cost(u, r)
+        t.quadratic_cost(z[m], q_f)
+        t.linear_cost(z[:m], -2.0 * q * goal)
+        t.linear_cost(z[m], -2.0 * q_f * goal)
+        return float(m * (q * goal**2).sum() + (q_f * goal**2).sum())
+
+    def set(self, *, z0: np.ndarray, x0: np.ndarray, lin_z: tuple[np.ndarray, ...],
+            lin_x: tuple[np.ndarray, ...], normals: np.ndarray | None,
+            offsets: np.ndarray | None, u_ref: np.ndarray, trust: float,
+            witness: np.ndarray | None = None, inflation: float = 0.0) -> None:
+        """Load one SCP iteration's data (same arguments as the CVXPY reference)."""
+        prog, b = self.program, self.program.b
+        b[self._rows_z0], b[self._rows_x0] = z0, x0
+        for (rows, jac_x, jac_u), (A, B, c) in zip(self._dynamics, (lin_z, lin_x), strict=True):
+            prog.set(jac_x, -A)
+            prog.set(jac_u, -B)
+            b[rows.ravel()] = np.ravel(c)
+        b[self._trust_high] = (u_ref + trust).ravel()
+        b[self._trust_low] = (trust - u_ref).ravel()
+        if self.n_obstacles:
+            prog.set(self._normal_x, -normals[..., 0])
+            prog.set(self._normal_y, -normals[..., 1])
+            b[self._obstacle_rows.ravel()] = -np.ravel(offsets)
+        self.terminal.load(prog, witness, inflation)
+
+    def solve(self, solver: str = "CLARABEL", **options) -> str:
+        """Solve and return the status in CVXPY's words (never raises on solver failure)."""
+        return self.session.solve()
+
+    @property
+    def solve_time(self) -> float:
+        """Seconds inside Clarabel in the last solve."""
+        return self.session.solve_time
+
+    def solution(self) -> tuple[np.ndarray, float, np.ndarray | None]:
+        """The last solution: inputs (m, p), objective value and the terminal witness."""
+        x = self.session.x
+        return (x[self._u], self.session.objective + self._constant,
+                self.terminal.witness(x))
