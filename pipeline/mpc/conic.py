@@ -189,8 +189,12 @@ class ClarabelSession:
     half (measured on the unicycle's programs), but on harder programs the solver may stop
     at "AlmostSolved" (the quadrotor's, measured). Such a solve is repeated once by a second
     solver with refinement on, so the setting trades time, never answers; ``retries``
-    counts the repeats. Each solve depends only on the current data (no state is carried
-    between solves), so results do not depend on what was solved before.
+    counts the repeats.
+
+    A data update keeps the equilibration (scaling) computed when the solver was built, so
+    a solve's last digits depend on the program the solver was built with. :meth:`reset`
+    drops the solvers; the MPC resets at the start of every trajectory, so a trajectory's
+    results depend on its own history only, not on which trajectories a worker ran before.
     """
 
     def __init__(self, program: ConicProgram, options: dict | None = None) -> None:
@@ -202,6 +206,10 @@ class ClarabelSession:
         self.retries = 0
         #: seconds of the last solve inside Clarabel (its own timers, retry included)
         self.solve_time = 0.0
+
+    def reset(self) -> None:
+        """Build the solvers afresh at the next solve."""
+        self._solver = self._careful = None
 
     @staticmethod
     def _settings(options: dict, **overrides) -> clarabel.DefaultSettings:

@@ -174,9 +174,11 @@ class SetErosionMPC:
         return self._problems[key]
 
     def reset(self) -> None:
-        """Forget the previous plan (start of a new trajectory)."""
+        """Forget the previous plan and the solvers' state (start of a new trajectory)."""
         self._plan_u = None
         self._plan_witness = None
+        for problem in self._problems.values():
+            problem.reset()
 
     # --- helpers -----------------------------------------------------------------------------
 

@@ -36,6 +36,7 @@ class DirectRestriction:
                  terminal: TerminalSet, cost: CostSpec, soft: float | None = None,
                  solver_options: dict | None = None) -> None:
         self.n, self.p, self.m, self.n_obstacles = n, p, m, n_obstacles
+        self.soft = soft  # phase-1 penalty, or None for the hard problem
         t = ConicTemplate()
         self._u = u = t.variable(m, p)
         z, x = t.variable(m + 1, n), t.variable(m + 1, n)
@@ -134,6 +135,10 @@ class DirectRestriction:
             prog.set(self._normal_y, -normals[..., 1])
             b[self._obstacle_rows.ravel()] = -np.ravel(offsets)
         self.terminal.load(prog, witness, inflation)
+
+    def reset(self) -> None:
+        """Forget solver state (start of a trajectory; see :class:`ClarabelSession`)."""
+        self.session.reset()
 
     def solve(self, solver: str = "CLARABEL", **options) -> str:
         """Solve and return the status in CVXPY's words (never raises on solver failure)."""

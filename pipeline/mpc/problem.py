@@ -97,6 +97,7 @@ class ConvexRestriction:
                  u_low: np.ndarray, u_high: np.ndarray, goal: np.ndarray,
                  terminal: TerminalSet, cost: CostSpec, soft: float | None = None) -> None:
         self.n, self.p, self.m, self.n_obstacles = n, p, m, n_obstacles
+        self.soft = soft  # phase-1 penalty, or None for the hard problem
         self.u = cp.Variable((m, p), name="u")
         self.z = cp.Variable((m + 1, n), name="z")
         self.x = cp.Variable((m + 1, n), name="x_nominal")
@@ -176,6 +177,9 @@ class ConvexRestriction:
             self.offset.value = offsets
         self.u_ref.value = u_ref
         self.trust.value = trust
+
+    def reset(self) -> None:
+        """Nothing to forget: CVXPY's compiled problem holds no solver state between solves."""
 
     def solve(self, solver: str, **options) -> str:
         """Solve and return CVXPY's status string (never raises on solver failure)."""
