@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 OUT    := results/reproduce
 
-.PHONY: test lint reproduce view clean
+.PHONY: test lint reproduce bench bench-scaling view clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -37,6 +37,20 @@ reproduce: $(STAMP)
 	$(PY) -m pipeline.figures --mpc $(OUT)/quadrotor_mpc --stabiliser $(OUT)/quadrotor_stabiliser --out $(OUT)/figures --name quadrotor
 	rm -rf $(OUT)/sweeps/feasibility
 	$(PY) -m pipeline.run -m experiment=feasibility bound=liu,kohler,kohler_union delta=1e-1,2e-2,1e-2,1e-3,1e-5,1e-8 scenario.d_min=0.6,0.8,1.04,1.5,2.0 hydra.sweep.dir=$(OUT)/sweeps/feasibility hydra.callbacks.gather.out_dir=$(OUT)
+
+# Side-by-side timing of the CVXPY reference, the direct fast path and a CasADi/IPOPT NMPC
+# (results/bench/bench.{json,md}); bench-scaling adds step time vs horizon and obstacles and
+# Monte Carlo wall time vs N. Benchmarks, not tests: they assert nothing about speed.
+BENCH_STAMP := $(VENV)/.bench-stamp
+$(BENCH_STAMP): $(STAMP)
+	$(PY) -m pip install --quiet -e '.[dev,bench]'
+	touch $@
+
+bench: $(BENCH_STAMP)
+	$(PY) -m pipeline.bench --out results/bench
+
+bench-scaling: $(BENCH_STAMP)
+	$(PY) -m pipeline.bench --out results/bench --scaling
 
 # Open the newest recording (of any run under results/) in the Rerun viewer.
 view: $(STAMP)

@@ -1,0 +1,230 @@
+"""Benchmark of the MPC step and Monte Carlo throughput, measured side by side in one run.
+
+``python -m pipeline.bench`` (``make bench``) times, on the same problems and in the same
+process: (a) the CVXPY DPP reference (``mpc.backend=cvxpy``), (b) the direct Clarabel fast
+path (``mpc.backend=direct``, the default) and (c) a CasADi Opti + IPOPT NMPC of the same
+problem (:mod:`pipeline.bench_casadi`, if casadi is installed). It writes
+``results/bench/bench.json`` and ``bench.md``. ``--scaling`` adds the step time against the
+horizon and the number of obstacles, and the Monte Carlo wall time against N.
+
+Timings on a shared 2-core machine are noisy: every figure is a median over steps, and the
+speed-ups are ratios of runs made one after the other in this process.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from pipeline import config, tubes
+from pipeline.config import build_model
+from pipeline.montecarlo import run_trajectories
+from pipeline.mpc import SetErosionMPC
+from pipeline.provenance import git_commit, package_versions
+from pipeline.simulate import closed_loop
+
+__all__ = ["main", "time_controller"]
+
+CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
+SYSTEMS = {
+    "unicycle": ("scenario=unicycle_gap",),
+    "quadrotor": ("scenario=quadrotor_obstacle",),
+}
+
+
+def load(*overrides: str):
+    """Config, model and tube radii of a scenario with overrides."""
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        raw = OmegaConf.to_container(compose(config_name="config", overrides=list(overrides)),
+                                     resolve=True)
+    cfg = config.parse(raw)
+    model = build_model(cfg)
+    tube = tubes.compute(cfg.bound.name, L=model.L, sigma=model.noise.sigma, n=model.system.n,
+                         T=cfg.T, delta=cfg.delta, **cfg.bound.options())
+    return cfg, model, tube.radii
+
+
+def make(kind: str, cfg, model, radii):
+    """Controller ``kind``: "cvxpy", "direct" or "casadi"."""
+    settings = replace(cfg.mpc, solver_options={"max_threads": 1, **cfg.mpc.solver_options})
+    if kind == "casadi":
+        from pipeline.bench_casadi import CasadiNMPC
+
+        # IPOPT's 3000-iteration default ran for seconds per step near the unicycle's singular
+        # goal; a user would cap it. Failures are counted in the table.
+        return CasadiNMPC(model.system, cfg.scenario, radii, cfg.mpc,
+                          ipopt={"max_iter": 200})
+    return SetErosionMPC(model.system, cfg.scenario, radii, replace(settings, backend=kind))
+
+
+def time_controller(kind: str, cfg, model, radii, steps: int) -> dict:
+    """Noise-free closed loop of ``steps`` steps after a warm-up run (problems built)."""
+    controller = make(kind, cfg, model, radii)
+    start = cfg.scenario.start
+    closed_loop(model.system, controller, None, start, min(3, steps), np.random.default_rng(0))
+    begin = time.perf_counter()
+    loop = closed_loop(model.system, controller, None, start, steps, np.random.default_rng(0))
+    seconds = time.perf_counter() - begin
+    wall = np.array([s.wall_time for s in loop.steps])
+    solver = np.array([s.solve_time for s in loop.steps])
+    clearance = cfg.scenario.min_clearance(loop.X[:, :2])
+    return {
+        "steps": steps,
+        "step_ms_median": 1e3 * float(np.median(wall)),
+        "step_ms_p90": 1e3 * float(np.percentile(wall, 90)),
+        "solver_ms_median": 1e3 * float(np.median(solver)),
+        "solver_share": float(solver.sum() / wall.sum()),
+        "iterations_median": float(np.median([s.iterations for s in loop.steps])),
+        "solved_steps": sum(s.status == "solved" for s in loop.steps),
+        "closed_loop_s": seconds,
+        "min_clearance": float(clearance.min()),
+        "cost": float(np.sum(cfg.mpc.cost.stage(loop.X[:-1], loop.u, cfg.scenario.goal))),
+    }
+
+
+def monte_carlo(cfg, radii, count: int, workers: int, kind: str = "direct") -> dict:
+    """Wall time and peak worker memory of a ``count``-trajectory Monte Carlo."""
+    cfg = replace(cfg, mpc=replace(cfg.mpc, backend=kind))
+    begin = time.perf_counter()
+    outcomes = run_trajectories(cfg, radii, count, workers=workers, progress=False)
+    seconds = time.perf_counter() - begin
+    peak = resource.getrusage(resource.RUSAGE_CHILDREN if workers > 1 else
+                              resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB -> MiB on Linux
+    return {"n": count, "workers": workers, "backend": kind, "wall_s": seconds,
+            "per_trajectory_s": seconds * workers / count,
+            "safe": sum(o.safe for o in outcomes), "peak_worker_mib": peak}
+
+
+def machine() -> dict:
+    """Where the numbers come from."""
+    cpu = "unknown"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
+            "platform": platform.platform(), "commit": git_commit(),
+            "packages": package_versions(),
+            "date": time.strftime("%Y-%m-%d %H:%M:%S %Z")}
+
+
+def _has_casadi() -> bool:
+    try:
+        import casadi  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def run(quad_steps: int, mc_n: int, mc_reference_n: int, workers: int, scaling: bool,
+        scaling_n: list[int]) -> dict:
+    """All measurements as one dict (see the module doc)."""
+    kinds = ["cvxpy", "direct"] + (["casadi"] if _has_casadi() else [])
+    results: dict = {"machine": machine(), "steps": {}, "monte_carlo": [], "scaling": {}}
+    for name, overrides in SYSTEMS.items():
+        cfg, model, radii = load(*overrides)
+        steps = cfg.T if name == "unicycle" else min(cfg.T, quad_steps)
+        results["steps"][name] = {k: time_controller(k, cfg, model, radii, steps)
+                                  for k in kinds}
+        print(name, {k: round(v["step_ms_median"], 2)
+                     for k, v in results["steps"][name].items()}, flush=True)
+    cfg, model, radii = load(*SYSTEMS["unicycle"])
+    results["monte_carlo"].append(monte_carlo(cfg, radii, mc_n, workers))
+    results["monte_carlo"].append(monte_carlo(cfg, radii, mc_reference_n, workers, "cvxpy"))
+    qcfg, _, qradii = load(*SYSTEMS["quadrotor"])
+    results["monte_carlo"].append({**monte_carlo(qcfg, qradii, workers, workers),
+                                   "system": "quadrotor"})
+    if scaling:
+        table = results["scaling"]
+        table["horizon"] = {m: time_controller("direct", *load(
+            *SYSTEMS["unicycle"], "T=60", f"mpc.horizon={m}"), steps=30)["step_ms_median"]
+            for m in (10, 20, 40)}
+        table["obstacles"] = {2 * k: time_controller("direct", *load(
+            *SYSTEMS["unicycle"], f"scenario.layout.per_side={k}",
+            "scenario.layout.radius=0.12"), steps=30)["step_ms_median"] for k in (1, 4, 16)}
+        table["monte_carlo"] = [monte_carlo(cfg, radii, n, workers) for n in scaling_n]
+    return results
+
+
+def markdown(results: dict) -> str:
+    """The tables of bench.md."""
+    m = results["machine"]
+    lines = [f"# Benchmark ({m['date']})", "",
+             f"Machine: {m['cpu']}, {m['cores']} cores, Python {m['python']}; commit "
+             f"`{m['commit'][:12]}`. Medians over the steps of one noise-free closed loop per "
+             "controller, run one after the other in one process.", "",
+             "| system | controller | steps | step ms (median) | step ms (p90) | solver ms | "
+             "solver share | SCP/IPOPT iters | solved steps | closed loop s | min clearance |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for system, per_kind in results["steps"].items():
+        for kind, r in per_kind.items():
+            lines.append(
+                f"| {system} | {kind} | {r['steps']} | {r['step_ms_median']:.2f} | "
+                f"{r['step_ms_p90']:.2f} | {r['solver_ms_median']:.2f} | "
+                f"{r['solver_share']:.0%} | {r['iterations_median']:.0f} | "
+                f"{r['solved_steps']}/{r['steps']} | {r['closed_loop_s']:.2f} | "
+                f"{r['min_clearance']:.3f} |")
+        ref, fast = per_kind["cvxpy"], per_kind["direct"]
+        lines.append(f"| {system} | speed-up direct vs cvxpy | | "
+                     f"{ref['step_ms_median'] / fast['step_ms_median']:.1f}x | | | | | | | |")
+    lines += ["", "Monte Carlo (noisy closed loops, parallel worker processes):", "",
+              "| system | backend | N | workers | wall s | s per trajectory (per worker) | "
+              "safe | peak MiB per worker |", "|---|---|---|---|---|---|---|---|"]
+    for r in results["monte_carlo"] + results.get("scaling", {}).get("monte_carlo", []):
+        lines.append(f"| {r.get('system', 'unicycle')} | {r['backend']} | {r['n']} | "
+                     f"{r['workers']} | {r['wall_s']:.1f} | {r['per_trajectory_s']:.3f} | "
+                     f"{r['safe']}/{r['n']} | {r['peak_worker_mib']:.0f} |")
+    scaling = results.get("scaling") or {}
+    if "horizon" in scaling:
+        lines += ["", "Fast-path step time (ms, median) against the horizon m and the number "
+                  "of obstacles (unicycle):", "",
+                  "| m | " + " | ".join(str(k) for k in scaling["horizon"]) + " |",
+                  "|---|" + "---|" * len(scaling["horizon"]),
+                  "| step ms | " + " | ".join(f"{v:.1f}" for v in scaling["horizon"].values())
+                  + " |", "",
+                  "| obstacles | " + " | ".join(str(k) for k in scaling["obstacles"]) + " |",
+                  "|---|" + "---|" * len(scaling["obstacles"]),
+                  "| step ms | " + " | ".join(f"{v:.1f}" for v in scaling["obstacles"].values())
+                  + " |"]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("results/bench"))
+    parser.add_argument("--quad-steps", type=int, default=200,
+                        help="closed-loop steps of the quadrotor (of its T = 2000)")
+    parser.add_argument("--mc-n", type=int, default=100, help="unicycle Monte Carlo size")
+    parser.add_argument("--mc-reference-n", type=int, default=10,
+                        help="unicycle Monte Carlo size with the CVXPY reference")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--scaling", action="store_true",
+                        help="also step time vs horizon and obstacles, MC wall vs N")
+    parser.add_argument("--scaling-n", type=int, nargs="+", default=[100, 1000])
+    args = parser.parse_args(argv)
+    results = run(args.quad_steps, args.mc_n, args.mc_reference_n, args.workers, args.scaling,
+                  args.scaling_n)
+    args.out.mkdir(parents=True, exist_ok=True)
+    for name, text in (("bench.json", json.dumps(results, indent=2, default=str)),
+                       ("bench.md", markdown(results))):
+        tmp = args.out / f".{name}.tmp"
+        tmp.write_text(text)
+        tmp.replace(args.out / name)  # atomic: a reader never sees half a table
+    print(markdown(results))
+
+
+if __name__ == "__main__":
+    main()
