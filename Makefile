@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 OUT    := results/reproduce
 
-.PHONY: test lint reproduce bench bench-scaling view clean
+.PHONY: test lint reproduce reproduce-full claims-runs bench bench-scaling view clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -19,24 +19,54 @@ lint: $(STAMP)
 test: lint
 	$(PY) -m pytest -q
 
-# The main job on an embedded default (about 10 min on 2 cores): the tube comparison and the
-# Lipschitz table for both systems, closed-loop Monte Carlo of the MPC and of the stabiliser
-# alone with the paper's figures, and the feasibility sweep of Fig. 1(d). Smaller than the
-# paper's 1000 MPC trajectories until the fast path (issue 5) lands; sizes below.
-UNICYCLE_MPC_N ?= 100
+# The main job (about 15 min on 2 cores; `make reproduce-full` for everything at paper scale):
+# the tube comparison and the Lipschitz table for both systems, closed-loop Monte Carlo of the
+# MPC and of the stabiliser alone with the paper's figures, the feasibility sweep of
+# Fig. 1(d), and the claims table under both noise readings and both Lipschitz choices.
+# The unicycle runs at the paper's 1000 trajectories; the quadrotor (2000 steps each) and the
+# claims' other readings with fewer, as the claims table states.
+UNICYCLE_MPC_N ?= 1000
 QUADROTOR_MPC_N ?= 4
+QUADROTOR_STABILISER_N ?= 100
+CLAIMS_UNICYCLE_N ?= 100
+CLAIMS_QUADROTOR_N ?= 2
+CLAIMS_DIR := $(OUT)/claims
+RUN := $(PY) -m pipeline.run
 reproduce: $(STAMP)
-	$(PY) -m pipeline.run experiment=tubes system=unicycle tubes.reference_width=1.04 hydra.run.dir=$(OUT)/tubes_unicycle
-	$(PY) -m pipeline.run experiment=tubes system=quadrotor hydra.run.dir=$(OUT)/tubes_quadrotor
+	$(RUN) experiment=tubes system=unicycle tubes.reference_width=1.04 hydra.run.dir=$(OUT)/tubes_unicycle
+	$(RUN) experiment=tubes system=quadrotor hydra.run.dir=$(OUT)/tubes_quadrotor
 	$(PY) -m pipeline.lipschitz_report --out $(OUT)/lipschitz.md
-	$(PY) -m pipeline.run scenario=unicycle_gap sim.n_trajectories=$(UNICYCLE_MPC_N) sim.workers=2 hydra.run.dir=$(OUT)/unicycle_mpc
-	$(PY) -m pipeline.run scenario=unicycle_gap sim.controller=stabiliser sim.n_trajectories=1000 hydra.run.dir=$(OUT)/unicycle_stabiliser
+	$(RUN) scenario=unicycle_gap sim.n_trajectories=$(UNICYCLE_MPC_N) sim.workers=2 hydra.run.dir=$(OUT)/unicycle_mpc
+	$(RUN) scenario=unicycle_gap sim.controller=stabiliser sim.n_trajectories=1000 hydra.run.dir=$(OUT)/unicycle_stabiliser
 	$(PY) -m pipeline.figures --mpc $(OUT)/unicycle_mpc --stabiliser $(OUT)/unicycle_stabiliser --out $(OUT)/figures --name unicycle
-	$(PY) -m pipeline.run scenario=quadrotor_obstacle sim.n_trajectories=$(QUADROTOR_MPC_N) sim.workers=2 hydra.run.dir=$(OUT)/quadrotor_mpc
-	$(PY) -m pipeline.run scenario=quadrotor_obstacle sim.controller=stabiliser sim.n_trajectories=100 hydra.run.dir=$(OUT)/quadrotor_stabiliser
+	$(RUN) scenario=quadrotor_obstacle sim.n_trajectories=$(QUADROTOR_MPC_N) sim.workers=2 hydra.run.dir=$(OUT)/quadrotor_mpc
+	$(RUN) scenario=quadrotor_obstacle sim.controller=stabiliser sim.n_trajectories=$(QUADROTOR_STABILISER_N) hydra.run.dir=$(OUT)/quadrotor_stabiliser
 	$(PY) -m pipeline.figures --mpc $(OUT)/quadrotor_mpc --stabiliser $(OUT)/quadrotor_stabiliser --out $(OUT)/figures --name quadrotor
 	rm -rf $(OUT)/sweeps/feasibility
-	$(PY) -m pipeline.run -m experiment=feasibility bound=liu,kohler,kohler_union delta=1e-1,2e-2,1e-2,1e-3,1e-5,1e-8 scenario.d_min=0.6,0.8,1.04,1.5,2.0 hydra.sweep.dir=$(OUT)/sweeps/feasibility hydra.callbacks.gather.out_dir=$(OUT)
+	$(RUN) -m experiment=feasibility bound=liu,kohler,kohler_union delta=1e-1,2e-2,1e-2,1e-3,1e-5,1e-8 scenario.d_min=0.6,0.8,1.04,1.5,2.0 hydra.sweep.dir=$(OUT)/sweeps/feasibility hydra.callbacks.gather.out_dir=$(OUT)
+	$(MAKE) --no-print-directory claims-runs CLAIMS_UNICYCLE_N=$(CLAIMS_UNICYCLE_N) CLAIMS_QUADROTOR_N=$(CLAIMS_QUADROTOR_N)
+	$(PY) -m pipeline.claims $(OUT)/unicycle_mpc $(OUT)/unicycle_stabiliser $(OUT)/quadrotor_mpc $(OUT)/quadrotor_stabiliser $(OUT)/sweeps/feasibility $(CLAIMS_DIR) --out results/paper/claims.md
+
+# The paper's numbers at the paper's sizes (hours: the quadrotor is 1000 x 2000 MPC steps).
+reproduce-full:
+	$(MAKE) reproduce QUADROTOR_MPC_N=1000 QUADROTOR_STABILISER_N=1000 CLAIMS_UNICYCLE_N=1000 CLAIMS_QUADROTOR_N=1000
+
+# The claims' runs for the readings the main runs do not cover (the main runs are
+# eta_squared noise with the paper's L): the Monte Carlo, the feasibility of both bounds at
+# d_min = 1.04 and the stabiliser alone, for each other (noise reading, Lipschitz choice).
+CLAIMS_COMBOS := literal:paper literal:estimated eta_squared:estimated
+claims-runs: $(STAMP)
+	rm -rf $(CLAIMS_DIR)
+	@for combo in $(CLAIMS_COMBOS); do \
+	  reading=$${combo%%:*}; lip=$${combo##*:}; dir=$(CLAIMS_DIR)/$$reading-$$lip; \
+	  set -x; \
+	  $(RUN) scenario=unicycle_gap noise.reading=$$reading lipschitz=$$lip sim.n_trajectories=$(CLAIMS_UNICYCLE_N) sim.workers=2 sim.record_setup_errors=true sim.record_trajectories=5 hydra.run.dir=$$dir/unicycle_mpc || exit 1; \
+	  $(RUN) scenario=unicycle_gap noise.reading=$$reading lipschitz=$$lip sim.controller=stabiliser sim.n_trajectories=1000 hydra.run.dir=$$dir/unicycle_stabiliser || exit 1; \
+	  $(RUN) -m experiment=feasibility noise.reading=$$reading lipschitz=$$lip bound=liu,kohler delta=2e-2,1e-2,1e-3,1e-5 scenario.d_min=1.04 hydra.sweep.dir=$$dir/feasibility hydra.callbacks.gather.out_dir=$$dir || exit 1; \
+	  $(RUN) scenario=quadrotor_obstacle noise.reading=$$reading lipschitz=$$lip sim.n_trajectories=$(CLAIMS_QUADROTOR_N) sim.workers=2 sim.record_setup_errors=true sim.record_trajectories=2 hydra.run.dir=$$dir/quadrotor_mpc || exit 1; \
+	  $(RUN) scenario=quadrotor_obstacle noise.reading=$$reading lipschitz=$$lip sim.controller=stabiliser sim.n_trajectories=$(QUADROTOR_STABILISER_N) hydra.run.dir=$$dir/quadrotor_stabiliser || exit 1; \
+	  set +x; \
+	done
 
 # Side-by-side timing of the CVXPY reference, the direct fast path and a CasADi/IPOPT NMPC
 # (results/bench/bench.{json,md}); bench-scaling adds step time vs horizon and obstacles and

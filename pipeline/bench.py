@@ -4,8 +4,9 @@
 process: (a) the CVXPY DPP reference (``mpc.backend=cvxpy``), (b) the direct Clarabel fast
 path (``mpc.backend=direct``, the default) and (c) a CasADi Opti + IPOPT NMPC of the same
 problem (:mod:`pipeline.bench_casadi`, if casadi is installed). It writes
-``results/bench/bench.json`` and ``bench.md``. ``--scaling`` adds the step time against the
-horizon and the number of obstacles, and the Monte Carlo wall time against N.
+``results/bench/bench.json`` and ``bench.md``. ``--scaling`` instead measures the fast path's
+step time against the horizon and the number of obstacles, and the Monte Carlo wall time
+against N (``scaling.json``, ``scaling.md``).
 
 Timings on a shared 2-core machine are noisy: every figure is a median over steps, and the
 speed-ups are ratios of runs made one after the other in this process.
@@ -33,7 +34,7 @@ from pipeline.mpc import SetErosionMPC
 from pipeline.provenance import git_commit, package_versions
 from pipeline.simulate import closed_loop
 
-__all__ = ["main", "time_controller"]
+__all__ = ["main", "run", "run_scaling", "time_controller"]
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 SYSTEMS = {
@@ -85,6 +86,8 @@ def time_controller(kind: str, cfg, model, radii, steps: int) -> dict:
         "solver_ms_median": 1e3 * float(np.median(solver)),
         "solver_share": float(solver.sum() / wall.sum()),
         "iterations_median": float(np.median([s.iterations for s in loop.steps])),
+        "solve_ms_per_iteration": 1e3 * float(solver.sum() / max(
+            1, sum(s.iterations for s in loop.steps))),
         "solved_steps": sum(s.status == "solved" for s in loop.steps),
         "closed_loop_s": seconds,
         "min_clearance": float(clearance.min()),
@@ -129,11 +132,10 @@ def _has_casadi() -> bool:
     return True
 
 
-def run(quad_steps: int, mc_n: int, mc_reference_n: int, workers: int, scaling: bool,
-        scaling_n: list[int]) -> dict:
-    """All measurements as one dict (see the module doc)."""
+def run(quad_steps: int, mc_n: int, mc_reference_n: int, workers: int) -> dict:
+    """The side-by-side measurements (see the module doc)."""
     kinds = ["cvxpy", "direct"] + (["casadi"] if _has_casadi() else [])
-    results: dict = {"machine": machine(), "steps": {}, "monte_carlo": [], "scaling": {}}
+    results: dict = {"machine": machine(), "steps": {}, "monte_carlo": []}
     for name, overrides in SYSTEMS.items():
         cfg, model, radii = load(*overrides)
         steps = cfg.T if name == "unicycle" else min(cfg.T, quad_steps)
@@ -147,15 +149,21 @@ def run(quad_steps: int, mc_n: int, mc_reference_n: int, workers: int, scaling: 
     qcfg, _, qradii = load(*SYSTEMS["quadrotor"])
     results["monte_carlo"].append({**monte_carlo(qcfg, qradii, workers, workers),
                                    "system": "quadrotor"})
-    if scaling:
-        table = results["scaling"]
-        table["horizon"] = {m: time_controller("direct", *load(
-            *SYSTEMS["unicycle"], "T=60", f"mpc.horizon={m}"), steps=30)["step_ms_median"]
-            for m in (10, 20, 40)}
-        table["obstacles"] = {2 * k: time_controller("direct", *load(
-            *SYSTEMS["unicycle"], f"scenario.layout.per_side={k}",
-            "scenario.layout.radius=0.12"), steps=30)["step_ms_median"] for k in (1, 4, 16)}
-        table["monte_carlo"] = [monte_carlo(cfg, radii, n, workers) for n in scaling_n]
+    return results
+
+
+def run_scaling(workers: int, sizes: list[int]) -> dict:
+    """Fast-path step time vs horizon and obstacles; Monte Carlo wall time vs N."""
+    results: dict = {"machine": machine(), "horizon": {}, "obstacles": {}, "monte_carlo": []}
+    for m in (10, 20, 40):  # T = 60 so that every horizon fits
+        results["horizon"][m] = time_controller(
+            "direct", *load(*SYSTEMS["unicycle"], "T=60", f"mpc.horizon={m}"), steps=30)
+    for per_side in (1, 4, 16):  # smaller circles so that 32 of them still leave the gap
+        results["obstacles"][2 * per_side] = time_controller("direct", *load(
+            *SYSTEMS["unicycle"], f"scenario.layout.per_side={per_side}",
+            "scenario.layout.radius=0.12"), steps=30)
+    cfg, _, radii = load(*SYSTEMS["unicycle"])
+    results["monte_carlo"] = [monte_carlo(cfg, radii, n, workers) for n in sizes]
     return results
 
 
@@ -183,23 +191,43 @@ def markdown(results: dict) -> str:
     lines += ["", "Monte Carlo (noisy closed loops, parallel worker processes):", "",
               "| system | backend | N | workers | wall s | s per trajectory (per worker) | "
               "safe | peak MiB per worker |", "|---|---|---|---|---|---|---|---|"]
-    for r in results["monte_carlo"] + results.get("scaling", {}).get("monte_carlo", []):
-        lines.append(f"| {r.get('system', 'unicycle')} | {r['backend']} | {r['n']} | "
-                     f"{r['workers']} | {r['wall_s']:.1f} | {r['per_trajectory_s']:.3f} | "
-                     f"{r['safe']}/{r['n']} | {r['peak_worker_mib']:.0f} |")
-    scaling = results.get("scaling") or {}
-    if "horizon" in scaling:
-        lines += ["", "Fast-path step time (ms, median) against the horizon m and the number "
-                  "of obstacles (unicycle):", "",
-                  "| m | " + " | ".join(str(k) for k in scaling["horizon"]) + " |",
-                  "|---|" + "---|" * len(scaling["horizon"]),
-                  "| step ms | " + " | ".join(f"{v:.1f}" for v in scaling["horizon"].values())
-                  + " |", "",
-                  "| obstacles | " + " | ".join(str(k) for k in scaling["obstacles"]) + " |",
-                  "|---|" + "---|" * len(scaling["obstacles"]),
-                  "| step ms | " + " | ".join(f"{v:.1f}" for v in scaling["obstacles"].values())
-                  + " |"]
+    lines += _monte_carlo_lines(results["monte_carlo"])
     return "\n".join(lines) + "\n"
+
+
+def _monte_carlo_lines(runs: list[dict]) -> list[str]:
+    return [f"| {r.get('system', 'unicycle')} | {r['backend']} | {r['n']} | {r['workers']} | "
+            f"{r['wall_s']:.1f} | {r['per_trajectory_s']:.3f} | {r['safe']}/{r['n']} | "
+            f"{r['peak_worker_mib']:.0f} |" for r in runs]
+
+
+def scaling_markdown(results: dict) -> str:
+    """The tables of scaling.md."""
+    m = results["machine"]
+    lines = [f"# Scaling of the fast path ({m['date']})", "",
+             f"Machine: {m['cpu']}, {m['cores']} cores; commit `{m['commit'][:12]}`. Unicycle "
+             "gap scenario, noise-free closed loop of 30 steps, medians over steps.", "",
+             "| varied | value | step ms (median) | SCP iterations (median) | "
+             "solver ms per SCP iteration | solved steps |", "|---|---|---|---|---|---|"]
+    for varied in ("horizon", "obstacles"):
+        for value, r in results[varied].items():
+            lines.append(f"| {varied} | {value} | {r['step_ms_median']:.1f} | "
+                         f"{r['iterations_median']:.0f} | {r['solve_ms_per_iteration']:.2f} | "
+                         f"{r['solved_steps']}/{r['steps']} |")
+    lines += ["", "| system | backend | N | workers | wall s | s per trajectory (per worker) | "
+              "safe | peak MiB per worker |", "|---|---|---|---|---|---|---|---|"]
+    lines += _monte_carlo_lines(results["monte_carlo"])
+    return "\n".join(lines) + "\n"
+
+
+def _write(out: Path, name: str, results: dict, text: str) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    for filename, content in ((f"{name}.json", json.dumps(results, indent=2, default=str)),
+                              (f"{name}.md", text)):
+        tmp = out / f".{filename}.tmp"
+        tmp.write_text(content)
+        tmp.replace(out / filename)  # atomic: a reader never sees half a table
+    print(text)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -212,18 +240,16 @@ def main(argv: list[str] | None = None) -> None:
                         help="unicycle Monte Carlo size with the CVXPY reference")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--scaling", action="store_true",
-                        help="also step time vs horizon and obstacles, MC wall vs N")
+                        help="instead: step time vs horizon and obstacles, MC wall vs N "
+                             "(scaling.json, scaling.md)")
     parser.add_argument("--scaling-n", type=int, nargs="+", default=[100, 1000])
     args = parser.parse_args(argv)
-    results = run(args.quad_steps, args.mc_n, args.mc_reference_n, args.workers, args.scaling,
-                  args.scaling_n)
-    args.out.mkdir(parents=True, exist_ok=True)
-    for name, text in (("bench.json", json.dumps(results, indent=2, default=str)),
-                       ("bench.md", markdown(results))):
-        tmp = args.out / f".{name}.tmp"
-        tmp.write_text(text)
-        tmp.replace(args.out / name)  # atomic: a reader never sees half a table
-    print(markdown(results))
+    if args.scaling:
+        results = run_scaling(args.workers, args.scaling_n)
+        _write(args.out, "scaling", results, scaling_markdown(results))
+        return
+    results = run(args.quad_steps, args.mc_n, args.mc_reference_n, args.workers)
+    _write(args.out, "bench", results, markdown(results))
 
 
 if __name__ == "__main__":

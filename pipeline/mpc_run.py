@@ -129,7 +129,8 @@ def run_closed_loop(cfg: RunConfig, flat_config: dict, progress: bool = False) -
                          delta=cfg.delta, **cfg.bound.options())
     scenario = cfg.scenario
     try:
-        check_terminal_set(system, scenario, tube.radii, seed=cfg.seed)
+        if cfg.controller != "stabiliser":  # u = 0 alone needs no terminal set
+            check_terminal_set(system, scenario, tube.radii, seed=cfg.seed)
     except ParameterError as error:
         if not cfg.record_setup_errors:
             raise

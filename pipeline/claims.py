@@ -1,0 +1,191 @@
+"""The paper's claims, measured: ``results/paper/claims.md`` from a directory of runs.
+
+``python -m pipeline.claims RUNS_DIR --out results/paper/claims.md`` reads every
+``runs.parquet`` below ``RUNS_DIR`` and evaluates each claim of the paper under every
+(noise reading, Lipschitz choice) found there (THEORY sections 6 and 9). Each cell reports the
+measured value and the run size; a claim "holds" only when the measurement shows it at the
+paper's size, "holds at N = …" when it holds at a smaller size, and "fails" when the
+measurement contradicts it. Nothing is tuned to match: where a claim fails, it says so.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from pipeline.sinks.parquet import read_table
+
+__all__ = ["CLAIMS", "Verdict", "evaluate", "load_runs", "main", "markdown"]
+
+PAPER_N = 1000  # the paper's Monte Carlo size
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """One cell of the table: what was measured and whether the claim holds."""
+
+    measured: str
+    holds: str  # "holds", "holds at N = …", "fails", "not measured"
+
+
+def load_runs(root: str | Path) -> pd.DataFrame:
+    """Every ``runs.parquet`` below ``root``, one row per run, with its directory."""
+    paths = sorted(Path(root).rglob("runs.parquet"))
+    if not paths:
+        raise FileNotFoundError(f"no runs.parquet below {root}")
+    frames = []
+    for path in paths:
+        frame = read_table(path)
+        frame.insert(0, "run_dir", str(path.parent))
+        frames.append(frame)
+    rows = pd.concat(frames, ignore_index=True)
+    rows["reading"] = rows["cfg.noise.reading"]
+    rows["lipschitz_choice"] = rows["cfg.lipschitz"].astype(str)
+    return rows
+
+
+def _select(rows: pd.DataFrame, **equal) -> pd.DataFrame:
+    keep = np.ones(len(rows), dtype=bool)
+    for column, value in equal.items():
+        if isinstance(value, float):
+            keep &= np.isclose(rows[column].astype(float), value, rtol=1e-9, atol=0.0)
+        else:
+            keep &= (rows[column] == value).to_numpy()
+    return rows[keep]
+
+
+def _monte_carlo_safe(system: str) -> Callable[[pd.DataFrame], Verdict]:
+    def judge(rows: pd.DataFrame) -> Verdict:
+        runs = _select(rows, system=system, controller="mpc", bound="liu", delta=1e-3)
+        runs = runs[runs["cfg.sim.noise"].astype(bool) & (runs["n_trajectories"] > 1)]
+        if runs.empty:
+            return Verdict("—", "not measured")
+        run = runs.sort_values("n_trajectories").iloc[-1]
+        n = int(run["n_trajectories"])
+        if run["setup_error"]:
+            return Verdict(f"MPC cannot be set up: {run['setup_error']}", "fails")
+        safe = round(float(run["safety_rate"]) * n)
+        text = (f"{safe}/{n} safe (95% CI {run['safety_ci_low']:.4f}–"
+                f"{run['safety_ci_high']:.4f}); feasible {float(run['feasible_rate']):.3f}; "
+                f"max r_t {float(run['max_radius']):.3f}")
+        if safe < n:
+            return Verdict(text, "fails")
+        return Verdict(text, "holds" if n >= PAPER_N else f"holds at N = {n}")
+    return judge
+
+
+def _liu_feasible(rows: pd.DataFrame) -> Verdict:
+    runs = _select(rows, system="unicycle", controller="mpc", bound="liu", delta=1e-5,
+                   d_min=1.04)
+    runs = runs[~runs["cfg.sim.noise"].astype(bool)]
+    if runs.empty:
+        return Verdict("—", "not measured")
+    run = runs.iloc[0]
+    feasible = bool(run["feasible_every_step"])
+    why = f" ({run['setup_error']})" if run["setup_error"] else ""
+    text = (f"{'feasible' if feasible else 'infeasible'}{why}; "
+            f"2 max r_t = {2 * float(run['max_radius']):.3f} vs d_min = 1.04")
+    return Verdict(text, "holds" if feasible else "fails")
+
+
+def _kohler_infeasible(rows: pd.DataFrame) -> Verdict:
+    runs = _select(rows, system="unicycle", controller="mpc", bound="kohler", d_min=1.04)
+    runs = runs[~runs["cfg.sim.noise"].astype(bool) & (runs["delta"] <= 0.02 + 1e-12)]
+    if runs.empty:
+        return Verdict("—", "not measured")
+    runs = runs.sort_values("delta", ascending=False)
+    parts = [f"δ = {d:g}: {'feasible' if f else 'infeasible'}"
+             for d, f in zip(runs["delta"], runs["feasible_every_step"].astype(bool),
+                             strict=True)]
+    holds = not runs["feasible_every_step"].astype(bool).any()
+    return Verdict("; ".join(parts), "holds" if holds else "fails")
+
+
+def _stabiliser_unsafe(system: str) -> Callable[[pd.DataFrame], Verdict]:
+    def judge(rows: pd.DataFrame) -> Verdict:
+        runs = _select(rows, system=system, controller="stabiliser")
+        runs = runs[runs["n_trajectories"] > 1]
+        if runs.empty:
+            return Verdict("—", "not measured")
+        run = runs.sort_values("n_trajectories").iloc[-1]
+        n = int(run["n_trajectories"])
+        rate, high = float(run["safety_rate"]), float(run["safety_ci_high"])
+        text = (f"safety {rate:.3f} ({round(rate * n)}/{n}; 95% CI up to {high:.3f}) "
+                f"vs 1 - δ = {float(run['target_safety']):.3f}")
+        # unsafe means: the interval excludes the guaranteed level
+        return Verdict(text, "holds" if high < float(run["target_safety"]) else "fails")
+    return judge
+
+
+#: (claim as the paper states it, how it is measured)
+CLAIMS: list[tuple[str, Callable[[pd.DataFrame], Verdict]]] = [
+    ("Unicycle: all 1000 sampled MPC trajectories are safe at δ = 1e-3",
+     _monte_carlo_safe("unicycle")),
+    ("Unicycle, d_min = 1.04: our tube is feasible at δ = 1e-5", _liu_feasible),
+    ("Unicycle, d_min = 1.04: the per-time (Köhler) bound is infeasible for δ <= 0.02",
+     _kohler_infeasible),
+    ("Quadrotor: all 1000 sampled MPC trajectories are safe at δ = 1e-3",
+     _monte_carlo_safe("quadrotor")),
+    ("Unicycle: the stabiliser alone is unsafe", _stabiliser_unsafe("unicycle")),
+    ("Quadrotor: the stabiliser alone is unsafe", _stabiliser_unsafe("quadrotor")),
+]
+
+
+def evaluate(rows: pd.DataFrame) -> pd.DataFrame:
+    """One row per (claim, reading, Lipschitz choice) with the verdict."""
+    out = []
+    for (reading, choice), group in rows.groupby(["reading", "lipschitz_choice"], sort=True):
+        for claim, judge in CLAIMS:
+            verdict = judge(group)
+            out.append({"claim": claim, "reading": reading, "lipschitz": choice,
+                        "measured": verdict.measured, "holds": verdict.holds})
+    return pd.DataFrame(out)
+
+
+def markdown(table: pd.DataFrame, rows: pd.DataFrame) -> str:
+    """The claims table, one section per claim, one line per (reading, Lipschitz choice)."""
+    L = (rows.groupby(["system", "lipschitz_choice"])["L"].first().unstack(0)
+         if "L" in rows else None)
+    lines = ["# The paper's claims, measured", "",
+             "Regenerated by `make reproduce` (`python -m pipeline.claims`). Noise readings "
+             "(THEORY section 9): `literal` = variance 0.02η (unicycle) / 0.05η (quadrotor); "
+             "`eta_squared` = 0.02η² / 0.05η². Lipschitz choices (THEORY section 6): `paper` = "
+             "the paper's constants (not Euclidean Lipschitz constants of the systems), "
+             "`estimated` = sampled max ‖∂f/∂x‖₂ over the configured region.", ""]
+    if L is not None:
+        lines += ["L used: " + "; ".join(f"{choice}: " + ", ".join(
+            f"{system} {value:.4g}" for system, value in L.loc[choice].items()
+            if pd.notna(value)) for choice in L.index), ""]
+    for claim, _ in CLAIMS:
+        lines += [f"## {claim}", "", "| noise reading | L | measured | claim |",
+                  "|---|---|---|---|"]
+        for _, r in table[table["claim"] == claim].iterrows():
+            lines.append(f"| {r['reading']} | {r['lipschitz']} | {r['measured']} | "
+                         f"**{r['holds']}** |")
+        lines.append("")
+    sources = sorted(rows["run_dir"].unique())
+    lines += ["Runs read: " + ", ".join(f"`{s}`" for s in sources), ""]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("runs", type=Path, nargs="+", help="directories searched for runs")
+    parser.add_argument("--out", type=Path, default=Path("results/paper/claims.md"))
+    args = parser.parse_args(argv)
+    rows = pd.concat([load_runs(root) for root in args.runs], ignore_index=True)
+    text = markdown(evaluate(rows), rows)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = args.out.with_suffix(".tmp")
+    tmp.write_text(text)
+    tmp.replace(args.out)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
