@@ -28,8 +28,12 @@ test: lint
 UNICYCLE_MPC_N ?= 1000
 QUADROTOR_MPC_N ?= 4
 QUADROTOR_STABILISER_N ?= 100
-CLAIMS_UNICYCLE_N ?= 100
+CLAIMS_UNICYCLE_N ?= 40
 CLAIMS_QUADROTOR_N ?= 2
+# The quadrotor MPC under the literal noise reading with the paper's L finds no plan at any
+# step (its tube is 0.9 wide), so every step runs the 30-iteration phase 1: 6.4 min per
+# 2000-step trajectory, measured. make reproduce leaves that cell to reproduce-full.
+CLAIMS_QUADROTOR_COMBOS ?= literal:estimated eta_squared:estimated
 CLAIMS_DIR := $(OUT)/claims
 RUN := $(PY) -m pipeline.run
 reproduce: $(STAMP)
@@ -37,19 +41,19 @@ reproduce: $(STAMP)
 	$(RUN) experiment=tubes system=quadrotor hydra.run.dir=$(OUT)/tubes_quadrotor
 	$(PY) -m pipeline.lipschitz_report --out $(OUT)/lipschitz.md
 	$(RUN) scenario=unicycle_gap sim.n_trajectories=$(UNICYCLE_MPC_N) sim.workers=2 hydra.run.dir=$(OUT)/unicycle_mpc
-	$(RUN) scenario=unicycle_gap sim.controller=stabiliser sim.n_trajectories=1000 hydra.run.dir=$(OUT)/unicycle_stabiliser
+	$(RUN) scenario=unicycle_gap sim.controller=stabiliser sim.n_trajectories=1000 sim.workers=2 hydra.run.dir=$(OUT)/unicycle_stabiliser
 	$(PY) -m pipeline.figures --mpc $(OUT)/unicycle_mpc --stabiliser $(OUT)/unicycle_stabiliser --out $(OUT)/figures --name unicycle
 	$(RUN) scenario=quadrotor_obstacle sim.n_trajectories=$(QUADROTOR_MPC_N) sim.workers=2 hydra.run.dir=$(OUT)/quadrotor_mpc
-	$(RUN) scenario=quadrotor_obstacle sim.controller=stabiliser sim.n_trajectories=$(QUADROTOR_STABILISER_N) hydra.run.dir=$(OUT)/quadrotor_stabiliser
+	$(RUN) scenario=quadrotor_obstacle sim.controller=stabiliser sim.n_trajectories=$(QUADROTOR_STABILISER_N) sim.workers=2 hydra.run.dir=$(OUT)/quadrotor_stabiliser
 	$(PY) -m pipeline.figures --mpc $(OUT)/quadrotor_mpc --stabiliser $(OUT)/quadrotor_stabiliser --out $(OUT)/figures --name quadrotor
 	rm -rf $(OUT)/sweeps/feasibility
 	$(RUN) -m experiment=feasibility bound=liu,kohler,kohler_union delta=1e-1,2e-2,1e-2,1e-3,1e-5,1e-8 scenario.d_min=0.6,0.8,1.04,1.5,2.0 hydra.sweep.dir=$(OUT)/sweeps/feasibility hydra.callbacks.gather.out_dir=$(OUT)
-	$(MAKE) --no-print-directory claims-runs CLAIMS_UNICYCLE_N=$(CLAIMS_UNICYCLE_N) CLAIMS_QUADROTOR_N=$(CLAIMS_QUADROTOR_N)
+	$(MAKE) --no-print-directory claims-runs CLAIMS_UNICYCLE_N=$(CLAIMS_UNICYCLE_N) CLAIMS_QUADROTOR_N=$(CLAIMS_QUADROTOR_N) "CLAIMS_QUADROTOR_COMBOS=$(CLAIMS_QUADROTOR_COMBOS)"
 	$(PY) -m pipeline.claims $(OUT)/unicycle_mpc $(OUT)/unicycle_stabiliser $(OUT)/quadrotor_mpc $(OUT)/quadrotor_stabiliser $(OUT)/sweeps/feasibility $(CLAIMS_DIR) --out results/paper/claims.md
 
 # The paper's numbers at the paper's sizes (hours: the quadrotor is 1000 x 2000 MPC steps).
 reproduce-full:
-	$(MAKE) reproduce QUADROTOR_MPC_N=1000 QUADROTOR_STABILISER_N=1000 CLAIMS_UNICYCLE_N=1000 CLAIMS_QUADROTOR_N=1000
+	$(MAKE) reproduce QUADROTOR_MPC_N=1000 QUADROTOR_STABILISER_N=1000 CLAIMS_UNICYCLE_N=1000 CLAIMS_QUADROTOR_N=1000 "CLAIMS_QUADROTOR_COMBOS=$(CLAIMS_COMBOS)"
 
 # The claims' runs for the readings the main runs do not cover (the main runs are
 # eta_squared noise with the paper's L): the Monte Carlo, the feasibility of both bounds at
@@ -61,10 +65,11 @@ claims-runs: $(STAMP)
 	  reading=$${combo%%:*}; lip=$${combo##*:}; dir=$(CLAIMS_DIR)/$$reading-$$lip; \
 	  set -x; \
 	  $(RUN) scenario=unicycle_gap noise.reading=$$reading lipschitz=$$lip sim.n_trajectories=$(CLAIMS_UNICYCLE_N) sim.workers=2 sim.record_setup_errors=true sim.record_trajectories=5 hydra.run.dir=$$dir/unicycle_mpc || exit 1; \
-	  $(RUN) scenario=unicycle_gap noise.reading=$$reading lipschitz=$$lip sim.controller=stabiliser sim.n_trajectories=1000 hydra.run.dir=$$dir/unicycle_stabiliser || exit 1; \
+	  $(RUN) scenario=unicycle_gap noise.reading=$$reading lipschitz=$$lip sim.controller=stabiliser sim.n_trajectories=1000 sim.workers=2 hydra.run.dir=$$dir/unicycle_stabiliser || exit 1; \
 	  $(RUN) -m experiment=feasibility noise.reading=$$reading lipschitz=$$lip bound=liu,kohler delta=2e-2,1e-2,1e-3,1e-5 scenario.d_min=1.04 hydra.sweep.dir=$$dir/feasibility hydra.callbacks.gather.out_dir=$$dir || exit 1; \
-	  $(RUN) scenario=quadrotor_obstacle noise.reading=$$reading lipschitz=$$lip sim.n_trajectories=$(CLAIMS_QUADROTOR_N) sim.workers=2 sim.record_setup_errors=true sim.record_trajectories=2 hydra.run.dir=$$dir/quadrotor_mpc || exit 1; \
-	  $(RUN) scenario=quadrotor_obstacle noise.reading=$$reading lipschitz=$$lip sim.controller=stabiliser sim.n_trajectories=$(QUADROTOR_STABILISER_N) hydra.run.dir=$$dir/quadrotor_stabiliser || exit 1; \
+	  case " $(CLAIMS_QUADROTOR_COMBOS) " in *" $$combo "*) \
+	  $(RUN) scenario=quadrotor_obstacle noise.reading=$$reading lipschitz=$$lip sim.n_trajectories=$(CLAIMS_QUADROTOR_N) sim.workers=2 sim.record_setup_errors=true sim.record_trajectories=2 hydra.run.dir=$$dir/quadrotor_mpc || exit 1;; esac; \
+	  $(RUN) scenario=quadrotor_obstacle noise.reading=$$reading lipschitz=$$lip sim.controller=stabiliser sim.n_trajectories=$(QUADROTOR_STABILISER_N) sim.workers=2 hydra.run.dir=$$dir/quadrotor_stabiliser || exit 1; \
 	  set +x; \
 	done
 

@@ -11,6 +11,7 @@ measurement contradicts it. Nothing is tuned to match: where a claim fails, it s
 from __future__ import annotations
 
 import argparse
+import json
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,6 +24,7 @@ from pipeline.sinks.parquet import read_table
 __all__ = ["CLAIMS", "Verdict", "evaluate", "load_runs", "main", "markdown"]
 
 PAPER_N = 1000  # the paper's Monte Carlo size
+NOT_RUN = "not run here (`make reproduce-full` runs every cell)"
 
 
 @dataclass(frozen=True)
@@ -44,9 +46,22 @@ def load_runs(root: str | Path) -> pd.DataFrame:
         frame.insert(0, "run_dir", str(path.parent))
         frames.append(frame)
     rows = pd.concat(frames, ignore_index=True)
-    rows["reading"] = rows["cfg.noise.reading"]
-    rows["lipschitz_choice"] = rows["cfg.lipschitz"].astype(str)
+    # the cfg.* columns hold the resolved config values as JSON text
+    rows["reading"] = rows["cfg.noise.reading"].map(_decoded)
+    rows["lipschitz_choice"] = rows["cfg.lipschitz"].map(_decoded).astype(str)
+    rows["noisy"] = rows["cfg.sim.noise"].map(_decoded).astype(bool)
+    # asked for, not run: a setup error records 0 trajectories
+    rows["requested_trajectories"] = rows["cfg.sim.n_trajectories"].map(_decoded).astype(int)
     return rows
+
+
+def _decoded(value):
+    if isinstance(value, str):
+        try:
+            return json.loads(value)
+        except json.JSONDecodeError:
+            return value
+    return value
 
 
 def _select(rows: pd.DataFrame, **equal) -> pd.DataFrame:
@@ -62,17 +77,17 @@ def _select(rows: pd.DataFrame, **equal) -> pd.DataFrame:
 def _monte_carlo_safe(system: str) -> Callable[[pd.DataFrame], Verdict]:
     def judge(rows: pd.DataFrame) -> Verdict:
         runs = _select(rows, system=system, controller="mpc", bound="liu", delta=1e-3)
-        runs = runs[runs["cfg.sim.noise"].astype(bool) & (runs["n_trajectories"] > 1)]
+        runs = runs[runs["noisy"] & (runs["requested_trajectories"] > 1)]
         if runs.empty:
-            return Verdict("—", "not measured")
-        run = runs.sort_values("n_trajectories").iloc[-1]
+            return Verdict(NOT_RUN, "not measured")
+        run = runs.sort_values("requested_trajectories").iloc[-1]
         n = int(run["n_trajectories"])
         if run["setup_error"]:
             return Verdict(f"MPC cannot be set up: {run['setup_error']}", "fails")
         safe = round(float(run["safety_rate"]) * n)
         text = (f"{safe}/{n} safe (95% CI {run['safety_ci_low']:.4f}–"
                 f"{run['safety_ci_high']:.4f}); feasible {float(run['feasible_rate']):.3f}; "
-                f"max r_t {float(run['max_radius']):.3f}")
+                f"max r_t {float(run['max_radius']):.3g}")
         if safe < n:
             return Verdict(text, "fails")
         return Verdict(text, "holds" if n >= PAPER_N else f"holds at N = {n}")
@@ -82,22 +97,22 @@ def _monte_carlo_safe(system: str) -> Callable[[pd.DataFrame], Verdict]:
 def _liu_feasible(rows: pd.DataFrame) -> Verdict:
     runs = _select(rows, system="unicycle", controller="mpc", bound="liu", delta=1e-5,
                    d_min=1.04)
-    runs = runs[~runs["cfg.sim.noise"].astype(bool)]
+    runs = runs[~runs["noisy"]]
     if runs.empty:
-        return Verdict("—", "not measured")
+        return Verdict(NOT_RUN, "not measured")
     run = runs.iloc[0]
     feasible = bool(run["feasible_every_step"])
     why = f" ({run['setup_error']})" if run["setup_error"] else ""
     text = (f"{'feasible' if feasible else 'infeasible'}{why}; "
-            f"2 max r_t = {2 * float(run['max_radius']):.3f} vs d_min = 1.04")
+            f"2 max r_t = {2 * float(run['max_radius']):.3g} vs d_min = 1.04")
     return Verdict(text, "holds" if feasible else "fails")
 
 
 def _kohler_infeasible(rows: pd.DataFrame) -> Verdict:
     runs = _select(rows, system="unicycle", controller="mpc", bound="kohler", d_min=1.04)
-    runs = runs[~runs["cfg.sim.noise"].astype(bool) & (runs["delta"] <= 0.02 + 1e-12)]
+    runs = runs[~runs["noisy"] & (runs["delta"] <= 0.02 + 1e-12)]
     if runs.empty:
-        return Verdict("—", "not measured")
+        return Verdict(NOT_RUN, "not measured")
     runs = runs.sort_values("delta", ascending=False)
     parts = [f"δ = {d:g}: {'feasible' if f else 'infeasible'}"
              for d, f in zip(runs["delta"], runs["feasible_every_step"].astype(bool),
@@ -111,7 +126,7 @@ def _stabiliser_unsafe(system: str) -> Callable[[pd.DataFrame], Verdict]:
         runs = _select(rows, system=system, controller="stabiliser")
         runs = runs[runs["n_trajectories"] > 1]
         if runs.empty:
-            return Verdict("—", "not measured")
+            return Verdict(NOT_RUN, "not measured")
         run = runs.sort_values("n_trajectories").iloc[-1]
         n = int(run["n_trajectories"])
         rate, high = float(run["safety_rate"]), float(run["safety_ci_high"])
@@ -168,8 +183,12 @@ def markdown(table: pd.DataFrame, rows: pd.DataFrame) -> str:
             lines.append(f"| {r['reading']} | {r['lipschitz']} | {r['measured']} | "
                          f"**{r['holds']}** |")
         lines.append("")
-    sources = sorted(rows["run_dir"].unique())
-    lines += ["Runs read: " + ", ".join(f"`{s}`" for s in sources), ""]
+    # a sweep's jobs (DIR/0, DIR/1, ...) are listed once, as DIR/* with their count
+    dirs = pd.Series(sorted(rows["run_dir"].unique()))
+    job = dirs.str.rsplit("/", n=1).str[-1].str.isdigit()
+    sweeps = dirs[job].str.rsplit("/", n=1).str[0].value_counts().sort_index()
+    listed = [f"`{d}`" for d in dirs[~job]] + [f"`{d}/*` ({n} jobs)" for d, n in sweeps.items()]
+    lines += ["Runs read: " + ", ".join(listed), ""]
     return "\n".join(lines)
 
 

@@ -172,7 +172,9 @@ def run_trajectories(cfg: RunConfig, radii: np.ndarray, count: int, workers: int
     else:
         with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker,
                                  initargs=(cfg, radii, keep)) as pool:
-            for outcome in pool.map(_run_index, jobs, chunksize=max(1, count // (8 * workers))):
+            # small chunks keep the progress bar moving; a trajectory outweighs the IPC
+            chunks = max(1, min(4, count // (8 * workers)))
+            for outcome in pool.map(_run_index, jobs, chunksize=chunks):
                 outcomes.append(outcome)
                 bar.update()
     bar.close()

@@ -9,7 +9,8 @@ from pipeline.claims import evaluate, markdown
 
 def row(**values) -> dict:
     base = {"run_dir": "r", "system": "unicycle", "controller": "mpc", "bound": "liu",
-            "delta": 1e-3, "d_min": 1.04, "n_trajectories": 1000, "cfg.sim.noise": True,
+            "delta": 1e-3, "d_min": 1.04, "n_trajectories": 1000,
+            "requested_trajectories": 1000, "noisy": True,
             "setup_error": "", "safety_rate": 1.0, "safety_ci_low": 0.9963,
             "safety_ci_high": 1.0, "feasible_rate": 1.0, "max_radius": 0.27,
             "feasible_every_step": True, "target_safety": 0.999, "L": 0.96,
@@ -25,12 +26,14 @@ def test_all_safe_at_paper_size_holds_and_one_unsafe_fails():
     holds = table_of([row()])
     assert holds.iloc[0] == "holds"
     assert table_of([row(safety_rate=0.999)]).iloc[0] == "fails"
-    assert table_of([row(n_trajectories=100)]).iloc[0] == "holds at N = 100"
-    assert table_of([row(setup_error="no room for X_f")]).iloc[0] == "fails"
+    assert table_of([row(n_trajectories=100, requested_trajectories=100)]).iloc[0] == (
+        "holds at N = 100")
+    # a setup error runs no trajectory: still a measured failure, not a missing cell
+    assert table_of([row(setup_error="no room for X_f", n_trajectories=0)]).iloc[0] == "fails"
 
 
 def test_feasibility_claims_follow_the_noise_free_runs():
-    free = {"cfg.sim.noise": False, "n_trajectories": 1}
+    free = {"noisy": False, "n_trajectories": 1, "requested_trajectories": 1}
     rows = [row(delta=1e-5, **free), row(bound="kohler", delta=0.02, **free),
             row(bound="kohler", delta=0.01, feasible_every_step=False, **free)]
     holds = table_of(rows)
