@@ -96,16 +96,33 @@ def time_controller(kind: str, cfg, model, radii, steps: int) -> dict:
 
 
 def monte_carlo(cfg, radii, count: int, workers: int, kind: str = "direct") -> dict:
-    """Wall time and peak worker memory of a ``count``-trajectory Monte Carlo."""
+    """Wall time and peak worker memory of a ``count``-trajectory Monte Carlo.
+
+    Run from a fresh child process, so that the peak resident size of its workers
+    (``RUSAGE_CHILDREN``) is this run's alone, not that of an earlier run's workers.
+    """
+    import multiprocessing as mp
+
+    context = mp.get_context("fork")
+    queue = context.Queue()
+    child = context.Process(target=_monte_carlo_child,
+                            args=(queue, cfg, radii, count, workers, kind))
+    child.start()
+    result = queue.get()
+    child.join()
+    return result
+
+
+def _monte_carlo_child(queue, cfg, radii, count: int, workers: int, kind: str) -> None:
     cfg = replace(cfg, mpc=replace(cfg.mpc, backend=kind))
     begin = time.perf_counter()
     outcomes = run_trajectories(cfg, radii, count, workers=workers, progress=False)
     seconds = time.perf_counter() - begin
     peak = resource.getrusage(resource.RUSAGE_CHILDREN if workers > 1 else
                               resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB -> MiB on Linux
-    return {"n": count, "workers": workers, "backend": kind, "wall_s": seconds,
-            "per_trajectory_s": seconds * workers / count,
-            "safe": sum(o.safe for o in outcomes), "peak_worker_mib": peak}
+    queue.put({"n": count, "workers": workers, "backend": kind, "wall_s": seconds,
+               "per_trajectory_s": seconds * workers / count,
+               "safe": sum(o.safe for o in outcomes), "peak_worker_mib": peak})
 
 
 def machine() -> dict:

@@ -1,0 +1,42 @@
+"""The benchmark's measurements are consistent (a smoke test: it asserts nothing about speed)."""
+
+from __future__ import annotations
+
+import pytest
+
+from pipeline import bench
+
+
+def test_timing_of_a_short_closed_loop_is_consistent():
+    cfg, model, radii = bench.load("scenario=unicycle_gap")
+    r = bench.time_controller("direct", cfg, model, radii, steps=3)
+    assert r["steps"] == 3 and r["solved_steps"] == 3
+    assert 0 < r["solver_share"] <= 1
+    assert r["step_ms_p90"] >= r["step_ms_median"] > 0
+    assert r["min_clearance"] > 0  # the first steps are far from the wall
+
+
+def test_markdown_has_one_line_per_controller_and_the_speed_up():
+    step = {"steps": 30, "step_ms_median": 20.0, "step_ms_p90": 30.0, "solver_ms_median": 10.0,
+            "solver_share": 0.5, "iterations_median": 10, "solved_steps": 30,
+            "closed_loop_s": 0.6, "min_clearance": 0.15}
+    results = {"machine": bench.machine(),
+               "steps": {"unicycle": {"cvxpy": {**step, "step_ms_median": 80.0},
+                                      "direct": step}},
+               "monte_carlo": [{"n": 10, "workers": 2, "backend": "direct", "wall_s": 3.0,
+                                "per_trajectory_s": 0.6, "safe": 10, "peak_worker_mib": 170}]}
+    text = bench.markdown(results)
+    assert "| unicycle | cvxpy | 30 | 80.00 |" in text
+    assert "speed-up direct vs cvxpy | | 4.0x" in text
+    assert "| unicycle | direct | 10 | 2 | 3.0 | 0.600 | 10/10 | 170 |" in text
+
+
+def test_casadi_baseline_refuses_non_circular_obstacles():
+    pytest.importorskip("casadi")
+    from pipeline.bench_casadi import CasadiNMPC
+
+    cfg, model, radii = bench.load(
+        "scenario=unicycle_gap",
+        "scenario.obstacles=[{kind:polygon,vertices:[[1,2],[1.5,2],[1,2.5]]}]")
+    with pytest.raises(ValueError, match="circular"):
+        CasadiNMPC(model.system, cfg.scenario, radii, cfg.mpc)
