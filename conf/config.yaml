@@ -19,6 +19,9 @@ delta: 1.0e-3
 T: ${system.T}
 # Lipschitz constant L of f in x: paper | estimated | a number >= 0 (THEORY section 6).
 lipschitz: paper
+# A job whose output dir already holds complete, unaltered results of the same resolved
+# config (done.json, pipeline/jobstore.py) is skipped; force=true recomputes it.
+force: false
 
 # Tube comparison (the task when no scenario is chosen): every bound's radius curve at δ, and
 # the path width 2·max_t r_t vs δ.

@@ -2,18 +2,27 @@
 
 Thin on purpose: compose and validate the config, call the task, hand results to the sinks.
 Bad input exits with status 2 and one line on stderr naming the field and the allowed range.
+
+Every job is keyed by a hash of its resolved config (:mod:`pipeline.jobstore`): a job whose
+output dir already holds its complete results is skipped (``force=true`` recomputes), so a
+sweep re-run with the same ``hydra.sweep.dir`` resumes. Inside a multirun a job's failure
+stays local: an invalid value or a raising solver is recorded in the job's ``runs.parquet``
+(``status``, ``error``) and the sweep goes on.
 """
 
 from __future__ import annotations
 
+import json
 import sys
+import traceback
 from pathlib import Path
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
-from pipeline import config
+from pipeline import config, jobstore
 from pipeline.errors import ParameterError
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
@@ -42,7 +51,7 @@ def check_group_choices(argv: list[str], conf_dir: Path = CONF_DIR) -> None:
                 _fail(str(ParameterError(group, choice, f"one of {', '.join(options)}")))
 
 
-def run_tubes(cfg: config.RunConfig, out_dir: Path) -> None:
+def run_tubes(cfg: config.RunConfig, out_dir: Path) -> list[Path]:
     """The tube comparison: Parquet tables, a figure and a short printed table."""
     from pipeline.report import plot_tube_comparison
     from pipeline.sinks.parquet import SUMMARY_SCHEMA, TUBE_SCHEMA, WIDTH_SCHEMA, write_table
@@ -74,6 +83,7 @@ def run_tubes(cfg: config.RunConfig, out_dir: Path) -> None:
           f"{cfg.delta:g}")
     for path in written:
         print(f"wrote {path}")
+    return written
 
 
 def _flatten(tree: dict, prefix: str = "") -> dict:
@@ -86,7 +96,8 @@ def _flatten(tree: dict, prefix: str = "") -> dict:
     return flat
 
 
-def run_mpc(cfg: config.RunConfig, raw: dict, out_dir: Path) -> None:
+def run_mpc(cfg: config.RunConfig, raw: dict, out_dir: Path,
+            job: dict[str, str] | None = None) -> list[Path]:
     """One closed-loop MPC run: runs.parquet, steps.parquet, recording.rrd and a summary."""
     from pipeline.mpc_run import run_closed_loop
     from pipeline.sinks.parquet import (
@@ -98,12 +109,14 @@ def run_mpc(cfg: config.RunConfig, raw: dict, out_dir: Path) -> None:
     from pipeline.sinks.rerun import log_closed_loop
 
     result = run_closed_loop(cfg, _flatten(raw), progress=True)
+    for column, value in (job or {}).items():  # config hash and overrides of the job
+        result.runs[column] = value
     if result.loop is None:  # recorded set-up failure (feasibility sweeps)
         path = write_table(result.runs, out_dir / "runs.parquet", runs_schema(result.runs),
                            allow_missing=True)
         print(f"infeasible: {result.runs['setup_error'].iloc[0]}")
         print(f"wrote {path}")
-        return
+        return [path]
     written = [
         write_table(result.runs, out_dir / "runs.parquet", runs_schema(result.runs)),
         write_table(result.steps, out_dir / "steps.parquet", STEPS_SCHEMA),
@@ -146,21 +159,71 @@ def run_mpc(cfg: config.RunConfig, raw: dict, out_dir: Path) -> None:
     for path in written:
         print(f"wrote {path}")
     print(f"view it: rerun {written[-1]}")
+    return written
+
+
+def _failure_row(out_dir: Path, raw: dict, job: dict[str, str], status: str,
+                 message: str) -> Path:
+    """A failed job's row in runs.parquet: what was asked for, the status and the message."""
+    import pandas as pd
+
+    from pipeline.sinks.parquet import runs_schema, write_table
+
+    def pick(*keys):
+        node = raw
+        for key in keys:
+            node = node.get(key) if isinstance(node, dict) else None
+        return node
+
+    row = {"system": pick("system", "name"), "scenario": pick("scenario", "name"),
+           "bound": pick("bound", "name"), "controller": pick("sim", "controller"),
+           "delta": pick("delta"), "seed": pick("seed"), "d_min": pick("scenario", "d_min"),
+           "status": status, "error": message, **job}
+    row["delta"] = row["delta"] if isinstance(row["delta"], int | float) else None
+    row["d_min"] = row["d_min"] if isinstance(row["d_min"], int | float) else None
+    row["seed"] = row["seed"] if isinstance(row["seed"], int) else None
+    row.update({f"cfg.{k}": json.dumps(v, default=str) for k, v in _flatten(raw).items()})
+    frame = pd.DataFrame([row])
+    return write_table(frame, out_dir / "runs.parquet", runs_schema(frame), allow_missing=True)
 
 
 @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")
 def main(cfg: DictConfig) -> None:
-    """Validate the composed config and run its task."""
+    """Validate the composed config and run its task (skipped if its results are complete)."""
+    hydra_cfg = HydraConfig.get()
+    out_dir = Path(hydra_cfg.runtime.output_dir)
+    multirun = hydra_cfg.mode == RunMode.MULTIRUN
+    raw = OmegaConf.to_container(cfg, resolve=True)
+    key = jobstore.config_hash(raw)
+    if not raw.get("force") and jobstore.is_complete(out_dir, key):
+        print(f"skip: {out_dir} holds the complete results of this config (hash {key}); "
+              "force=true recomputes")
+        return
+    jobstore.clear(out_dir)  # from here until the marker is written, the job is incomplete
+    job = {"config_hash": key, "overrides": hydra_cfg.job.override_dirname}
     try:
-        raw = OmegaConf.to_container(cfg, resolve=True)
         run_cfg = config.parse(raw)
-        out_dir = Path(HydraConfig.get().runtime.output_dir)
         if run_cfg.task == "tubes":
-            run_tubes(run_cfg, out_dir)
-        elif run_cfg.task == "mpc":
-            run_mpc(run_cfg, raw, out_dir)
+            written = run_tubes(run_cfg, out_dir)
+        else:
+            written = run_mpc(run_cfg, raw, out_dir, job)
     except ParameterError as exc:
-        _fail(str(exc))
+        if not multirun:
+            _fail(str(exc))
+        # an invalid value fails the same way every time: recorded as complete
+        path = _failure_row(out_dir, raw, job, "invalid_config", str(exc))
+        jobstore.mark_complete(out_dir, key, [path], "invalid_config", str(exc))
+        print(f"error: {exc} (recorded in {path}; the sweep goes on)", file=sys.stderr)
+        return
+    except Exception as exc:  # a sweep job's failure must stay local
+        if not multirun:
+            raise
+        message = f"{type(exc).__name__}: {exc}"
+        path = _failure_row(out_dir, raw, job, "error", message)  # no marker: retried
+        traceback.print_exc()
+        print(f"error: {message} (recorded in {path}; the sweep goes on)", file=sys.stderr)
+        return
+    jobstore.mark_complete(out_dir, key, written)
 
 
 def cli() -> None:

@@ -19,21 +19,70 @@ import pandas as pd
 
 from pipeline.sinks.parquet import read_table, runs_schema, write_table
 
-__all__ = ["GatherCallback", "gather", "required_width", "write_sweep"]
+__all__ = ["GatherCallback", "gather", "required_width", "summary", "sweep_status", "write_sweep"]
 
 
 def gather(sweep_dir: str | Path) -> pd.DataFrame:
-    """Concatenate the ``runs.parquet`` of every job below ``sweep_dir`` (sorted by job)."""
-    paths = sorted(Path(sweep_dir).glob("*/runs.parquet"),
-                   key=lambda p: (len(p.parent.name), p.parent.name))
-    if not paths:
-        raise FileNotFoundError(f"no */runs.parquet below {sweep_dir}")
+    """The rows of every finished job below ``sweep_dir`` (sorted by job).
+
+    A job counts when its results are complete and unaltered (``done.json``, checked against
+    the files' SHA-256: :mod:`pipeline.jobstore`) or when it recorded an error row; a job
+    killed mid-write is left out (see :func:`sweep_status`).
+    """
+    status = sweep_status(sweep_dir)
+    finished = status["complete"] + [job for job, _, _ in status["failed"]
+                                      if job not in status["complete"]]
+    if not finished:
+        raise FileNotFoundError(f"no finished job (*/runs.parquet) below {sweep_dir}")
     frames = []
-    for path in paths:
-        frame = read_table(path)
-        frame.insert(0, "job", path.parent.name)
+    for job in sorted(finished, key=lambda j: (len(j), j)):
+        frame = read_table(Path(sweep_dir) / job / "runs.parquet")
+        frame.insert(0, "job", job)
         frames.append(frame)
     return pd.concat(frames, ignore_index=True)
+
+
+def sweep_status(sweep_dir: str | Path) -> dict[str, list]:
+    """Which jobs of a sweep finished, failed or are incomplete.
+
+    Returns ``{"complete": [job, ...], "failed": [(job, status, message), ...],
+    "incomplete": [job, ...]}``; "failed" lists jobs whose row records a failure (an invalid
+    value is complete and failed; a raised error is failed and will be retried).
+    """
+    from pipeline import jobstore
+
+    result: dict[str, list] = {"complete": [], "failed": [], "incomplete": []}
+    jobs = sorted((p for p in Path(sweep_dir).iterdir() if p.is_dir() and p.name.isdigit()),
+                  key=lambda p: int(p.name))
+    for job_dir in jobs:
+        marker = jobstore.read_marker(job_dir)
+        complete = bool(marker) and jobstore.is_complete(job_dir, marker["config_hash"])
+        runs = job_dir / "runs.parquet"
+        row_status, message = "", ""
+        if runs.is_file():
+            try:
+                row = read_table(runs).iloc[0]
+                row_status, message = str(row.get("status") or "ok"), str(row.get("error") or "")
+            except Exception:  # an unreadable table is an incomplete job
+                runs = None
+        if complete:
+            result["complete"].append(job_dir.name)
+        if row_status not in ("", "ok") and (complete or row_status == "error"):
+            result["failed"].append((job_dir.name, row_status, message))
+        elif not complete:
+            result["incomplete"].append(job_dir.name)
+    return result
+
+
+def summary(status: dict[str, list]) -> str:
+    """One paragraph for the end of a sweep: counts, failures with their messages."""
+    lines = [f"{len(status['complete'])} jobs complete, {len(status['failed'])} failed, "
+             f"{len(status['incomplete'])} incomplete"]
+    lines += [f"  job {job}: {state}: {message}" for job, state, message in status["failed"]]
+    if status["incomplete"]:
+        lines.append(f"  incomplete (re-run the sweep with the same hydra.sweep.dir to finish "
+                     f"them): {', '.join(status['incomplete'])}")
+    return "\n".join(lines)
 
 
 def required_width(rows: pd.DataFrame) -> pd.DataFrame:
@@ -54,11 +103,13 @@ def write_sweep(rows: pd.DataFrame, name: str, out_dir: str | Path = "results") 
     """Write the gathered table, a recording of it and (for a d_min sweep) the figure."""
     out_dir = Path(out_dir)
     table = write_table(rows, out_dir / f"{name}.parquet", _schema(rows), allow_missing=True)
-    written = [table, _record(rows, out_dir / f"{name}.rrd", name)]
-    if rows["d_min"].nunique() > 1:  # a gap-width sweep: draw Fig. 1(d)
+    # failed jobs stay in the table (with their status and message), not in the curves
+    ok = rows[rows["status"].fillna("ok") == "ok"] if "status" in rows else rows
+    written = [table, _record(ok, out_dir / f"{name}.rrd", name)]
+    if ok["d_min"].nunique() > 1:  # a gap-width sweep: draw Fig. 1(d)
         from pipeline.report import plot_feasibility
 
-        written.append(plot_feasibility(rows, out_dir / f"{name}.png"))
+        written.append(plot_feasibility(ok, out_dir / f"{name}.png"))
     return written
 
 
@@ -125,6 +176,7 @@ class GatherCallback(Callback):
             return
         for path in write_sweep(rows, self.name, self.out_dir):
             print(f"gathered {len(rows)} runs of {sweep_dir} into {path}")
+        print(summary(sweep_status(sweep_dir)))
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -136,6 +188,7 @@ def main(argv: list[str] | None = None) -> None:
     rows = gather(args.sweep_dir)
     for path in write_sweep(rows, args.name or args.sweep_dir.name, args.out_dir):
         print(f"wrote {path}")
+    print(summary(sweep_status(args.sweep_dir)))
     if "d_min" in rows and rows["d_min"].notna().any():
         print(required_width(rows).to_string(index=False))
 

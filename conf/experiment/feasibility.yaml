@@ -14,8 +14,8 @@ sim:
   # a tube that leaves no room for X_f is an infeasible run, not an error
   record_setup_errors: true
 hydra:
-  launcher:
-    n_jobs: 2
+  # joblib's n_jobs defaults to every core; other launchers: hydra/launcher=local | slurm |
+  # ray_local (conf/hydra/launcher/)
   sweep:
     dir: results/sweeps/feasibility_${now:%Y-%m-%d_%H-%M-%S}
   callbacks:

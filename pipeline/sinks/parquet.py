@@ -138,6 +138,11 @@ RUNS_SCHEMA = pa.schema(
         ("step_time_median", pa.float64()),
         ("step_time_p90", pa.float64()),
         ("setup_error", pa.string()),
+        # the job: "ok", or a failure kept local to its row ("invalid_config", "error")
+        ("status", pa.string()),
+        ("error", pa.string()),
+        ("config_hash", pa.string()),
+        ("overrides", pa.string()),
         ("git_commit", pa.string()),
         ("package_versions", pa.string()),
         ("obstacles", pa.string()),
