@@ -19,7 +19,9 @@ lint: $(STAMP)
 test: lint
 	$(PY) -m pytest -q
 
-# The main job (about 15 min on 2 cores; `make reproduce-full` for everything at paper scale):
+# The main job (about 15 min on 2 cores; `make reproduce-full` for everything at paper scale).
+# Every run is keyed by its config and code (pipeline/jobstore.py): an interrupted reproduce
+# resumes, and one on unchanged code reuses complete results (add force=true to a run to redo it).
 # the tube comparison and the Lipschitz table for both systems, closed-loop Monte Carlo of the
 # MPC and of the stabiliser alone with the paper's figures, the feasibility sweep of
 # Fig. 1(d), and the claims table under both noise readings and both Lipschitz choices.
@@ -46,7 +48,6 @@ reproduce: $(STAMP)
 	$(RUN) scenario=quadrotor_obstacle sim.n_trajectories=$(QUADROTOR_MPC_N) sim.workers=2 hydra.run.dir=$(OUT)/quadrotor_mpc
 	$(RUN) scenario=quadrotor_obstacle sim.controller=stabiliser sim.n_trajectories=$(QUADROTOR_STABILISER_N) sim.workers=2 hydra.run.dir=$(OUT)/quadrotor_stabiliser
 	$(PY) -m pipeline.figures --mpc $(OUT)/quadrotor_mpc --stabiliser $(OUT)/quadrotor_stabiliser --out $(OUT)/figures --name quadrotor
-	rm -rf $(OUT)/sweeps/feasibility
 	$(RUN) -m experiment=feasibility bound=liu,kohler,kohler_union delta=1e-1,2e-2,1e-2,1e-3,1e-5,1e-8 scenario.d_min=0.6,0.8,1.04,1.5,2.0 hydra.sweep.dir=$(OUT)/sweeps/feasibility hydra.callbacks.gather.out_dir=$(OUT)
 	$(MAKE) --no-print-directory claims-runs CLAIMS_UNICYCLE_N=$(CLAIMS_UNICYCLE_N) CLAIMS_QUADROTOR_N=$(CLAIMS_QUADROTOR_N) "CLAIMS_QUADROTOR_COMBOS=$(CLAIMS_QUADROTOR_COMBOS)"
 	$(PY) -m pipeline.claims $(OUT)/unicycle_mpc $(OUT)/unicycle_stabiliser $(OUT)/quadrotor_mpc $(OUT)/quadrotor_stabiliser $(OUT)/sweeps/feasibility $(CLAIMS_DIR) --out results/paper/claims.md
@@ -60,7 +61,6 @@ reproduce-full:
 # d_min = 1.04 and the stabiliser alone, for each other (noise reading, Lipschitz choice).
 CLAIMS_COMBOS := literal:paper literal:estimated eta_squared:estimated
 claims-runs: $(STAMP)
-	rm -rf $(CLAIMS_DIR)
 	@for combo in $(CLAIMS_COMBOS); do \
 	  reading=$${combo%%:*}; lip=$${combo##*:}; dir=$(CLAIMS_DIR)/$$reading-$$lip; \
 	  set -x; \

@@ -5,14 +5,18 @@ A job's output directory holds ``done.json`` once every result file is written::
     {"config_hash": "3f2a...", "status": "ok", "message": "",
      "files": {"runs.parquet": "<sha256>", "steps.parquet": "<sha256>", ...}}
 
-The marker is written last and atomically, so a job killed at any moment leaves either a
-complete, verifiable set of files or no marker at all. Re-running a sweep skips a job only if
+The key covers the resolved config (seed included) and the code that computes the results:
+the source of the ``pipeline`` package and the versions of the numerical packages. Results
+of other code are never reused, even from a tree with uncommitted changes. The marker is
+written last and atomically, so a job killed at any moment leaves either a complete,
+verifiable set of files or no marker at all. Re-running a sweep skips a job only if
 its marker names the same config hash and every listed file still has its recorded SHA-256:
 a truncated or tampered file is detected and the job recomputed, never trusted.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -21,18 +25,33 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-__all__ = ["MARKER", "clear", "config_hash", "is_complete", "mark_complete", "read_marker"]
+__all__ = ["MARKER", "clear", "code_version", "config_hash", "is_complete", "mark_complete",
+           "read_marker"]
 
 MARKER = "done.json"
 #: Keys that steer the job machinery, not the result (excluded from the hash).
 _NOT_HASHED = ("force",)
 
 
-def config_hash(raw: Mapping[str, Any]) -> str:
-    """SHA-256 (first 16 hex digits) of the resolved config, seed included."""
+def config_hash(raw: Mapping[str, Any], code: str | None = None) -> str:
+    """SHA-256 (first 16 hex digits) of the resolved config and the code version."""
     kept = {k: v for k, v in raw.items() if k not in _NOT_HASHED}
-    text = json.dumps(kept, sort_keys=True, default=str, separators=(",", ":"))
+    text = json.dumps({"config": kept, "code": code if code is not None else code_version()},
+                      sort_keys=True, default=str, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+@functools.cache
+def code_version() -> str:
+    """Hash of the ``pipeline`` package's source files and the numerical packages' versions."""
+    from pipeline.provenance import package_versions
+
+    digest = hashlib.sha256(json.dumps(package_versions(), sort_keys=True).encode())
+    root = Path(__file__).resolve().parent
+    for path in sorted(root.rglob("*.py")):
+        digest.update(str(path.relative_to(root)).encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
 
 
 def _sha256(path: Path) -> str:

@@ -113,3 +113,12 @@ def test_a_sweep_runs_through_ray_on_a_local_instance(tmp_path):
         pytest.skip("hydra-ray-launcher is not installed (README: Past one machine)")
     rows = _launcher_sweep(tmp_path, "ray_local")
     assert rows["status"].tolist() == ["ok", "ok"] and rows["feasible_every_step"].all()
+
+
+def test_the_job_key_changes_with_the_config_and_the_code_not_with_force():
+    raw = {"seed": 0, "delta": 1e-3, "force": False}
+    key = jobstore.config_hash(raw, code="a")
+    assert jobstore.config_hash({**raw, "force": True}, code="a") == key
+    assert jobstore.config_hash({**raw, "seed": 1}, code="a") != key
+    assert jobstore.config_hash(raw, code="b") != key
+    assert len(jobstore.code_version()) == 16
