@@ -63,8 +63,8 @@ def sweep_status(sweep_dir: str | Path) -> dict[str, list]:
             try:
                 row = read_table(runs).iloc[0]
                 row_status, message = str(row.get("status") or "ok"), str(row.get("error") or "")
-            except Exception:  # an unreadable table is an incomplete job
-                runs = None
+            except Exception:  # an unreadable table: the job is incomplete
+                pass
         if complete:
             result["complete"].append(job_dir.name)
         if row_status not in ("", "ok") and (complete or row_status == "error"):
