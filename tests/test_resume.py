@@ -122,3 +122,19 @@ def test_the_job_key_changes_with_the_config_and_the_code_not_with_force():
     assert jobstore.config_hash({**raw, "seed": 1}, code="a") != key
     assert jobstore.config_hash(raw, code="b") != key
     assert len(jobstore.code_version()) == 16
+
+
+def test_a_job_whose_solver_raises_is_recorded_and_retried_while_the_others_finish(tmp_path):
+    command = sweep_command(tmp_path / "sweep", tmp_path, "0.1")
+    # a non-boolean Clarabel setting makes the solver set-up raise inside that job only
+    command.append("mpc.solver_options.iterative_refinement_enable=false,not_a_bool")
+    done = run(command)
+    assert done.returncode == 0, done.stderr[-2000:]
+    rows = gathered(tmp_path)
+    assert rows["status"].tolist() == ["ok", "error"]
+    assert rows["error"].iloc[1].startswith("TypeError")
+    status = sweep_status(tmp_path / "sweep")
+    assert status["complete"] == ["0"] and [f[:2] for f in status["failed"]] == [("1", "error")]
+    assert "1 jobs complete, 1 failed, 0 incomplete" in done.stdout
+    again = run(command)  # the failed job is tried again, the complete one skipped
+    assert again.stdout.count("skip:") == 1

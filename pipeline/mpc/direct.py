@@ -141,7 +141,11 @@ class DirectRestriction:
         self.session.reset()
 
     def solve(self, solver: str = "CLARABEL", **options) -> str:
-        """Solve and return the status in CVXPY's words (never raises on solver failure)."""
+        """Solve and return the status in CVXPY's words (never raises on solver failure).
+
+        ``solver`` and ``options`` are accepted for the reference's signature; this path is
+        Clarabel with the settings given at construction.
+        """
         return self.session.solve()
 
     @property
