@@ -15,7 +15,7 @@ import numpy as np
 from pipeline.errors import ParameterError
 from pipeline.systems import System
 
-__all__ = ["QUANTILES", "LipschitzEstimate", "estimate", "resolve"]
+__all__ = ["QUANTILES", "LipschitzEstimate", "estimate", "resolve", "visited_ratios"]
 
 QUANTILES = (0.5, 0.9, 0.99, 0.999)
 
@@ -144,3 +144,30 @@ def resolve(choice: str | float, system: System, estimate_fn=None) -> tuple[floa
     if isinstance(choice, bool) or not isinstance(choice, int | float) or choice < 0:
         raise ParameterError("lipschitz", choice, "'paper', 'estimated' or a number >= 0")
     return float(choice), "given"
+
+
+def visited_ratios(system, X: np.ndarray, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """One-step ratios ``‖f(X_t, u_t) - f(x_t, u_t)‖ / ‖X_t - x_t‖`` along a closed loop.
+
+    The tube assumes ``‖f(X, u) - f(x, u)‖ <= L ‖X - x‖`` wherever the two trajectories go;
+    a sampled estimate is only a lower bound on the supremum, so the runs check the pairs
+    the closed loop actually visited. Steps with ``X_t = x_t`` (up to 1e-12) say nothing
+    and are left out.
+
+    Parameters
+    ----------
+    system : System
+    X, x : (T + 1, n) arrays
+        Actual and nominal states (shared inputs).
+    u : (T, p) array
+
+    Returns
+    -------
+    (K,) array of the defined ratios, K <= T.
+    """
+    before = np.linalg.norm(system.difference(X[:-1], x[:-1]), axis=-1)
+    after = np.linalg.norm(system.difference(system.step(X[:-1], u), system.step(x[:-1], u)),
+                           axis=-1)
+    defined = before > 1e-12
+    return after[defined] / before[defined]
+

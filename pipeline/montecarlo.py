@@ -14,6 +14,7 @@ import numpy as np
 from tqdm import tqdm
 
 from pipeline.config import RunConfig, build_model
+from pipeline.lipschitz import visited_ratios
 from pipeline.mpc import SetErosionMPC, StabiliserOnly, StepStatus
 from pipeline.simulate import ClosedLoop, closed_loop
 
@@ -50,6 +51,11 @@ class TrajectoryOutcome:
         Instantaneous cost ``L(X_t, u_t)`` (``Φ(X_T)`` last), and the same along x.
     positions : (K, 2) array
         Positions of X, thinned to at most about 500 points (for figures).
+    lipschitz_checked, lipschitz_exceeded : int
+        Visited steps with a defined one-step ratio ``‖f(X,u) - f(x,u)‖ / ‖X - x‖``, and
+        how many of them exceeded the L the tube uses (:func:`pipeline.lipschitz.visited_ratios`).
+    lipschitz_max_ratio : float
+        The largest of those ratios (NaN if none is defined, e.g. without noise).
     loop : ClosedLoop or None
         The full trajectory, kept for the first ``keep`` indices only.
     """
@@ -71,6 +77,9 @@ class TrajectoryOutcome:
     stage_cost: np.ndarray
     nominal_stage_cost: np.ndarray
     positions: np.ndarray
+    lipschitz_checked: int
+    lipschitz_exceeded: int
+    lipschitz_max_ratio: float
     loop: ClosedLoop | None
 
 
@@ -100,6 +109,7 @@ def summarise(index: int, cfg: RunConfig, model, radii: np.ndarray, loop: Closed
     nominal = np.append(cost.stage(loop.x[:T], loop.u, scenario.goal),
                         cost.terminal(loop.x[T], scenario.goal))
     statuses = [s.status for s in loop.steps]
+    ratios = visited_ratios(model.system, loop.X, loop.x, loop.u)
     return TrajectoryOutcome(
         index=index, safe=bool(np.all(clearance > 0)),
         covered=bool(np.all(error <= radii + 1e-12)),
@@ -115,7 +125,11 @@ def summarise(index: int, cfg: RunConfig, model, radii: np.ndarray, loop: Closed
         solve_times=np.array([s.solve_time for s in loop.steps]),
         step_times=np.array([s.wall_time for s in loop.steps]),
         stage_cost=stage, nominal_stage_cost=nominal,
-        positions=loop.X[::max(1, (T + 1) // 500), :2], loop=loop if keep else None)
+        positions=loop.X[::max(1, (T + 1) // 500), :2],
+        lipschitz_checked=int(ratios.size),
+        lipschitz_exceeded=int(np.sum(ratios > model.L * (1 + 1e-9))),
+        lipschitz_max_ratio=float(ratios.max()) if ratios.size else float("nan"),
+        loop=loop if keep else None)
 
 
 # --- worker processes --------------------------------------------------------------------------

@@ -172,6 +172,8 @@ _TRAJECTORY_COLUMNS = {
     "nominal_min_clearance_inflated": "nominal_min_clearance",
     "fallback_count": "fallback_count", "no_plan_count": "no_plan_count", "cost": "cost",
     "nominal_cost": "nominal_cost", "stage_cost": "stage_cost",
+    "lipschitz_checked": "lipschitz_checked", "lipschitz_exceeded": "lipschitz_exceeded",
+    "lipschitz_max_ratio": "lipschitz_max_ratio",
 }
 
 
@@ -277,4 +279,11 @@ def _runs_row(cfg: RunConfig, flat_config: dict, model, tube: tubes.Tube,
         "step_time_median": float(np.median(walls)),
         "step_time_p90": float(np.quantile(walls, 0.9)),
     }
+    # the tube's Lipschitz assumption, checked on the pairs (X_t, x_t) the runs visited
+    checked = sum(o.lipschitz_checked for o in outcomes)
+    ratios = [o.lipschitz_max_ratio for o in outcomes if o.lipschitz_checked]
+    row["lipschitz_checked_steps"] = int(checked)
+    row["lipschitz_exceeded_fraction"] = (sum(o.lipschitz_exceeded for o in outcomes) / checked
+                                          if checked else np.nan)
+    row["lipschitz_max_visited_ratio"] = float(max(ratios)) if ratios else np.nan
     return pd.DataFrame([row])

@@ -146,6 +146,13 @@ def run_mpc(cfg: config.RunConfig, raw: dict, out_dir: Path,
         print(f"  mean cost {row['total_cost']:.4g}, noise-free closed loop "
               f"{row['deterministic_cost']:.4g}, gap J(X,u) - J̃(x,u) = {row['cost_gap']:.4g} "
               f"(Thm 2 bound {row['thm2_bound']:.4g})")
+    if row["lipschitz_checked_steps"]:
+        verdict = ("the tube's assumption does not hold on the visited region"
+                   if row["lipschitz_exceeded_fraction"] > 0 else "within L everywhere visited")
+        print(f"  Lipschitz check: the one-step ratio ‖f(X,u) - f(x,u)‖/‖X - x‖ exceeded "
+              f"L = {row['L']:.4g} at {row['lipschitz_exceeded_fraction']:.1%} of "
+              f"{row['lipschitz_checked_steps']} visited steps (max "
+              f"{row['lipschitz_max_visited_ratio']:.3g}): {verdict}")
     print(f"  feasible at every step: {row['feasible_every_step']}  "
           f"(fallbacks {row['fallback_count']}, steps without a plan {row['no_plan_count']})")
     print(f"  min clearance: actual X to obstacles {row['min_clearance_actual']:.4f}, "

@@ -58,3 +58,20 @@ def test_resolve_choices():
 def test_bad_region():
     with pytest.raises(ParameterError, match=r"lipschitz\.region"):
         lipschitz.estimate(Unicycle(), [1, 1, 1], [0, 2, 2])
+
+
+def test_visited_ratios_are_exact_for_a_linear_system_and_flag_a_too_small_L():
+    rng = np.random.default_rng(3)
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    system = Linear(A=(0.9 * q).tolist(), B=np.eye(3)[:, :1].tolist())
+    X = rng.normal(size=(11, 3))
+    x = rng.normal(size=(11, 3))
+    u = rng.normal(size=(10, 1))
+    ratios = lipschitz.visited_ratios(system, X, x, u)
+    np.testing.assert_allclose(ratios, 0.9, rtol=1e-12)  # ‖0.9 Q e‖ = 0.9 ‖e‖
+    # a non-normal A: every ratio lies between its extreme singular values, 0.6 and 1.2
+    A = nonnormal_matrix(3, 1.2, 0)
+    ratios = lipschitz.visited_ratios(Linear(A=A.tolist(), B=np.eye(3)[:, :1].tolist()), X, x, u)
+    assert np.all(ratios <= 1.2 + 1e-12) and np.all(ratios >= 0.6 - 1e-12)
+    assert np.sum(ratios > 0.9) > 0  # so L = 0.9 would be flagged on these visited pairs
+    assert lipschitz.visited_ratios(system, X, X, u).size == 0  # X = x says nothing

@@ -58,3 +58,10 @@ def test_monte_carlo_of_the_mpc_is_safe_and_reports_its_confidence():
     # Thm 2 bounds the gap from above only (the MPC optimises the cost of X, not of x)
     assert row["deterministic_cost"] > 0 and row["cost_gap"] <= row["thm2_bound"]
     assert len(result.samples) == 6
+    # the paper's L = 0.96 is not a Lipschitz constant where these trajectories go (THEORY
+    # section 6): the visited one-step ratios say so
+    assert row["lipschitz_checked_steps"] == 6 * 29  # t = 0 has X_0 = x_0: no ratio
+    assert row["lipschitz_exceeded_fraction"] > 0 and row["lipschitz_max_visited_ratio"] > 0.96
+    per_trajectory = result.trajectories
+    assert per_trajectory["lipschitz_exceeded"].sum() == round(
+        row["lipschitz_exceeded_fraction"] * row["lipschitz_checked_steps"])

@@ -137,6 +137,10 @@ RUNS_SCHEMA = pa.schema(
         ("solve_time_p90", pa.float64()),
         ("step_time_median", pa.float64()),
         ("step_time_p90", pa.float64()),
+        # visited one-step ratios ‖f(X,u) - f(x,u)‖/‖X - x‖ against the L used
+        ("lipschitz_checked_steps", pa.int64()),
+        ("lipschitz_exceeded_fraction", pa.float64()),
+        ("lipschitz_max_visited_ratio", pa.float64()),
         ("setup_error", pa.string()),
         # the job: "ok", or a failure kept local to its row ("invalid_config", "error")
         ("status", pa.string()),
@@ -165,6 +169,9 @@ TRAJECTORIES_SCHEMA = pa.schema(
         ("cost", pa.float64()),
         ("nominal_cost", pa.float64()),
         ("solve_time_median", pa.float64()),
+        ("lipschitz_checked", pa.int32()),
+        ("lipschitz_exceeded", pa.int32()),
+        ("lipschitz_max_ratio", pa.float64()),
         ("stage_cost", pa.list_(pa.float64())),
         ("positions", pa.list_(pa.list_(pa.float64()))),
     ]
