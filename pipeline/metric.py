@@ -22,7 +22,7 @@ import numpy as np
 from pipeline import tubes
 from pipeline.errors import ParameterError, check_range
 
-__all__ = ["Metric", "contraction_metric", "metric_tube"]
+__all__ = ["Metric", "contraction_metric", "metric_tube", "position_support"]
 
 
 @dataclass(frozen=True)
@@ -112,3 +112,29 @@ def metric_tube(metric: Metric, sigma: float, n: int, T: int, delta: float) -> t
     """The ``liu`` tube of ``z = M^{1/2} e``: radii in the metric norm ``sqrt(eᵀ M e)``."""
     sigma_metric = sigma * float(np.sqrt(np.linalg.eigvalsh(metric.M).max()))
     return tubes.compute("liu", L=metric.L, sigma=sigma_metric, n=n, T=T, delta=delta)
+
+
+def position_support(metric: Metric, radius: float, directions: np.ndarray,
+                     position: tuple[int, int] = (0, 1)) -> np.ndarray:
+    """Support function of the tube's position shadow: how far to inflate along each direction.
+
+    The ellipsoid ``{e : eᵀ M e <= r²}`` projects onto the position coordinates as the ellipse
+    with shape matrix ``r² P``, ``P = (M⁻¹)_pp``, whose support function is
+    ``h(d) = r sqrt(dᵀ P d)``. Inflating an obstacle's tangent half-space with normal d by
+    ``h(d)`` is exact for the Minkowski sum with the shadow, and never more than the enclosing
+    ball's ``r sqrt(λ_max(P))``.
+
+    Parameters
+    ----------
+    metric : Metric
+    radius : float
+        The tube radius in the metric norm.
+    directions : (K, 2) array
+        Unit directions.
+    position : indices of the position coordinates.
+    """
+    idx = list(position)
+    P = np.linalg.inv(metric.M)[np.ix_(idx, idx)]
+    d = np.atleast_2d(np.asarray(directions, dtype=float))
+    return float(radius) * np.sqrt(np.einsum("ki,ij,kj->k", d, P, d))
+

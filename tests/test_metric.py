@@ -51,3 +51,24 @@ def test_the_metric_tube_covers_at_one_minus_delta_and_beats_the_euclidean_one()
 def test_malformed_jacobians_are_rejected_by_name():
     with pytest.raises(ParameterError, match="jacobians"):
         contraction_metric(np.ones((3, 2)))
+
+
+def test_position_support_matches_brute_force_sampling_and_is_inside_the_ball():
+    from pipeline.metric import position_support
+
+    metric = contraction_metric(np.array([[0.5, 1.0, 0.2], [0.0, 0.6, 0.3], [0.1, 0.0, 0.4]])[None])
+    radius = 0.7
+    rng = np.random.default_rng(2)
+    s = rng.standard_normal((400_000, 3))
+    s /= np.linalg.norm(s, axis=1, keepdims=True)
+    w, v = np.linalg.eigh(metric.M)
+    surface = radius * s @ ((v / np.sqrt(w)) @ v.T)  # eᵀ M e = r² for every sample
+    np.testing.assert_allclose(metric.weighted_norm(surface[:5]), radius)
+    angles = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+    directions = np.stack([np.cos(angles), np.sin(angles)], -1)
+    support = position_support(metric, radius, directions)
+    sampled = (surface[:, :2] @ directions.T).max(axis=0)
+    assert np.all(sampled <= support + 1e-12)
+    np.testing.assert_allclose(sampled, support, rtol=2e-3)
+    # tighter than the ball that encloses the ellipsoid (λ_min(M) = 1: radius r)
+    assert np.all(support <= radius * (1 + 1e-9)) and support.min() < 0.9 * radius
