@@ -27,12 +27,13 @@ import numpy as np
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-from pipeline import config, tubes
-from pipeline.config import build_model
-from pipeline.montecarlo import run_trajectories
+from pipeline import config
+from pipeline.config import build_model, build_tube
+from pipeline.montecarlo import run_trajectories, single_threaded
 from pipeline.mpc import SetErosionMPC
 from pipeline.provenance import git_commit, package_versions
 from pipeline.simulate import closed_loop
+from pipeline.sinks.atomic import write_text
 
 __all__ = ["main", "run", "run_scaling", "time_controller"]
 
@@ -50,14 +51,12 @@ def load(*overrides: str):
                                      resolve=True)
     cfg = config.parse(raw)
     model = build_model(cfg)
-    tube = tubes.compute(cfg.bound.name, L=model.L, sigma=model.noise.sigma, n=model.system.n,
-                         T=cfg.T, delta=cfg.delta, **cfg.bound.options())
-    return cfg, model, tube.radii
+    return cfg, model, build_tube(cfg, model).radii
 
 
 def make(kind: str, cfg, model, radii):
     """Controller ``kind``: "cvxpy", "direct" or "casadi"."""
-    settings = replace(cfg.mpc, solver_options={"max_threads": 1, **cfg.mpc.solver_options})
+    settings = single_threaded(cfg.mpc)  # as in the Monte Carlo workers
     if kind == "casadi":
         from pipeline.bench_casadi import CasadiNMPC
 
@@ -238,12 +237,8 @@ def scaling_markdown(results: dict) -> str:
 
 
 def _write(out: Path, name: str, results: dict, text: str) -> None:
-    out.mkdir(parents=True, exist_ok=True)
-    for filename, content in ((f"{name}.json", json.dumps(results, indent=2, default=str)),
-                              (f"{name}.md", text)):
-        tmp = out / f".{filename}.tmp"
-        tmp.write_text(content)
-        tmp.replace(out / filename)  # atomic: a reader never sees half a table
+    write_text(out / f"{name}.json", json.dumps(results, indent=2, default=str))
+    write_text(out / f"{name}.md", text)
     print(text)
 
 

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from pipeline.sinks.atomic import write_text
 from pipeline.sinks.parquet import read_table
 
 __all__ = ["CLAIMS", "Verdict", "evaluate", "load_runs", "main", "markdown"]
@@ -199,10 +200,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     rows = pd.concat([load_runs(root) for root in args.runs], ignore_index=True)
     text = markdown(evaluate(rows), rows)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = args.out.with_suffix(".tmp")
-    tmp.write_text(text)
-    tmp.replace(args.out)
+    write_text(args.out, text)
     print(text)
 
 

@@ -400,3 +400,9 @@ def build_model(cfg: RunConfig) -> Model:
     )
     return Model(system=system, noise=noise, noise_source=noise_source, L=L,
                  lipschitz_source=source)
+
+
+def build_tube(cfg: RunConfig, model: Model) -> tubes.Tube:
+    """The tube of ``cfg``'s bound at its δ and T for ``model``'s L, σ and dimension."""
+    return tubes.compute(cfg.bound.name, L=model.L, sigma=model.noise.sigma, n=model.system.n,
+                         T=cfg.T, delta=cfg.delta, **cfg.bound.options())

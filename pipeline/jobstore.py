@@ -19,11 +19,11 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
-import os
-import tempfile
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
+
+from pipeline.sinks.atomic import write_text
 
 __all__ = ["MARKER", "clear", "code_version", "config_hash", "is_complete", "mark_complete",
            "read_marker"]
@@ -93,8 +93,4 @@ def mark_complete(out_dir: str | Path, key: str, files: Iterable[str | Path],
     out_dir = Path(out_dir)
     marker = {"config_hash": key, "status": status, "message": message,
               "files": {Path(f).name: _sha256(out_dir / Path(f).name) for f in files}}
-    fd, tmp = tempfile.mkstemp(prefix=f".{MARKER}.", suffix=".tmp", dir=out_dir)
-    with os.fdopen(fd, "w") as handle:
-        json.dump(marker, handle, indent=1)
-    os.replace(tmp, out_dir / MARKER)
-    return out_dir / MARKER
+    return write_text(out_dir / MARKER, json.dumps(marker, indent=1))

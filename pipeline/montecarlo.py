@@ -15,10 +15,10 @@ from tqdm import tqdm
 
 from pipeline.config import RunConfig, build_model
 from pipeline.lipschitz import visited_ratios
-from pipeline.mpc import SetErosionMPC, StabiliserOnly, StepStatus
+from pipeline.mpc import MPCSettings, SetErosionMPC, StabiliserOnly, StepStatus
 from pipeline.simulate import ClosedLoop, closed_loop
 
-__all__ = ["TrajectoryOutcome", "make_controller", "run_trajectories"]
+__all__ = ["TrajectoryOutcome", "make_controller", "run_trajectories", "single_threaded"]
 
 
 @dataclass(frozen=True)
@@ -170,10 +170,8 @@ def run_trajectories(cfg: RunConfig, radii: np.ndarray, count: int, workers: int
     progress : bool
         Show a progress bar on stderr.
     """
-    # one solver thread per process: the processes are the parallelism (and the same setting
-    # in every case keeps the results independent of the number of workers)
-    cfg = replace(cfg, mpc=replace(cfg.mpc, solver_options={
-        **_single_thread(cfg.mpc.solver), **cfg.mpc.solver_options}))
+    # the same setting in every case keeps the results independent of the number of workers
+    cfg = replace(cfg, mpc=single_threaded(cfg.mpc))
     jobs = list(enumerate(trajectory_seeds(cfg.seed, count)))
     bar = tqdm(total=count, desc="trajectories", disable=not progress or count == 1,
                unit="traj")
@@ -195,5 +193,8 @@ def run_trajectories(cfg: RunConfig, radii: np.ndarray, count: int, workers: int
     return outcomes
 
 
-def _single_thread(solver: str) -> dict:
-    return {"max_threads": 1} if solver.upper() == "CLARABEL" else {}
+def single_threaded(settings: MPCSettings) -> MPCSettings:
+    """``settings`` with one solver thread (Clarabel): the processes are the parallelism."""
+    if settings.solver.upper() != "CLARABEL":
+        return settings
+    return replace(settings, solver_options={"max_threads": 1, **settings.solver_options})

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline import tubes
-from pipeline.config import RunConfig, build_model
+from pipeline.config import RunConfig, build_model, build_tube
 from pipeline.errors import ParameterError
 from pipeline.metrics import clopper_pearson
 from pipeline.montecarlo import TrajectoryOutcome, make_controller, run_trajectories, summarise
@@ -124,9 +124,8 @@ def run_closed_loop(cfg: RunConfig, flat_config: dict, progress: bool = False) -
         Show a progress bar for a Monte Carlo.
     """
     model = build_model(cfg)
-    system, noise = model.system, model.noise
-    tube = tubes.compute(cfg.bound.name, L=model.L, sigma=noise.sigma, n=system.n, T=cfg.T,
-                         delta=cfg.delta, **cfg.bound.options())
+    system = model.system
+    tube = build_tube(cfg, model)
     scenario = cfg.scenario
     try:
         if cfg.controller != "stabiliser":  # u = 0 alone needs no terminal set

@@ -22,14 +22,15 @@ from pipeline.sinks.parquet import read_table, runs_schema, write_table
 __all__ = ["GatherCallback", "gather", "required_width", "summary", "sweep_status", "write_sweep"]
 
 
-def gather(sweep_dir: str | Path) -> pd.DataFrame:
+def gather(sweep_dir: str | Path, status: dict[str, list] | None = None) -> pd.DataFrame:
     """The rows of every finished job below ``sweep_dir`` (sorted by job).
 
     A job counts when its results are complete and unaltered (``done.json``, checked against
     the files' SHA-256: :mod:`pipeline.jobstore`) or when it recorded an error row; a job
-    killed mid-write is left out (see :func:`sweep_status`).
+    killed mid-write is left out. ``status`` is :func:`sweep_status` of the directory, if the
+    caller has it already (it hashes every file).
     """
-    status = sweep_status(sweep_dir)
+    status = status if status is not None else sweep_status(sweep_dir)
     finished = status["complete"] + [job for job, _, _ in status["failed"]
                                       if job not in status["complete"]]
     if not finished:
@@ -169,14 +170,15 @@ class GatherCallback(Callback):
 
     def on_multirun_end(self, config: Any, **kwargs: Any) -> None:
         sweep_dir = Path(config.hydra.sweep.dir)
+        status = sweep_status(sweep_dir)
         try:
-            rows = gather(sweep_dir)
+            rows = gather(sweep_dir, status)
         except FileNotFoundError as error:
             print(f"gather: {error}")
             return
         for path in write_sweep(rows, self.name, self.out_dir):
             print(f"gathered {len(rows)} runs of {sweep_dir} into {path}")
-        print(summary(sweep_status(sweep_dir)))
+        print(summary(status))
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -185,10 +187,11 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--name", help="table name (default: the sweep directory's name)")
     parser.add_argument("--out-dir", default="results")
     args = parser.parse_args(argv)
-    rows = gather(args.sweep_dir)
+    status = sweep_status(args.sweep_dir)
+    rows = gather(args.sweep_dir, status)
     for path in write_sweep(rows, args.name or args.sweep_dir.name, args.out_dir):
         print(f"wrote {path}")
-    print(summary(sweep_status(args.sweep_dir)))
+    print(summary(status))
     if "d_min" in rows and rows["d_min"].notna().any():
         print(required_width(rows).to_string(index=False))
 

@@ -10,8 +10,8 @@ import pytest
 from scipy import sparse
 from test_mpc import quad_raw, raw_config
 
-from pipeline import config, tubes
-from pipeline.config import build_model
+from pipeline import config
+from pipeline.config import build_model, build_tube
 from pipeline.montecarlo import run_trajectories
 from pipeline.mpc import SetErosionMPC
 from pipeline.mpc.conic import ClarabelSession, ConicTemplate
@@ -83,8 +83,7 @@ def test_session_rejects_unknown_settings():
 def _controllers(raw: dict):
     cfg = config.parse(raw)
     model = build_model(cfg)
-    tube = tubes.compute(cfg.bound.name, L=model.L, sigma=model.noise.sigma, n=model.system.n,
-                         T=cfg.T, delta=cfg.delta, **cfg.bound.options())
+    tube = build_tube(cfg, model)
     reference = SetErosionMPC(model.system, cfg.scenario, tube.radii,
                               replace(cfg.mpc, backend="cvxpy"))
     fast = SetErosionMPC(model.system, cfg.scenario, tube.radii, cfg.mpc)
@@ -130,8 +129,7 @@ def test_monte_carlo_gives_the_same_safety_statistics_with_both_paths():
     raw = raw_config("sim.n_trajectories=6", "scenario.d_min=0.8")
     cfg = config.parse(raw)
     model = build_model(cfg)
-    tube = tubes.compute(cfg.bound.name, L=model.L, sigma=model.noise.sigma, n=model.system.n,
-                         T=cfg.T, delta=cfg.delta, **cfg.bound.options())
+    tube = build_tube(cfg, model)
     runs = {backend: run_trajectories(replace(cfg, mpc=replace(cfg.mpc, backend=backend)),
                                       tube.radii, 6, workers=2, progress=False)
             for backend in ("direct", "cvxpy")}

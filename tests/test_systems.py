@@ -193,3 +193,15 @@ def test_bad_system_and_noise_parameters(call, field):
     with pytest.raises(ParameterError) as info:
         call()
     assert info.value.field == field
+
+
+@pytest.mark.parametrize("name", ["unicycle", "quadrotor"])
+def test_fast_rollout_equals_the_generic_one(name):
+    from pipeline.systems.base import System
+
+    system = build(name)
+    rng = np.random.default_rng(4)
+    x0 = rng.normal(size=(3, system.n)) * 2.0
+    u = rng.uniform(system.u_low, system.u_high, size=(25, system.p))  # headings wrap
+    np.testing.assert_allclose(system.rollout(x0, u), System.rollout(system, x0, u),
+                               rtol=0, atol=1e-12)

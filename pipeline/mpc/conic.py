@@ -63,7 +63,7 @@ class ConicTemplate:
         self._values: list[np.ndarray] = []
         self._n_entries = 0
         self._b: dict[int, float] = {}
-        self._q = np.zeros(0)
+        self._linear: list[tuple[np.ndarray, np.ndarray]] = []
         self._p_diagonal: dict[int, float] = {}
 
     def variable(self, *shape: int) -> np.ndarray:
@@ -105,9 +105,7 @@ class ConicTemplate:
     def linear_cost(self, cols: np.ndarray, values: float | np.ndarray) -> None:
         """Add ``values · x[cols]`` to the objective."""
         cols, values = np.broadcast_arrays(np.asarray(cols), np.asarray(values, dtype=float))
-        if self._q.size < self.n_variables:
-            self._q = np.concatenate([self._q, np.zeros(self.n_variables - self._q.size)])
-        np.add.at(self._q, cols.ravel(), values.ravel())
+        self._linear.append((cols.ravel(), values.ravel().copy()))
 
     def quadratic_cost(self, cols: np.ndarray, weights: float | np.ndarray) -> None:
         """Add ``Σ weights · x[cols]²`` to the objective (a diagonal P)."""
@@ -133,7 +131,9 @@ class ConicTemplate:
         b = np.zeros(self.n_rows)
         if self._b:
             b[list(self._b)] = list(self._b.values())
-        q = np.concatenate([self._q, np.zeros(self.n_variables - self._q.size)])
+        q = np.zeros(self.n_variables)
+        for cols_, values_ in self._linear:
+            np.add.at(q, cols_, values_)
         diagonal = np.array(sorted(self._p_diagonal), dtype=int)
         P = sparse.csc_matrix(
             ([self._p_diagonal[c] for c in diagonal.tolist()], diagonal,

@@ -182,14 +182,6 @@ class SetErosionMPC:
 
     # --- helpers -----------------------------------------------------------------------------
 
-    def rollout(self, x0: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """True dynamics from each row of x0 (B, n) under inputs u: (m + 1, B, n).
-
-        Rolling out the nominal and the measured state together halves the Python-level
-        steps; angles stay continuous (:meth:`System.rollout`).
-        """
-        return self.system.rollout(x0, u)
-
     def _linearise(self, rollouts: np.ndarray, u: np.ndarray) -> tuple[tuple[np.ndarray, ...],
                                                                        ...]:
         """``(A, B, c)`` of each rollout in ``(m + 1, B, n)`` about itself, in one batch."""
@@ -234,7 +226,8 @@ class SetErosionMPC:
               witness: np.ndarray | None) -> None:
         """Linearise both predictions about the rollouts of ``guess`` and load the problem.
 
-        ``rollouts`` is ``self.rollout([x_t, X_t], guess)``, shape (m + 1, 2, n).
+        ``rollouts`` is ``system.rollout([x_t, X_t], guess)``, shape (m + 1, 2, n): both
+        predictions rolled out together, which halves the Python-level steps.
         """
         m = guess.shape[0]
         plan_x = rollouts[:, 0]
@@ -254,7 +247,7 @@ class SetErosionMPC:
         problem = self.problem(guess.shape[0], soft=True)
         seconds = 0.0
         for iteration in range(1, self.settings.phase1_max_iter + 1):
-            rollouts = self.rollout(np.stack([x_t, X_t]), guess)
+            rollouts = self.system.rollout(np.stack([x_t, X_t]), guess)
             if self.verified(rollouts[:, 0], t, witness)[0]:
                 return guess, witness, iteration - 1, seconds
             self._load(problem, X_t, x_t, t, guess, self.settings.trust_radius, rollouts,
@@ -284,7 +277,7 @@ class SetErosionMPC:
         problem = self.problem(m)
         status, candidate, objective = "not_run", None, float("nan")
         candidate_witness = None
-        rollouts = self.rollout(np.stack([x_t, X_t]), guess)
+        rollouts = self.system.rollout(np.stack([x_t, X_t]), guess)
         for k in range(cfg.max_iter):
             self._load(problem, X_t, x_t, t, guess, cfg.trust_radius * cfg.trust_shrink**k,
                        rollouts, witness)
@@ -297,7 +290,7 @@ class SetErosionMPC:
             new = np.clip(u, self.system.u_low, self.system.u_high)
             change = float(np.max(np.abs(new - guess)))
             guess, witness = new, new_witness
-            rollouts = self.rollout(np.stack([x_t, X_t]), new)
+            rollouts = self.system.rollout(np.stack([x_t, X_t]), new)
             ok, clearance = self.verified(rollouts[:, 0], t, witness)
             if ok:
                 previous = objective
@@ -316,7 +309,7 @@ class SetErosionMPC:
             objective = float("nan")
             result_status = (StepStatus.FALLBACK if self._plan_u is not None
                              else StepStatus.NO_PLAN)
-            plans = self.rollout(np.stack([x_t, X_t]), plan_u)
+            plans = self.system.rollout(np.stack([x_t, X_t]), plan_u)
             _, clearance = self.verified(plans[:, 0], t, plan_witness)
         if result_status != StepStatus.NO_PLAN:
             # the verified plan the next step shifts (its witness keeps X_f invariant)

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
+
+from pipeline.sinks.atomic import replace_atomically
 
 __all__ = [
     "RUNS_SCHEMA",
@@ -226,19 +227,7 @@ def write_table(frame: pd.DataFrame, path: str | os.PathLike, schema: pa.Schema,
                 value if isinstance(value, list | tuple | np.ndarray) else None
                 for value in frame[field.name]]})
     table = pa.Table.from_pandas(frame, schema=schema, preserve_index=False)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        pq.write_table(table, tmp)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes the file private; results are not
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return replace_atomically(path, lambda tmp: pq.write_table(table, tmp))
 
 
 def read_table(path: str | os.PathLike) -> pd.DataFrame:
