@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 OUT    := results/reproduce
 
-.PHONY: test lint reproduce reproduce-full claims-runs bench bench-scaling view clean
+.PHONY: test lint reproduce reproduce-full claims-runs soundness-runs bench bench-scaling view clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -38,6 +38,7 @@ CLAIMS_QUADROTOR_N ?= 2
 CLAIMS_QUADROTOR_COMBOS ?= literal:estimated eta_squared:estimated
 CLAIMS_DIR := $(OUT)/claims
 RUN := $(PY) -m pipeline.run
+FEASIBILITY_GRID := delta=1e-1,2e-2,1e-2,1e-3,1e-5,1e-8 scenario.d_min=0.6,0.8,1.04,1.5,2.0
 reproduce: $(STAMP)
 	$(RUN) experiment=tubes system=unicycle tubes.reference_width=1.04 hydra.run.dir=$(OUT)/tubes_unicycle
 	$(RUN) experiment=tubes system=quadrotor hydra.run.dir=$(OUT)/tubes_quadrotor
@@ -48,13 +49,38 @@ reproduce: $(STAMP)
 	$(RUN) scenario=quadrotor_obstacle sim.n_trajectories=$(QUADROTOR_MPC_N) sim.workers=2 hydra.run.dir=$(OUT)/quadrotor_mpc
 	$(RUN) scenario=quadrotor_obstacle sim.controller=stabiliser sim.n_trajectories=$(QUADROTOR_STABILISER_N) sim.workers=2 hydra.run.dir=$(OUT)/quadrotor_stabiliser
 	$(PY) -m pipeline.figures --mpc $(OUT)/quadrotor_mpc --stabiliser $(OUT)/quadrotor_stabiliser --out $(OUT)/figures --name quadrotor
-	$(RUN) -m experiment=feasibility bound=liu,kohler,kohler_union delta=1e-1,2e-2,1e-2,1e-3,1e-5,1e-8 scenario.d_min=0.6,0.8,1.04,1.5,2.0 hydra.sweep.dir=$(OUT)/sweeps/feasibility hydra.callbacks.gather.out_dir=$(OUT)
+	$(RUN) -m experiment=feasibility bound=liu,kohler,kohler_union $(FEASIBILITY_GRID) hydra.sweep.dir=$(OUT)/sweeps/feasibility hydra.callbacks.gather.out_dir=$(OUT)
 	$(MAKE) --no-print-directory claims-runs CLAIMS_UNICYCLE_N=$(CLAIMS_UNICYCLE_N) CLAIMS_QUADROTOR_N=$(CLAIMS_QUADROTOR_N) "CLAIMS_QUADROTOR_COMBOS=$(CLAIMS_QUADROTOR_COMBOS)"
-	$(PY) -m pipeline.claims $(OUT)/unicycle_mpc $(OUT)/unicycle_stabiliser $(OUT)/quadrotor_mpc $(OUT)/quadrotor_stabiliser $(OUT)/sweeps/feasibility $(CLAIMS_DIR) --out results/paper/claims.md
+	$(MAKE) --no-print-directory soundness-runs SOUNDNESS_UNICYCLE_N=$(SOUNDNESS_UNICYCLE_N) SOUNDNESS_QUADROTOR_N=$(SOUNDNESS_QUADROTOR_N)
+	$(PY) -m pipeline.soundness $(OUT)/sweeps/feasibility $(SOUNDNESS_DIR)/sweeps --out $(OUT)/figures
+	$(PY) -m pipeline.claims $(OUT)/unicycle_mpc $(OUT)/unicycle_stabiliser $(OUT)/quadrotor_mpc $(OUT)/quadrotor_stabiliser $(OUT)/sweeps/feasibility $(CLAIMS_DIR) $(SOUNDNESS_DIR) --out results/paper/claims.md
+
+# Issue 7: the paper's L (unsound), the estimated Euclidean L and the contraction-metric tube
+# (bound=liu_metric) side by side, eta_squared noise. The feasibility sweeps of the other two
+# choices (the paper's L is the main sweep), the paper's scenarios under the metric tube, and
+# the tube coverage of every choice under MPC feedback in the obstacle-free variant of each
+# scenario (where every tube fits). The metric fits are cached (results/cache/metrics).
+SOUNDNESS_UNICYCLE_N ?= 100
+SOUNDNESS_QUADROTOR_N ?= 4
+SOUNDNESS_DIR := $(OUT)/soundness
+FREE_UNICYCLE := scenario=unicycle_gap 'scenario.obstacles=[]' scenario.name=unicycle_free sim.n_trajectories=$(SOUNDNESS_UNICYCLE_N) sim.workers=2 sim.record_trajectories=5
+FREE_QUADROTOR := scenario=quadrotor_obstacle 'scenario.obstacles=[]' scenario.name=quadrotor_free sim.n_trajectories=$(SOUNDNESS_QUADROTOR_N) sim.workers=2 sim.record_trajectories=2
+soundness-runs: $(STAMP)
+	$(PY) -m pipeline.lipschitz_report --out $(SOUNDNESS_DIR)/metrics.md
+	$(RUN) -m experiment=feasibility bound=liu lipschitz=estimated $(FEASIBILITY_GRID) hydra.sweep.dir=$(SOUNDNESS_DIR)/sweeps/feasibility_estimated hydra.callbacks.gather.out_dir=$(SOUNDNESS_DIR)/estimated
+	$(RUN) -m experiment=feasibility bound=liu_metric $(FEASIBILITY_GRID) hydra.sweep.dir=$(SOUNDNESS_DIR)/sweeps/feasibility_metric hydra.callbacks.gather.out_dir=$(SOUNDNESS_DIR)/metric
+	$(RUN) scenario=unicycle_gap bound=liu_metric sim.n_trajectories=$(SOUNDNESS_UNICYCLE_N) sim.workers=2 sim.record_setup_errors=true hydra.run.dir=$(SOUNDNESS_DIR)/paper_scenario/unicycle_metric
+	$(RUN) scenario=quadrotor_obstacle bound=liu_metric sim.noise=false sim.record_setup_errors=true hydra.run.dir=$(SOUNDNESS_DIR)/paper_scenario/quadrotor_metric_nominal
+	$(RUN) $(FREE_UNICYCLE) bound=liu lipschitz=paper hydra.run.dir=$(SOUNDNESS_DIR)/free/unicycle_paper
+	$(RUN) $(FREE_UNICYCLE) bound=liu lipschitz=estimated hydra.run.dir=$(SOUNDNESS_DIR)/free/unicycle_estimated
+	$(RUN) $(FREE_UNICYCLE) bound=liu_metric hydra.run.dir=$(SOUNDNESS_DIR)/free/unicycle_metric
+	$(RUN) $(FREE_QUADROTOR) bound=liu lipschitz=paper hydra.run.dir=$(SOUNDNESS_DIR)/free/quadrotor_paper
+	$(RUN) $(FREE_QUADROTOR) bound=liu lipschitz=estimated hydra.run.dir=$(SOUNDNESS_DIR)/free/quadrotor_estimated
+	$(RUN) $(FREE_QUADROTOR) bound=liu_metric hydra.run.dir=$(SOUNDNESS_DIR)/free/quadrotor_metric
 
 # The paper's numbers at the paper's sizes (hours: the quadrotor is 1000 x 2000 MPC steps).
 reproduce-full:
-	$(MAKE) reproduce QUADROTOR_MPC_N=1000 QUADROTOR_STABILISER_N=1000 CLAIMS_UNICYCLE_N=1000 CLAIMS_QUADROTOR_N=1000 "CLAIMS_QUADROTOR_COMBOS=$(CLAIMS_COMBOS)"
+	$(MAKE) reproduce QUADROTOR_MPC_N=1000 QUADROTOR_STABILISER_N=1000 CLAIMS_UNICYCLE_N=1000 CLAIMS_QUADROTOR_N=1000 "CLAIMS_QUADROTOR_COMBOS=$(CLAIMS_COMBOS)" SOUNDNESS_UNICYCLE_N=1000 SOUNDNESS_QUADROTOR_N=1000
 
 # The claims' runs for the readings the main runs do not cover (the main runs are
 # eta_squared noise with the paper's L): the Monte Carlo, the feasibility of both bounds at

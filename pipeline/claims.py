@@ -26,6 +26,12 @@ __all__ = ["CLAIMS", "Verdict", "evaluate", "load_runs", "main", "markdown"]
 
 PAPER_N = 1000  # the paper's Monte Carlo size
 NOT_RUN = "not run here (`make reproduce-full` runs every cell)"
+METRIC_BOUND = "liu_metric"
+METRIC = "metric"  # the Lipschitz choice of liu_metric runs
+#: "our tube" is liu with the paper's or the estimated L, or liu in a contraction metric
+OURS = ("liu", METRIC_BOUND)
+#: the scenarios' obstacle-free variants, where every tube can be run (coverage under MPC)
+FREE_SUFFIX = "_free"
 
 
 @dataclass(frozen=True)
@@ -50,6 +56,8 @@ def load_runs(root: str | Path) -> pd.DataFrame:
     # the cfg.* columns hold the resolved config values as JSON text
     rows["reading"] = rows["cfg.noise.reading"].map(_decoded)
     rows["lipschitz_choice"] = rows["cfg.lipschitz"].map(_decoded).astype(str)
+    # the metric tube brings its own L_M: its runs form their own Lipschitz choice
+    rows.loc[rows["bound"] == METRIC_BOUND, "lipschitz_choice"] = METRIC
     rows["noisy"] = rows["cfg.sim.noise"].map(_decoded).astype(bool)
     # asked for, not run: a setup error records 0 trajectories
     rows["requested_trajectories"] = rows["cfg.sim.n_trajectories"].map(_decoded).astype(int)
@@ -68,7 +76,9 @@ def _decoded(value):
 def _select(rows: pd.DataFrame, **equal) -> pd.DataFrame:
     keep = np.ones(len(rows), dtype=bool)
     for column, value in equal.items():
-        if isinstance(value, float):
+        if isinstance(value, tuple):
+            keep &= rows[column].isin(value).to_numpy()
+        elif isinstance(value, float):
             keep &= np.isclose(rows[column].astype(float), value, rtol=1e-9, atol=0.0)
         else:
             keep &= (rows[column] == value).to_numpy()
@@ -77,7 +87,8 @@ def _select(rows: pd.DataFrame, **equal) -> pd.DataFrame:
 
 def _monte_carlo_safe(system: str) -> Callable[[pd.DataFrame], Verdict]:
     def judge(rows: pd.DataFrame) -> Verdict:
-        runs = _select(rows, system=system, controller="mpc", bound="liu", delta=1e-3)
+        runs = _select(rows, system=system, controller="mpc", bound=OURS, delta=1e-3)
+        runs = runs[~runs["scenario"].str.endswith(FREE_SUFFIX)]
         runs = runs[runs["noisy"] & (runs["requested_trajectories"] > 1)]
         if runs.empty:
             return Verdict(NOT_RUN, "not measured")
@@ -88,7 +99,7 @@ def _monte_carlo_safe(system: str) -> Callable[[pd.DataFrame], Verdict]:
         safe = round(float(run["safety_rate"]) * n)
         text = (f"{safe}/{n} safe (95% CI {run['safety_ci_low']:.4f}–"
                 f"{run['safety_ci_high']:.4f}); feasible {float(run['feasible_rate']):.3f}; "
-                f"max r_t {float(run['max_radius']):.3g}")
+                f"max reach {float(run['max_reach']):.3g}")
         if safe < n:
             return Verdict(text, "fails")
         return Verdict(text, "holds" if n >= PAPER_N else f"holds at N = {n}")
@@ -96,7 +107,7 @@ def _monte_carlo_safe(system: str) -> Callable[[pd.DataFrame], Verdict]:
 
 
 def _liu_feasible(rows: pd.DataFrame) -> Verdict:
-    runs = _select(rows, system="unicycle", controller="mpc", bound="liu", delta=1e-5,
+    runs = _select(rows, system="unicycle", controller="mpc", bound=OURS, delta=1e-5,
                    d_min=1.04)
     runs = runs[~runs["noisy"]]
     if runs.empty:
@@ -105,11 +116,13 @@ def _liu_feasible(rows: pd.DataFrame) -> Verdict:
     feasible = bool(run["feasible_every_step"])
     why = f" ({run['setup_error']})" if run["setup_error"] else ""
     text = (f"{'feasible' if feasible else 'infeasible'}{why}; "
-            f"2 max r_t = {2 * float(run['max_radius']):.3g} vs d_min = 1.04")
+            f"2 max reach = {2 * float(run['max_reach']):.3g} vs d_min = 1.04")
     return Verdict(text, "holds" if feasible else "fails")
 
 
 def _kohler_infeasible(rows: pd.DataFrame) -> Verdict:
+    if (rows["lipschitz_choice"] == METRIC).all():
+        return Verdict("no metric variant of the per-time bound", "not measured")
     runs = _select(rows, system="unicycle", controller="mpc", bound="kohler", d_min=1.04)
     runs = runs[~runs["noisy"] & (runs["delta"] <= 0.02 + 1e-12)]
     if runs.empty:
@@ -124,6 +137,9 @@ def _kohler_infeasible(rows: pd.DataFrame) -> Verdict:
 
 def _stabiliser_unsafe(system: str) -> Callable[[pd.DataFrame], Verdict]:
     def judge(rows: pd.DataFrame) -> Verdict:
+        if (rows["lipschitz_choice"] == METRIC).all():
+            return Verdict("the stabiliser alone erodes nothing: see the other rows",
+                           "not measured")
         runs = _select(rows, system=system, controller="stabiliser")
         runs = runs[runs["n_trajectories"] > 1]
         if runs.empty:
@@ -152,8 +168,20 @@ CLAIMS: list[tuple[str, Callable[[pd.DataFrame], Verdict]]] = [
 ]
 
 
+def _with_defaults(rows: pd.DataFrame) -> pd.DataFrame:
+    """Columns older tables lack: the scenario name and the plane's erosion depth."""
+    rows = rows.copy()
+    if "scenario" not in rows:
+        rows["scenario"] = ""
+    if "max_reach" not in rows:
+        rows["max_reach"] = rows["max_radius"]
+    rows["max_reach"] = rows["max_reach"].fillna(rows["max_radius"])
+    return rows
+
+
 def evaluate(rows: pd.DataFrame) -> pd.DataFrame:
     """One row per (claim, reading, Lipschitz choice) with the verdict."""
+    rows = _with_defaults(rows)
     out = []
     for (reading, choice), group in rows.groupby(["reading", "lipschitz_choice"], sort=True):
         for claim, judge in CLAIMS:
@@ -172,7 +200,9 @@ def markdown(table: pd.DataFrame, rows: pd.DataFrame) -> str:
              "(THEORY section 9): `literal` = variance 0.02η (unicycle) / 0.05η (quadrotor); "
              "`eta_squared` = 0.02η² / 0.05η². Lipschitz choices (THEORY section 6): `paper` = "
              "the paper's constants (not Euclidean Lipschitz constants of the systems), "
-             "`estimated` = sampled max ‖∂f/∂x‖₂ over the configured region.", ""]
+             "`estimated` = sampled max ‖∂f/∂x‖₂ over the configured region, `metric` = "
+             "`bound=liu_metric`, the tube in the norm of a fitted contraction metric (its own "
+             "L_M). Erosion depths are the tube's reach in the plane (max r_t for a ball).", ""]
     if L is not None:
         lines += ["L used: " + "; ".join(f"{choice}: " + ", ".join(
             f"{system} {value:.4g}" for system, value in L.loc[choice].items()
@@ -184,6 +214,7 @@ def markdown(table: pd.DataFrame, rows: pd.DataFrame) -> str:
             lines.append(f"| {r['reading']} | {r['lipschitz']} | {r['measured']} | "
                          f"**{r['holds']}** |")
         lines.append("")
+    lines += soundness(_with_defaults(rows))
     # a sweep's jobs (DIR/0, DIR/1, ...) are listed once, as DIR/* with their count
     dirs = pd.Series(sorted(rows["run_dir"].unique()))
     job = dirs.str.rsplit("/", n=1).str[-1].str.isdigit()
@@ -191,6 +222,103 @@ def markdown(table: pd.DataFrame, rows: pd.DataFrame) -> str:
     listed = [f"`{d}`" for d in dirs[~job]] + [f"`{d}/*` ({n} jobs)" for d, n in sweeps.items()]
     lines += ["Runs read: " + ", ".join(listed), ""]
     return "\n".join(lines)
+
+
+#: what each Lipschitz choice is, as a statement (THEORY section 6, pipeline/metric.py)
+CHOICES = {
+    "paper": "the paper's constant: not a Lipschitz constant of f (‖∂f/∂x‖₂ >= 1), unsound",
+    "estimated": "sampled max ‖∂f/∂x‖₂: a lower bound on the supremum; the L >= 1 branch",
+    METRIC: "sampled max ‖M^½ ∂f/∂x M^-½‖₂ of a fitted metric M: a lower bound on the "
+            "supremum in ‖·‖_M",
+}
+
+
+def soundness(rows: pd.DataFrame, delta: float = 1e-3) -> list[str]:
+    """The section comparing the three Lipschitz choices (issue 7), eta_squared noise.
+
+    Per system and choice: L, the erosion depth ``2 max reach`` at δ, the MPC in the paper's
+    scenario at δ (noise-free run, else the Monte Carlo), the tube's coverage under MPC
+    feedback in the obstacle-free scenario and the visited-region Lipschitz check; then the
+    smallest feasible gap width of the unicycle's feasibility sweeps per δ.
+    """
+    rows = rows[(rows["reading"] == "eta_squared") & (rows["controller"] == "mpc")
+                & rows["bound"].isin(OURS)]
+    if rows.empty:
+        return []
+    lines = ["## Sound tubes: the paper's L, the estimated Euclidean L, a contraction metric",
+             "", f"eta_squared noise, δ = {delta:g}. Coverage: the fraction of trajectories "
+             "whose error stayed in the tube at every t (in the tube's norm), under MPC "
+             "feedback in the obstacle-free variant of each scenario (every tube fits there). "
+             "Visited check: the share of visited steps whose one-step ratio "
+             "‖f(X,u) - f(x,u)‖/‖X - x‖ (in the tube's norm) exceeded the L used.", "",
+             "| system | Lipschitz | what L is | L | 2 max reach | paper scenario | coverage "
+             "(no obstacles) | visited steps above L |", "|---|---|---|---|---|---|---|---|"]
+    for system in ("unicycle", "quadrotor"):
+        for choice in ("paper", "estimated", METRIC):
+            group = _select(rows, system=system, lipschitz_choice=choice, delta=delta)
+            if group.empty:
+                continue
+            free = group[group["scenario"].str.endswith(FREE_SUFFIX) & group["noisy"]]
+            paper = group[~group["scenario"].str.endswith(FREE_SUFFIX)]
+            if system == "unicycle":
+                paper = paper[np.isclose(paper["d_min"].astype(float), 1.04)]
+            anchor = (free if not free.empty else group).iloc[0]
+            lines.append(f"| {system} | {choice} | {CHOICES[choice]} | {float(anchor['L']):.4g} "
+                         f"| {2 * float(anchor['max_reach']):.3g} | {_scenario_cell(paper)} | "
+                         f"{_coverage_cell(free)} | {_visited_cell(free)} |")
+    lines.append("")
+    sweep = rows[(rows["system"] == "unicycle") & ~rows["noisy"]
+                 & ~rows["scenario"].str.endswith(FREE_SUFFIX) & rows["d_min"].notna()]
+    if not sweep.empty and sweep["d_min"].nunique() > 1:
+        grid = sorted(sweep["d_min"].astype(float).unique())
+        deltas = sorted(sweep["delta"].unique(), reverse=True)
+        lines += [f"Unicycle: smallest feasible gap width d_min on the grid "
+                  f"{', '.join(f'{d:g}' for d in grid)} (noise-free MPC, feasible at every "
+                  "step; — none on the grid)", "",
+                  "| Lipschitz | " + " | ".join(f"δ = {d:g}" for d in deltas) + " |",
+                  "|---|" + "---|" * len(deltas)]
+        for choice in ("paper", "estimated", METRIC):
+            group = sweep[sweep["lipschitz_choice"] == choice]
+            if group.empty:
+                continue
+            cells = []
+            for d in deltas:
+                at = group[np.isclose(group["delta"], d)]
+                ok = at[at["feasible_every_step"].astype(bool)]["d_min"]
+                cells.append("not run" if at.empty else f"{ok.min():g}" if len(ok) else "—")
+            lines.append(f"| {choice} | " + " | ".join(cells) + " |")
+        lines.append("")
+    return lines
+
+
+def _scenario_cell(runs: pd.DataFrame) -> str:
+    if runs.empty:
+        return "not run here"
+    free = runs[~runs["noisy"]]
+    run = (free if not free.empty else runs).iloc[0]
+    if run["setup_error"]:
+        return "cannot be set up (X_f is not in the eroded safe set)"
+    steps = "noise-free run" if not run["noisy"] else f"{int(run['n_trajectories'])} noisy runs"
+    return (f"feasible at every step: {bool(run['feasible_every_step'])} ({steps}; "
+            f"{int(run.get('no_plan_count', 0))} steps without a plan)")
+
+
+def _coverage_cell(runs: pd.DataFrame) -> str:
+    if runs.empty:
+        return "not run here"
+    run = runs.sort_values("n_trajectories").iloc[-1]
+    n = int(run["n_trajectories"])
+    return (f"{round(float(run['coverage_rate']) * n)}/{n} (95% CI "
+            f"{float(run['coverage_ci_low']):.3f}–{float(run['coverage_ci_high']):.3f})")
+
+
+def _visited_cell(runs: pd.DataFrame) -> str:
+    if runs.empty or "lipschitz_exceeded_fraction" not in runs:
+        return "not run here"
+    run = runs.sort_values("n_trajectories").iloc[-1]
+    return (f"{100 * float(run['lipschitz_exceeded_fraction']):.1f}% of "
+            f"{int(run['lipschitz_checked_steps'])} (max ratio "
+            f"{float(run['lipschitz_max_visited_ratio']):.3g})")
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -8,6 +8,7 @@ so the library is usable from a notebook without Hydra.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -17,6 +18,7 @@ import numpy as np
 
 from pipeline import tubes
 from pipeline.errors import ParameterError, check_range, check_vector
+from pipeline.metric import Metric, MetricSettings, fit_metrics, metric_tube, select_metric
 from pipeline.mpc import CostSpec, MPCSettings
 from pipeline.noise import NoiseModel
 from pipeline.noise import build as build_noise_model
@@ -40,6 +42,8 @@ __all__ = [
 
 TASKS = ("tubes", "mpc")
 NOISE_READINGS = ("literal", "eta_squared")
+#: The ellipsoidal tube of a fitted contraction metric (:mod:`pipeline.metric`).
+METRIC_BOUND = "liu_metric"
 
 
 @dataclass(frozen=True)
@@ -85,10 +89,12 @@ class BoundConfig:
     eps: float | None = None
     #: ``liu``'s window Δt in 1..T; None: chosen to minimise ``max_t r_t``.
     dt: int | None = None
+    #: ``liu_metric``: how the contraction metric is sampled and fitted.
+    metric: MetricSettings | None = None
 
     def options(self) -> dict[str, Any]:
         """Keyword options for :func:`pipeline.tubes.compute` (only the ones the bound takes)."""
-        if self.name != "liu":
+        if self.name not in ("liu", METRIC_BOUND):
             return {}
         return {k: v for k, v in (("eps", self.eps), ("dt", self.dt)) if v is not None}
 
@@ -208,15 +214,51 @@ def _parse_noise(raw: Mapping[str, Any]) -> NoiseConfig:
     return NoiseConfig(kind=kind, reading=reading, variance=variance, half_width=half_width)
 
 
+def bound_names() -> tuple[str, ...]:
+    """Bounds a run can erode with: the registered ones and the metric tube."""
+    return (*tubes.available(), METRIC_BOUND)
+
+
 def _parse_bound(raw: Mapping[str, Any], T: int) -> BoundConfig:
     name = _get(raw, "name", "bound.")
-    if name not in tubes.available():
-        raise ParameterError("bound", name, f"one of {', '.join(tubes.available())}")
+    if name not in bound_names():
+        raise ParameterError("bound", name, f"one of {', '.join(bound_names())}")
     eps = _optional(raw.get("eps"), lambda v: check_range("bound.eps", v, low=0.0, high=1.0,
                                                           low_open=True, high_open=True))
     dt = _optional(raw.get("dt"), lambda v: check_range("bound.dt", v, low=1, high=T,
                                                         integer=True))
-    return BoundConfig(name=name, eps=eps, dt=dt)
+    metric = _parse_metric(raw.get("metric") or {}) if name == METRIC_BOUND else None
+    return BoundConfig(name=name, eps=eps, dt=dt, metric=metric)
+
+
+def _parse_metric(raw: Mapping[str, Any]) -> MetricSettings:
+    unknown = sorted(set(raw) - {f.name for f in dataclasses.fields(MetricSettings)})
+    if unknown:
+        raise ParameterError(f"bound.metric.{unknown[0]}", raw[unknown[0]],
+                             "one of the keys states, check_states, conditions, tol, rounds, "
+                             "added, cache")
+    default = MetricSettings()
+    count = {"low": 1, "integer": True}
+    conditions = raw.get("conditions", default.conditions)
+    if (not isinstance(conditions, Sequence) or isinstance(conditions, str) or not conditions
+            or any(isinstance(c, bool) or not isinstance(c, int | float) or not c >= 1
+                   for c in conditions)):
+        raise ParameterError("bound.metric.conditions", conditions,
+                             "a non-empty list of caps κ >= 1 on cond(M)")
+    cache = raw.get("cache", default.cache)
+    if cache is not None and not isinstance(cache, str):
+        raise ParameterError("bound.metric.cache", cache, "a directory path or null")
+    return MetricSettings(
+        states=check_range("bound.metric.states", raw.get("states", default.states), **count),
+        check_states=check_range("bound.metric.check_states",
+                                 raw.get("check_states", default.check_states), **count),
+        conditions=tuple(float(c) for c in conditions),
+        tol=check_range("bound.metric.tol", raw.get("tol", default.tol), low=0.0,
+                        low_open=True, high=1.0),
+        rounds=check_range("bound.metric.rounds", raw.get("rounds", default.rounds), low=0,
+                           integer=True),
+        added=check_range("bound.metric.added", raw.get("added", default.added), **count),
+        cache=cache)
 
 
 def _parse_tubes(raw: Mapping[str, Any]) -> TubesConfig:
@@ -385,6 +427,14 @@ class Model:
     noise_source: str
     L: float
     lipschitz_source: str
+    #: ``bound=liu_metric``: the contraction metric (L is its L_M) and its tube.
+    metric: Metric | None = None
+    metric_tube: tubes.Tube | None = None
+
+    @property
+    def weight(self) -> np.ndarray | None:
+        """W of the norm the tube and the Lipschitz check use (None: Euclidean)."""
+        return None if self.metric is None else self.metric.M
 
 
 def build_model(cfg: RunConfig) -> Model:
@@ -393,6 +443,18 @@ def build_model(cfg: RunConfig) -> Model:
 
     system = build_system(cfg.system)
     noise, noise_source = build_noise(cfg.noise, cfg.system, system.n)
+    if cfg.bound.name == METRIC_BOUND:
+        # the metric replaces the `lipschitz` choice: its L_M is the constant the tube uses
+        candidates = fit_metrics(system, cfg.system.lipschitz_low, cfg.system.lipschitz_high,
+                                 cfg.bound.metric, seed=cfg.seed,
+                                 cache_key={"name": cfg.system.name,
+                                            "params": dict(cfg.system.params)})
+        metric, tube = select_metric(candidates, lambda m: metric_tube(
+            m, noise.sigma, system.n, cfg.T, cfg.delta, **cfg.bound.options()))
+        source = (f"metric L_M (sampled max over {metric.samples} Jacobians, a lower bound on "
+                  f"the supremum; cond(M) = {metric.condition:.3g})")
+        return Model(system=system, noise=noise, noise_source=noise_source, L=metric.L,
+                     lipschitz_source=source, metric=metric, metric_tube=tube)
     L, source = lipschitz.resolve(
         cfg.lipschitz, system,
         lambda: lipschitz.estimate(system, cfg.system.lipschitz_low, cfg.system.lipschitz_high,
@@ -404,5 +466,7 @@ def build_model(cfg: RunConfig) -> Model:
 
 def build_tube(cfg: RunConfig, model: Model) -> tubes.Tube:
     """The tube of ``cfg``'s bound at its δ and T for ``model``'s L, σ and dimension."""
+    if cfg.bound.name == METRIC_BOUND:
+        return model.metric_tube
     return tubes.compute(cfg.bound.name, L=model.L, sigma=model.noise.sigma, n=model.system.n,
                          T=cfg.T, delta=cfg.delta, **cfg.bound.options())

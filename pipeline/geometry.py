@@ -110,10 +110,11 @@ class Ellipse(Obstacle):
     """Rotated ellipse with semi-axes ``axes = (a, b)`` turned by ``angle`` (radians)."""
 
     kind = "ellipse"
-    _SAMPLES = 720  # coarse search before Newton refinement of the boundary parameter
 
     def __init__(self, center: Sequence[float], axes: Sequence[float], angle: float = 0.0, *,
-                 field: str = "obstacle"):
+                 field: str = "obstacle", samples: int = 720):
+        #: coarse search over the boundary parameter before Newton refinement
+        self.samples = samples
         self.center = check_vector(f"{field}.center", center, 2)
         axes = check_vector(f"{field}.axes", axes, 2)
         if np.any(axes <= 0):
@@ -129,7 +130,7 @@ class Ellipse(Obstacle):
     def _nearest_local(self, y: np.ndarray) -> np.ndarray:
         """Nearest boundary parameter θ (x = (a cos θ, b sin θ)) for local points y."""
         a, b = self.axes
-        grid = np.linspace(-np.pi, np.pi, self._SAMPLES, endpoint=False)
+        grid = np.linspace(-np.pi, np.pi, self.samples, endpoint=False)
         px, py = a * np.cos(grid), b * np.sin(grid)
         d2 = (y[:, :1] - px) ** 2 + (y[:, 1:] - py) ** 2
         theta = grid[np.argmin(d2, axis=1)]
@@ -138,8 +139,11 @@ class Ellipse(Obstacle):
             g = (a * c - y[:, 0]) * (-a * s) + (b * s - y[:, 1]) * (b * c)
             dg = (a * s) ** 2 + (b * c) ** 2 + (a * c - y[:, 0]) * (-a * c) + (
                 b * s - y[:, 1]) * (-b * s)
-            step = np.where(np.abs(dg) > 1e-14, g / np.where(dg == 0, 1.0, dg), 0.0)
-            theta = theta - np.clip(step, -0.1, 0.1)
+            step = np.clip(np.where(np.abs(dg) > 1e-14, g / np.where(dg == 0, 1.0, dg), 0.0),
+                           -0.1, 0.1)
+            theta = theta - step
+            if np.max(np.abs(step), initial=0.0) < 1e-13:  # converged (quadratically)
+                break
         return theta
 
     def nearest_boundary(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -42,13 +42,20 @@ def config_hash(raw: Mapping[str, Any], code: str | None = None) -> str:
 
 
 @functools.cache
-def code_version() -> str:
-    """Hash of the ``pipeline`` package's source files and the numerical packages' versions."""
+def code_version(*parts: str) -> str:
+    """Hash of the ``pipeline`` package's source files and the numerical packages' versions.
+
+    ``parts`` narrows it to those modules or sub-packages (e.g. ``"metric.py"``,
+    ``"systems"``): for a cache whose entries depend on them alone.
+    """
     from pipeline.provenance import package_versions
 
     digest = hashlib.sha256(json.dumps(package_versions(), sort_keys=True).encode())
     root = Path(__file__).resolve().parent
-    for path in sorted(root.rglob("*.py")):
+    files = root.rglob("*.py") if not parts else (
+        path for part in parts
+        for path in ([root / part] if part.endswith(".py") else (root / part).rglob("*.py")))
+    for path in sorted(files):
         digest.update(str(path.relative_to(root)).encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()[:16]

@@ -146,7 +146,8 @@ def resolve(choice: str | float, system: System, estimate_fn=None) -> tuple[floa
     return float(choice), "given"
 
 
-def visited_ratios(system, X: np.ndarray, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+def visited_ratios(system, X: np.ndarray, x: np.ndarray, u: np.ndarray,
+                   weight: np.ndarray | None = None) -> np.ndarray:
     """One-step ratios ``‖f(X_t, u_t) - f(x_t, u_t)‖ / ‖X_t - x_t‖`` along a closed loop.
 
     The tube assumes ``‖f(X, u) - f(x, u)‖ <= L ‖X - x‖`` wherever the two trajectories go;
@@ -160,14 +161,21 @@ def visited_ratios(system, X: np.ndarray, x: np.ndarray, u: np.ndarray) -> np.nd
     X, x : (T + 1, n) arrays
         Actual and nominal states (shared inputs).
     u : (T, p) array
+    weight : (n, n) array, optional
+        Measure in ``‖e‖_W = sqrt(eᵀ W e)`` (a contraction metric's norm, whose L_M the
+        tube uses); default Euclidean.
 
     Returns
     -------
     (K,) array of the defined ratios, K <= T.
     """
-    before = np.linalg.norm(system.difference(X[:-1], x[:-1]), axis=-1)
-    after = np.linalg.norm(system.difference(system.step(X[:-1], u), system.step(x[:-1], u)),
-                           axis=-1)
+    def norm(e: np.ndarray) -> np.ndarray:
+        if weight is None:
+            return np.linalg.norm(e, axis=-1)
+        return np.sqrt(np.maximum(np.einsum("...i,ij,...j->...", e, weight, e), 0.0))
+
+    before = norm(system.difference(X[:-1], x[:-1]))
+    after = norm(system.difference(system.step(X[:-1], u), system.step(x[:-1], u)))
     defined = before > 1e-12
     return after[defined] / before[defined]
 

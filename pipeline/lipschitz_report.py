@@ -1,7 +1,10 @@
-"""Sampled Lipschitz estimates of the paper's systems as a markdown table.
+"""Sampled Lipschitz estimates and contraction metrics of the paper's systems (markdown).
 
-``python -m pipeline.lipschitz_report [--out FILE] [--samples N] [--seed S]`` samples each
-system over the state box of its ``conf/system/*.yaml`` and over all inputs in U.
+``python -m pipeline.lipschitz_report [--out FILE] [--samples N] [--seed S] [--no-metric]``
+samples each system over the state box of its ``conf/system/*.yaml`` and over all inputs in
+U; then fits the contraction metrics of ``bound=liu_metric`` (``conf/bound/liu_metric.yaml``,
+one per cap κ on cond(M), cached) and reports L_M, cond(M), the sample sizes and the erosion
+depth each gives at δ = 1e-3 (eta_squared noise, the system's paper horizon).
 """
 
 from __future__ import annotations
@@ -13,7 +16,9 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from pipeline import lipschitz
-from pipeline.config import build_system, parse_system
+from pipeline.config import _parse_metric, build_system, parse_system
+from pipeline.erosion import Erosion
+from pipeline.metric import fit_metrics, metric_tube
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 
@@ -52,13 +57,48 @@ def report(systems: tuple[str, ...] = ("unicycle", "quadrotor"), n_samples: int 
     return "\n".join(lines) + "\n"
 
 
+def metric_report(systems: tuple[str, ...] = ("unicycle", "quadrotor"), seed: int = 0,
+                  delta: float = 1e-3) -> str:
+    """Markdown table of the contraction metrics ``bound=liu_metric`` fits for each system."""
+    settings = _parse_metric(OmegaConf.to_container(
+        OmegaConf.load(CONF_DIR / "bound" / "liu_metric.yaml"))["metric"])
+    lines = [
+        "| system | κ cap | L_M | cond(M) | Jacobians (fitted / checked in all) | Euclidean L "
+        f"on them | 2 max reach at δ = {delta:g} | used |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name in systems:
+        raw = OmegaConf.to_container(OmegaConf.load(CONF_DIR / "system" / f"{name}.yaml"))
+        cfg = parse_system(raw)
+        system = build_system(cfg)
+        sigma = float(np.sqrt(cfg.noise_variance["eta_squared"]))
+        candidates = fit_metrics(system, cfg.lipschitz_low, cfg.lipschitz_high, settings, seed,
+                                 cache_key={"name": cfg.name, "params": dict(cfg.params)})
+        depths = [2 * Erosion((t := metric_tube(m, sigma, system.n, cfg.T, delta)).radii,
+                              t.weight).max_reach for m in candidates]
+        best = int(np.argmin(depths))
+        for i, (m, depth) in enumerate(zip(candidates, depths, strict=True)):
+            lines.append(f"| {name} | {m.max_condition:g} | {m.L:.5f} | {m.condition:.3g} | "
+                         f"{m.fit_samples} / {m.samples} | {m.euclidean_L:.4f} | {depth:.3g} | "
+                         f"{'yes' if i == best else ''} |")
+    lines += ["", "L_M is the largest ‖M^½ ∂f/∂x M^-½‖₂ over every sampled Jacobian (a lower "
+              "bound on the supremum over the box, not a certificate). The run uses the κ whose "
+              "tube erodes the positions least at its own δ; above, at δ = "
+              f"{delta:g} with the eta_squared noise."]
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, help="markdown file to write (default: print)")
     parser.add_argument("--samples", type=int, default=20_000, help="random states per box")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--no-metric", action="store_true",
+                        help="skip the contraction metrics (minutes on a first run)")
     args = parser.parse_args(argv)
     text = report(n_samples=args.samples, seed=args.seed)
+    if not args.no_metric:
+        text += "\n" + metric_report(seed=args.seed)
     print(text, end="")
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -10,19 +10,33 @@ tube in e is the ellipsoid ``{e : eᵀ M e <= r_{M,t}²}``.
 ``I ⪯ M ⪯ κ I`` (an SDP in CVXPY, one compiled DPP problem re-solved per bisection step),
 then reports ``L_M`` computed exactly from the numeric M on every sample: a statement about
 those samples (a lower bound on the supremum over the region), not a certificate.
+
+For a system, :func:`fit_metrics` samples ``∂f/∂x`` over a state box and the vertices of U,
+fits one metric per cap κ on cond(M), and re-checks each on an independent, larger sample
+(the L_M reported and used is the larger of the two maxima). :func:`select_metric` then keeps
+the κ whose tube erodes the positions least: a larger κ may buy a smaller L_M but pays
+``sqrt(λ_max(M))`` in σ_M. Fitting takes seconds per κ, so the fits are cached on disk
+under a key of the inputs and of the code they depend on (this module and the systems).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
+import json
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import cvxpy as cp
 import numpy as np
 
 from pipeline import tubes
 from pipeline.errors import ParameterError, check_range
+from pipeline.systems import System
 
-__all__ = ["Metric", "contraction_metric", "metric_tube", "position_support"]
+__all__ = ["Metric", "MetricSettings", "contraction_metric", "fit_metrics", "metric_tube",
+           "position_support", "sample_jacobians", "select_metric"]
 
 
 @dataclass(frozen=True)
@@ -39,9 +53,14 @@ class Metric:
     condition : float
         ``cond(M)`` (capped by the ``max_condition`` asked for).
     samples : int
-        Number of Jacobians the metric was checked on.
+        Number of Jacobians L was computed on.
     euclidean_L : float
-        ``max_i ‖Jᵢ‖₂`` for comparison.
+        ``max_i ‖Jᵢ‖₂`` over the same Jacobians, for comparison.
+    max_condition : float
+        The cap κ the metric was fitted under.
+    fit_samples : int
+        Number of Jacobians the SDP was fitted on (0: L was computed on the fitting sample
+        only, ``samples`` of them).
     """
 
     M: np.ndarray
@@ -49,6 +68,8 @@ class Metric:
     condition: float
     samples: int
     euclidean_L: float
+    max_condition: float = np.inf
+    fit_samples: int = 0
 
     def weighted_norm(self, e: np.ndarray) -> np.ndarray:
         """``sqrt(eᵀ M e)`` for errors (..., n)."""
@@ -56,11 +77,16 @@ class Metric:
         return np.sqrt(np.einsum("...i,ij,...j->...", e, self.M, e))
 
 
-def _contraction(M: np.ndarray, jacobians: np.ndarray) -> float:
+def _contractions(M: np.ndarray, jacobians: np.ndarray) -> np.ndarray:
+    """``‖M^{1/2} Jᵢ M^{-1/2}‖₂`` of each Jacobian, (N,)."""
     w, v = np.linalg.eigh(M)
     root = (v * np.sqrt(w)) @ v.T
     inverse_root = (v / np.sqrt(w)) @ v.T
-    return float(max(np.linalg.norm(root @ J @ inverse_root, 2) for J in jacobians))
+    return np.linalg.norm(root @ jacobians @ inverse_root, ord=2, axis=(-2, -1))
+
+
+def _contraction(M: np.ndarray, jacobians: np.ndarray) -> float:
+    return float(_contractions(M, jacobians).max())
 
 
 def contraction_metric(jacobians: np.ndarray, max_condition: float = 1e4,
@@ -105,13 +131,164 @@ def contraction_metric(jacobians: np.ndarray, max_condition: float = 1e4,
     w = np.linalg.eigvalsh(best)
     best = best / w.min()  # λ_min = 1 (the solver's M may sit a hair below its bound)
     return Metric(M=best, L=_contraction(best, J), condition=float(w.max() / w.min()),
-                  samples=J.shape[0], euclidean_L=euclidean)
+                  samples=J.shape[0], euclidean_L=euclidean, max_condition=float(max_condition))
 
 
-def metric_tube(metric: Metric, sigma: float, n: int, T: int, delta: float) -> tubes.Tube:
-    """The ``liu`` tube of ``z = M^{1/2} e``: radii in the metric norm ``sqrt(eᵀ M e)``."""
+def checked(metric: Metric, jacobians: np.ndarray) -> Metric:
+    """``metric`` with L (and the Euclidean value) re-computed on independent Jacobians.
+
+    The result reports the larger of the fitting and the checking maxima, over both samples.
+    """
+    J = np.asarray(jacobians, dtype=float)
+    euclidean = float(np.linalg.norm(J, ord=2, axis=(-2, -1)).max())
+    return dataclasses.replace(
+        metric, L=max(metric.L, _contraction(metric.M, J)),
+        euclidean_L=max(metric.euclidean_L, euclidean),
+        fit_samples=metric.samples, samples=metric.samples + J.shape[0])
+
+
+@dataclass(frozen=True)
+class MetricSettings:
+    """How :func:`fit_metrics` samples and fits (config group ``bound.metric``)."""
+
+    #: Random states the SDP is fitted on (each with every vertex of U).
+    states: int = 200
+    #: Independent random states L_M is re-checked on (each with every vertex of U).
+    check_states: int = 20_000
+    #: Caps κ on cond(M) to fit under; :func:`select_metric` keeps the best one.
+    conditions: tuple[float, ...] = (3.0, 10.0, 100.0, 1000.0)
+    #: Bisection tolerance on L.
+    tol: float = 1e-3
+    #: Refits after moving the worst-contracting checking Jacobians into the fitting set
+    #: (the worst Jacobians are rare; a fit on a random sample alone misses them).
+    rounds: int = 2
+    #: Jacobians moved per refit.
+    added: int = 100
+    #: Directory of the on-disk cache of fits (None: no cache).
+    cache: str | None = "results/cache/metrics"
+
+
+def sample_jacobians(system: System, low: Sequence[float], high: Sequence[float],
+                     states: int, seed: int) -> np.ndarray:
+    """``∂f/∂x`` at ``states`` uniform states in ``[low, high]`` times every vertex of U.
+
+    For a Jacobian affine in u (both paper systems) the LMI ``JᵀMJ ⪯ L²M`` is convex in u,
+    so the vertices stand for all of U at each sampled state. Returns (states · 2^p, n, n).
+    """
+    lo, hi = np.asarray(low, dtype=float), np.asarray(high, dtype=float)
+    if lo.shape != (system.n,) or hi.shape != (system.n,) or np.any(lo > hi):
+        raise ParameterError("system.lipschitz_region", {"low": list(low), "high": list(high)},
+                             f"low <= high with {system.n} entries each")
+    X = np.random.default_rng(seed).uniform(lo, hi, (states, system.n))
+    V = system.input_vertices()
+    return system.jac_x(np.repeat(X, len(V), axis=0), np.tile(V, (states, 1)))
+
+
+def fit_metrics(system: System, low: Sequence[float], high: Sequence[float],
+                settings: MetricSettings, seed: int,
+                cache_key: dict | None = None) -> list[Metric]:
+    """One checked metric per κ in ``settings.conditions`` over the box and all of U.
+
+    Parameters
+    ----------
+    system : System
+    low, high : the state box (the system's ``lipschitz_region``)
+    settings : MetricSettings
+    seed : int
+        Seeds the fitting sample (``seed``) and the checking sample (``seed + 1``).
+    cache_key : dict, optional
+        What identifies the system beyond its name (its config); with ``settings.cache``
+        set, fits are stored there and re-used for the same key and code version.
+    """
+    path = None
+    if settings.cache is not None and cache_key is not None:
+        from pipeline.jobstore import code_version
+
+        key = json.dumps({"system": system.name, "key": cache_key, "low": list(low),
+                          "high": list(high), "settings": dataclasses.asdict(settings),
+                          "seed": seed, "code": code_version("metric.py", "systems")},
+                         sort_keys=True, default=str)
+        path = Path(settings.cache) / f"{hashlib.sha256(key.encode()).hexdigest()[:16]}.npz"
+        if path.is_file():
+            return _load(path)
+    fit = sample_jacobians(system, low, high, settings.states, seed)
+    check = sample_jacobians(system, low, high, settings.check_states, seed + 1)
+    metrics = [_fit_and_check(fit, check, kappa, settings) for kappa in settings.conditions]
+    if path is not None:
+        _store(path, metrics)
+    return metrics
+
+
+def _fit_and_check(fit: np.ndarray, check: np.ndarray, kappa: float,
+                   settings: MetricSettings) -> Metric:
+    """Fit under κ, then refit with the worst checking Jacobians added, ``rounds`` times."""
+    initial = fit.shape[0]
+    metric = contraction_metric(fit, max_condition=kappa, tol=settings.tol)
+    for _ in range(settings.rounds):
+        ratios = _contractions(metric.M, check)
+        if ratios.max() <= metric.L:
+            break
+        fit = np.concatenate([fit, check[np.argsort(ratios)[-settings.added:]]])
+        metric = contraction_metric(fit, max_condition=kappa, tol=settings.tol)
+    # L over every sample; the checking Jacobians moved into the fit are counted once
+    return dataclasses.replace(checked(metric, check), samples=initial + check.shape[0],
+                               fit_samples=fit.shape[0])
+
+
+_FIELDS = ("L", "condition", "samples", "euclidean_L", "max_condition", "fit_samples")
+
+
+def _store(path: Path, metrics: list[Metric]) -> None:
+    from pipeline.sinks.atomic import replace_atomically
+
+    def write(tmp: Path) -> None:
+        with open(tmp, "wb") as handle:  # a file handle: np.savez would append ".npz"
+            np.savez(handle, M=np.stack([m.M for m in metrics]),
+                     **{f: np.array([getattr(m, f) for m in metrics]) for f in _FIELDS})
+
+    replace_atomically(path, write)
+
+
+def _load(path: Path) -> list[Metric]:
+    with np.load(path) as data:
+        return [Metric(M=data["M"][i], **{f: data[f][i].item() for f in _FIELDS})
+                for i in range(data["M"].shape[0])]
+
+
+def select_metric(candidates: Sequence[Metric],
+                  tube_of: Callable[[Metric], tubes.Tube]) -> tuple[Metric, tubes.Tube]:
+    """The candidate whose tube has the smallest position reach ``max_t r_t sqrt(λ_max(P))``.
+
+    ``P = (M⁻¹)_pp`` (positions first two coordinates): the deepest erosion the obstacles
+    see. Ties keep the earlier (smaller κ) candidate.
+    """
+    best = None
+    for metric in candidates:
+        tube = tube_of(metric)
+        shadow = np.linalg.inv(metric.M)[:2, :2]
+        reach = tube.max_radius * float(np.sqrt(np.linalg.eigvalsh(shadow).max()))
+        if best is None or reach < best[0]:
+            best = (reach, metric, tube)
+    if best is None:
+        raise ParameterError("bound.metric.conditions", [], "at least one κ >= 1")
+    return best[1], best[2]
+
+
+def metric_tube(metric: Metric, sigma: float, n: int, T: int, delta: float,
+                **options) -> tubes.Tube:
+    """The ``liu`` tube of ``z = M^{1/2} e``: radii in the metric norm ``sqrt(eᵀ M e)``.
+
+    ``options`` are ``liu``'s (``eps``, ``dt``). The tube carries ``weight = M`` and the
+    metric's statistics in its params.
+    """
     sigma_metric = sigma * float(np.sqrt(np.linalg.eigvalsh(metric.M).max()))
-    return tubes.compute("liu", L=metric.L, sigma=sigma_metric, n=n, T=T, delta=delta)
+    tube = tubes.compute("liu", L=metric.L, sigma=sigma_metric, n=n, T=T, delta=delta,
+                         **options)
+    params = {**tube.params, "sigma": sigma, "sigma_metric": sigma_metric, "L_M": metric.L,
+              "condition": metric.condition, "max_condition": metric.max_condition,
+              "metric_samples": metric.samples, "metric_fit_samples": metric.fit_samples,
+              "euclidean_L": metric.euclidean_L}
+    return dataclasses.replace(tube, name="liu_metric", weight=metric.M, params=params)
 
 
 def position_support(metric: Metric, radius: float, directions: np.ndarray,

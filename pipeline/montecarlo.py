@@ -14,11 +14,14 @@ import numpy as np
 from tqdm import tqdm
 
 from pipeline.config import RunConfig, build_model
+from pipeline.erosion import Erosion
 from pipeline.lipschitz import visited_ratios
 from pipeline.mpc import MPCSettings, SetErosionMPC, StabiliserOnly, StepStatus
 from pipeline.simulate import ClosedLoop, closed_loop
+from pipeline.tubes import Tube
 
-__all__ = ["TrajectoryOutcome", "make_controller", "run_trajectories", "single_threaded"]
+__all__ = ["TrajectoryOutcome", "erosion_of", "make_controller", "run_trajectories",
+           "single_threaded"]
 
 
 @dataclass(frozen=True)
@@ -83,11 +86,16 @@ class TrajectoryOutcome:
     loop: ClosedLoop | None
 
 
-def make_controller(cfg: RunConfig, model, radii: np.ndarray):
+def make_controller(cfg: RunConfig, model, erosion: Erosion):
     """The configured controller: the set-erosion MPC or the stabiliser alone."""
     if cfg.controller == "stabiliser":
         return StabiliserOnly(model.system)
-    return SetErosionMPC(model.system, cfg.scenario, radii, cfg.mpc)
+    return SetErosionMPC(model.system, cfg.scenario, erosion, cfg.mpc)
+
+
+def erosion_of(tube: Tube) -> Erosion:
+    """The tube's erosion of the plane: its radii in its norm (Euclidean or a metric's)."""
+    return Erosion(tube.radii, tube.weight)
 
 
 def trajectory_seeds(seed: int, count: int) -> list[np.random.SeedSequence]:
@@ -95,30 +103,32 @@ def trajectory_seeds(seed: int, count: int) -> list[np.random.SeedSequence]:
     return np.random.SeedSequence(seed).spawn(count)
 
 
-def summarise(index: int, cfg: RunConfig, model, radii: np.ndarray, loop: ClosedLoop,
+def summarise(index: int, cfg: RunConfig, model, erosion: Erosion, loop: ClosedLoop,
               keep: bool) -> TrajectoryOutcome:
-    """Reduce one closed loop to its outcome."""
+    """Reduce one closed loop to its outcome (errors measured in the tube's norm)."""
     scenario, cost = cfg.scenario, cfg.mpc.cost
     T = loop.u.shape[0]
+    radii = erosion.radii
     clearance = scenario.min_clearance(loop.X[:, :2])
     difference = model.system.difference(loop.X, loop.x)
-    error = np.linalg.norm(difference, axis=-1)
-    position_error = np.linalg.norm(difference[:, :2], axis=-1)
+    error = erosion.error_norm(difference)
+    position_error = erosion.position_norm(difference[:, :2])
     stage = np.append(cost.stage(loop.X[:T], loop.u, scenario.goal),
                       cost.terminal(loop.X[T], scenario.goal))
     nominal = np.append(cost.stage(loop.x[:T], loop.u, scenario.goal),
                         cost.terminal(loop.x[T], scenario.goal))
     statuses = [s.status for s in loop.steps]
-    ratios = visited_ratios(model.system, loop.X, loop.x, loop.u)
+    ratios = visited_ratios(model.system, loop.X, loop.x, loop.u, weight=erosion.weight)
     return TrajectoryOutcome(
         index=index, safe=bool(np.all(clearance > 0)),
         covered=bool(np.all(error <= radii + 1e-12)),
         covered_position=bool(np.all(position_error <= radii + 1e-12)),
         feasible=all(s == StepStatus.SOLVED for s in statuses),
         terminal_reached=scenario.terminal.contains(loop.x[-1], loop.steps[-1].witness,
-                                                    float(np.max(radii)), 1e-6),
+                                                    erosion.max_reach, 1e-6),
         min_clearance=float(clearance.min()),
-        nominal_min_clearance=float(np.min(scenario.min_clearance(loop.x[:, :2], radii))),
+        nominal_min_clearance=float(np.min(erosion.clearance(
+            scenario.obstacles, loop.x[:, :2], np.arange(T + 1)))),
         fallback_count=statuses.count(StepStatus.FALLBACK),
         no_plan_count=statuses.count(StepStatus.NO_PLAN),
         cost=float(stage.sum()), nominal_cost=float(nominal.sum()),
@@ -137,10 +147,9 @@ def summarise(index: int, cfg: RunConfig, model, radii: np.ndarray, loop: Closed
 _WORKER: dict = {}
 
 
-def _init_worker(cfg: RunConfig, radii: np.ndarray, keep: int) -> None:
-    model = build_model(cfg)
-    _WORKER.update(cfg=cfg, model=model, radii=radii, keep=keep,
-                   controller=make_controller(cfg, model, radii))
+def _init_worker(cfg: RunConfig, model, erosion: Erosion, keep: int) -> None:
+    _WORKER.update(cfg=cfg, model=model, erosion=erosion, keep=keep,
+                   controller=make_controller(cfg, model, erosion))
 
 
 def _run_index(job: tuple[int, np.random.SeedSequence]) -> TrajectoryOutcome:
@@ -149,18 +158,19 @@ def _run_index(job: tuple[int, np.random.SeedSequence]) -> TrajectoryOutcome:
     noise = w["model"].noise if w["cfg"].noisy else None
     loop = closed_loop(w["model"].system, w["controller"], noise, w["cfg"].scenario.start,
                        w["cfg"].T, np.random.default_rng(seed))
-    return summarise(index, w["cfg"], w["model"], w["radii"], loop, keep=index < w["keep"])
+    return summarise(index, w["cfg"], w["model"], w["erosion"], loop, keep=index < w["keep"])
 
 
-def run_trajectories(cfg: RunConfig, radii: np.ndarray, count: int, workers: int = 1,
-                     keep: int = 1, progress: bool = True) -> list[TrajectoryOutcome]:
+def run_trajectories(cfg: RunConfig, erosion: Erosion | np.ndarray, count: int,
+                     workers: int = 1, keep: int = 1, progress: bool = True,
+                     model=None) -> list[TrajectoryOutcome]:
     """Run ``count`` closed-loop trajectories and return their outcomes in index order.
 
     Parameters
     ----------
     cfg : RunConfig
-    radii : (T + 1,) array
-        The tube the controller erodes with.
+    erosion : Erosion or (T + 1,) array
+        The tube the controller erodes with (an array: Euclidean radii).
     count : int
         Number of trajectories.
     workers : int
@@ -169,7 +179,13 @@ def run_trajectories(cfg: RunConfig, radii: np.ndarray, count: int, workers: int
         Keep the full trajectories of the first ``keep`` indices.
     progress : bool
         Show a progress bar on stderr.
+    model : Model, optional
+        ``build_model(cfg)``, if already built (the workers get a copy, not a re-build:
+        a metric's fit is not repeated per process).
     """
+    if not isinstance(erosion, Erosion):
+        erosion = Erosion(np.asarray(erosion, dtype=float))
+    model = build_model(cfg) if model is None else model
     # the same setting in every case keeps the results independent of the number of workers
     cfg = replace(cfg, mpc=single_threaded(cfg.mpc))
     jobs = list(enumerate(trajectory_seeds(cfg.seed, count)))
@@ -177,13 +193,13 @@ def run_trajectories(cfg: RunConfig, radii: np.ndarray, count: int, workers: int
                unit="traj")
     outcomes: list[TrajectoryOutcome] = []
     if workers <= 1:
-        _init_worker(cfg, radii, keep)
+        _init_worker(cfg, model, erosion, keep)
         for job in jobs:
             outcomes.append(_run_index(job))
             bar.update()
     else:
         with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker,
-                                 initargs=(cfg, radii, keep)) as pool:
+                                 initargs=(cfg, model, erosion, keep)) as pool:
             # small chunks keep the progress bar moving; a trajectory outweighs the IPC
             chunks = max(1, min(4, count // (8 * workers)))
             for outcome in pool.map(_run_index, jobs, chunksize=chunks):

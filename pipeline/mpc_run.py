@@ -10,9 +10,16 @@ import pandas as pd
 
 from pipeline import tubes
 from pipeline.config import RunConfig, build_model, build_tube
+from pipeline.erosion import Erosion
 from pipeline.errors import ParameterError
 from pipeline.metrics import clopper_pearson
-from pipeline.montecarlo import TrajectoryOutcome, make_controller, run_trajectories, summarise
+from pipeline.montecarlo import (
+    TrajectoryOutcome,
+    erosion_of,
+    make_controller,
+    run_trajectories,
+    summarise,
+)
 from pipeline.mpc import StabiliserOnly
 from pipeline.provenance import git_commit, package_versions
 from pipeline.scenarios import Scenario
@@ -126,10 +133,12 @@ def run_closed_loop(cfg: RunConfig, flat_config: dict, progress: bool = False) -
     model = build_model(cfg)
     system = model.system
     tube = build_tube(cfg, model)
+    erosion = erosion_of(tube)
     scenario = cfg.scenario
     try:
         if cfg.controller != "stabiliser":  # u = 0 alone needs no terminal set
-            check_terminal_set(system, scenario, tube.radii, seed=cfg.seed)
+            # an ellipsoidal tube's shadows lie in discs of radius reach_t (on the safe side)
+            check_terminal_set(system, scenario, erosion.reach, seed=cfg.seed)
     except ParameterError as error:
         if not cfg.record_setup_errors:
             raise
@@ -137,19 +146,19 @@ def run_closed_loop(cfg: RunConfig, flat_config: dict, progress: bool = False) -
         return MPCRun(loop=None, tube=tube, runs=_runs_row(cfg, flat_config, model, tube, [],
                                                            None, None, str(error)),
                       steps=None, trajectories=None, samples=[], stabiliser_nominal=None)
-    outcomes = run_trajectories(cfg, tube.radii, cfg.n_trajectories, cfg.workers,
-                                keep=cfg.record_trajectories, progress=progress)
+    outcomes = run_trajectories(cfg, erosion, cfg.n_trajectories, cfg.workers,
+                                keep=cfg.record_trajectories, progress=progress, model=model)
     deterministic = None
     if cfg.n_trajectories > 1 and cfg.noisy:  # the noise-free closed loop, for the costs
-        controller = make_controller(cfg, model, tube.radii)
+        controller = make_controller(cfg, model, erosion)
         free = closed_loop(system, controller, None, scenario.start, cfg.T,
                            np.random.default_rng(0))
-        deterministic = summarise(0, cfg, model, tube.radii, free, keep=False)
+        deterministic = summarise(0, cfg, model, erosion, free, keep=False)
     loop = outcomes[0].loop
     # the nominal under u = 0 is noise-free: the same closed loop, stabiliser alone
     stabiliser = closed_loop(system, StabiliserOnly(system), None, scenario.start, cfg.T,
                              np.random.default_rng(0)).x
-    steps = _steps_table(cfg, scenario, tube.radii, outcomes[0])
+    steps = _steps_table(cfg, scenario, erosion, outcomes[0])
     runs = _runs_row(cfg, flat_config, model, tube, outcomes, stabiliser, deterministic)
     return MPCRun(loop=loop, tube=tube, runs=runs, steps=steps,
                   trajectories=_trajectories_table(outcomes),
@@ -185,7 +194,7 @@ def _trajectories_table(outcomes: list[TrajectoryOutcome]) -> pd.DataFrame:
     return frame
 
 
-def _steps_table(cfg: RunConfig, scenario: Scenario, radii: np.ndarray,
+def _steps_table(cfg: RunConfig, scenario: Scenario, erosion: Erosion,
                  outcome: TrajectoryOutcome) -> pd.DataFrame:
     T, loop = cfg.T, outcome.loop
     steps = loop.steps
@@ -195,7 +204,7 @@ def _steps_table(cfg: RunConfig, scenario: Scenario, radii: np.ndarray,
         "X": list(loop.X),
         "x": list(loop.x),
         "u": [*list(loop.u), None],
-        "r_t": radii,
+        "r_t": erosion.radii,
         "status": [s.status for s in steps] + ["final"],
         "solver_status": [s.solver_status for s in steps] + pad,
         "scp_iterations": [s.iterations for s in steps] + [0],
@@ -206,7 +215,8 @@ def _steps_table(cfg: RunConfig, scenario: Scenario, radii: np.ndarray,
         "stage_cost": outcome.stage_cost,
         "nominal_stage_cost": outcome.nominal_stage_cost,
         "clearance_actual": scenario.min_clearance(loop.X[:, :2]),
-        "clearance_nominal_inflated": scenario.min_clearance(loop.x[:, :2], radii),
+        "clearance_nominal_inflated": erosion.clearance(scenario.obstacles, loop.x[:, :2],
+                                                        np.arange(T + 1)),
         "plan_clearance": [s.plan_clearance for s in steps] + [np.nan],
     })
 
@@ -224,6 +234,9 @@ def _runs_row(cfg: RunConfig, flat_config: dict, model, tube: tubes.Tube,
         "d_min": scenario.d_min if scenario.d_min is not None else np.nan,
         "horizon": cfg.mpc.horizon, "solver": cfg.mpc.solver,
         "trajectory_level": tube.trajectory_level, "max_radius": tube.max_radius,
+        "max_reach": erosion_of(tube).max_reach,
+        "metric_condition": model.metric.condition if model.metric else np.nan,
+        "metric_samples": model.metric.samples if model.metric else 0,
         "setup_error": setup_error,
         "status": "ok", "error": "", "config_hash": "", "overrides": "",
         "git_commit": git_commit(),
@@ -264,8 +277,8 @@ def _runs_row(cfg: RunConfig, flat_config: dict, model, tube: tubes.Tube,
         "min_clearance_actual": float(min(o.min_clearance for o in outcomes)),
         "min_clearance_nominal_inflated": float(min(o.nominal_min_clearance
                                                     for o in outcomes)),
-        "stabiliser_min_clearance_inflated": float(
-            np.min(scenario.min_clearance(stabiliser[:, :2], tube.radii))),
+        "stabiliser_min_clearance_inflated": float(np.min(erosion_of(tube).clearance(
+            scenario.obstacles, stabiliser[:, :2], np.arange(cfg.T + 1)))),
         "terminal_reached": all(o.terminal_reached for o in outcomes),
         "total_cost": float(costs.mean()), "nominal_total_cost": float(nominal_costs.mean()),
         "deterministic_cost": deterministic.cost if deterministic else np.nan,

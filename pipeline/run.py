@@ -126,6 +126,7 @@ def run_mpc(cfg: config.RunConfig, raw: dict, out_dir: Path,
     steps = result.steps
     written.append(log_closed_loop(
         out_dir / "recording.rrd", scenario=cfg.scenario, radii=result.tube.radii,
+        weight=result.tube.weight,
         X=result.loop.X, x=result.loop.x, steps=result.loop.steps,
         stage_cost=steps["stage_cost"].to_numpy(),
         clearance_actual=steps["clearance_actual"].to_numpy(),

@@ -57,6 +57,9 @@ class Tube:
         The probability level δ.
     params : Mapping[str, Any]
         Inputs and chosen options (e.g. the optimised ``eps`` and ``dt``), for provenance.
+    weight : numpy.ndarray or None
+        W of the norm ``sqrt(eᵀ W e)`` the radii bound (a contraction metric,
+        :mod:`pipeline.metric`); None: the Euclidean norm.
     """
 
     name: str
@@ -65,6 +68,7 @@ class Tube:
     guaranteed: bool
     delta: float
     params: Mapping[str, Any] = field(default_factory=dict)
+    weight: np.ndarray | None = None
 
     @property
     def T(self) -> int:

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pipeline.geometry import halfspaces
+from pipeline.erosion import Erosion
 from pipeline.mpc.direct import DirectRestriction
 from pipeline.mpc.problem import ConvexRestriction, CostSpec
 from pipeline.scenarios import Scenario
@@ -133,22 +133,27 @@ class SetErosionMPC:
     ----------
     system : System
     scenario : Scenario
-    radii : (T + 1,) array
-        Tube radii ``r_0..r_T`` (the erosion depth at each time).
+    erosion : Erosion or (T + 1,) array
+        The tube: its radii ``r_0..r_T`` and the norm they are measured in; an array of
+        radii means Euclidean balls (the erosion depth at each time).
     settings : MPCSettings
     """
 
-    def __init__(self, system: System, scenario: Scenario, radii: np.ndarray,
+    def __init__(self, system: System, scenario: Scenario, erosion: Erosion | np.ndarray,
                  settings: MPCSettings) -> None:
         self.system = system
         self.scenario = scenario
-        self.radii = np.asarray(radii, dtype=float)
+        self.position = (0, 1)
+        if not isinstance(erosion, Erosion):
+            erosion = Erosion(np.asarray(erosion, dtype=float), position=self.position)
+        self.erosion = erosion
+        self.radii = erosion.radii
         self.T = self.radii.shape[0] - 1
         self.settings = settings
         self.terminal = scenario.terminal
-        #: X_f must lie in the safe set eroded by every r_t (Assumption 3.1)
-        self.terminal_inflation = float(np.max(self.radii))
-        self.position = (0, 1)
+        #: X_f must lie in the safe set eroded by every r_t (Assumption 3.1); for an
+        #: ellipsoidal tube, by the disc around its largest shadow (on the safe side)
+        self.terminal_inflation = erosion.max_reach
         self._problems: dict[tuple[int, bool], ConvexRestriction | DirectRestriction] = {}
         self._plan_u: np.ndarray | None = None
         self._plan_witness: np.ndarray | None = None
@@ -198,7 +203,8 @@ class SetErosionMPC:
         if m == 0 or not self.scenario.obstacles:
             return np.inf
         pos = states[1:, list(self.position)]
-        return float(np.min(self.scenario.min_clearance(pos, self.radii[t + 1:t + 1 + m])))
+        return float(np.min(self.erosion.clearance(self.scenario.obstacles, pos,
+                                                   np.arange(t + 1, t + 1 + m))))
 
     def verified(self, plan_x: np.ndarray, t: int,
                  witness: np.ndarray | None) -> tuple[bool, float]:
@@ -233,9 +239,9 @@ class SetErosionMPC:
         plan_x = rollouts[:, 0]
         normals = offsets = None
         if self.scenario.obstacles:
-            normals, offsets = halfspaces(self.scenario.obstacles,
-                                          plan_x[1:, list(self.position)],
-                                          self.radii[t + 1:t + 1 + m])
+            normals, offsets = self.erosion.halfspaces(self.scenario.obstacles,
+                                                       plan_x[1:, list(self.position)],
+                                                       np.arange(t + 1, t + 1 + m))
         lin_x, lin_z = self._linearise(rollouts, guess)
         problem.set(z0=X_t, x0=x_t, lin_z=lin_z, lin_x=lin_x, normals=normals, offsets=offsets,
                     u_ref=guess, trust=trust, witness=witness,

@@ -110,6 +110,11 @@ RUNS_SCHEMA = pa.schema(
         ("solver", pa.string()),
         ("trajectory_level", pa.bool_()),
         ("max_radius", pa.float64()),
+        # the deepest erosion of the plane: max_t r_t (balls) or the disc around the largest
+        # shadow of an ellipsoidal tube; and the contraction metric's cond(M) and samples
+        ("max_reach", pa.float64()),
+        ("metric_condition", pa.float64()),
+        ("metric_samples", pa.int64()),
         ("n_trajectories", pa.int32()),
         ("safety_rate", pa.float64()),
         ("safety_ci_low", pa.float64()),
@@ -138,7 +143,8 @@ RUNS_SCHEMA = pa.schema(
         ("solve_time_p90", pa.float64()),
         ("step_time_median", pa.float64()),
         ("step_time_p90", pa.float64()),
-        # visited one-step ratios ‖f(X,u) - f(x,u)‖/‖X - x‖ against the L used
+        # visited one-step ratios ‖f(X,u) - f(x,u)‖/‖X - x‖ (in the tube's norm) against the
+        # L used
         ("lipschitz_checked_steps", pa.int64()),
         ("lipschitz_exceeded_fraction", pa.float64()),
         ("lipschitz_max_visited_ratio", pa.float64()),

@@ -22,6 +22,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from pipeline.erosion import Erosion
 from pipeline.scenarios import Scenario
 
 __all__ = ["ENTITY_PATHS", "log_closed_loop", "recorded_entity_paths"]
@@ -83,7 +84,7 @@ def log_closed_loop(path: str | Path, *, scenario: Scenario, radii: np.ndarray,
                     stabiliser_nominal: np.ndarray | None = None,
                     samples: list | None = None,
                     position: tuple[int, int] = (0, 1), recording_id: str | None = None,
-                    name: str = "erosion-mpc run") -> Path:
+                    name: str = "erosion-mpc run", weight: np.ndarray | None = None) -> Path:
     """Write the recording of one closed-loop run to ``path``.
 
     Parameters
@@ -102,7 +103,11 @@ def log_closed_loop(path: str | Path, *, scenario: Scenario, radii: np.ndarray,
         The nominal under the stabiliser alone, drawn for comparison (Fig. 1(c)).
     samples : list of (T + 1, n) arrays, optional
         Further actual trajectories of a Monte Carlo, drawn whole (static, thin).
+    weight : (n, n) array, optional
+        The tube's metric (``bound=liu_metric``): the tube and the inflated obstacles are
+        drawn with its ellipsoid's shadow instead of discs.
     """
+    erosion = Erosion(np.asarray(radii, dtype=float), weight, position)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     rec = rr.RecordingStream("erosion-mpc", recording_id=recording_id)
@@ -114,8 +119,7 @@ def log_closed_loop(path: str | Path, *, scenario: Scenario, radii: np.ndarray,
         rec.log(f"world/obstacles/{k}", rr.LineStrips2D([obstacle.boundary()],
                                                          colors=OBSTACLE, radii=UI_THICK),
                 static=True)
-    angles = np.linspace(0, 2 * np.pi, 97)
-    circle = np.stack([np.cos(angles), np.sin(angles)], axis=-1)
+    shadow = erosion.unit_shadow_outline()
     terminal = scenario.terminal
     if terminal.kind == "ball":  # fixed; a hover set follows the plan's hover point below
         rec.log("world/terminal", rr.LineStrips2D([terminal.outline(None)], colors=TERMINAL,
@@ -133,8 +137,8 @@ def log_closed_loop(path: str | Path, *, scenario: Scenario, radii: np.ndarray,
     for t in range(T + 1):
         rec.set_time("step", sequence=t)
         for k, obstacle in enumerate(scenario.obstacles):
-            rec.log(f"world/inflated/{k}", rr.LineStrips2D([obstacle.boundary(radii[t])],
-                                                            colors=INFLATED, radii=UI_LINE))
+            rec.log(f"world/inflated/{k}", rr.LineStrips2D(
+                [erosion.inflated_boundary(obstacle, radii[t])], colors=INFLATED, radii=UI_LINE))
         history = _history(t)  # at most ~MAX_VERTICES per line: the file grows like T, not T²
         rec.log("world/nominal", rr.LineStrips2D([x[history][:, [i, j]]], colors=NOMINAL,
                                                   radii=UI_LINE))
@@ -143,7 +147,7 @@ def log_closed_loop(path: str | Path, *, scenario: Scenario, radii: np.ndarray,
         rec.log("world/state", rr.Points2D([x[t, [i, j]], X[t, [i, j]]],
                                            colors=[NOMINAL, ACTUAL], radii=UI_POINT,
                                            labels=["x_t (nominal)", "X_t (actual)"]))
-        rec.log("world/tube", rr.LineStrips2D([x[t, [i, j]] + radii[t] * circle],
+        rec.log("world/tube", rr.LineStrips2D([x[t, [i, j]] + radii[t] * shadow],
                                                colors=INFLATED, radii=UI_THIN))
         if t < T:
             step = steps[t]
