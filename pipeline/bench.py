@@ -29,6 +29,7 @@ from omegaconf import OmegaConf
 
 from pipeline import config
 from pipeline.config import build_model, build_tube
+from pipeline.errors import ParameterError
 from pipeline.montecarlo import run_trajectories, single_threaded
 from pipeline.mpc import SetErosionMPC
 from pipeline.provenance import git_commit, package_versions
@@ -51,7 +52,11 @@ def load(*overrides: str):
                                      resolve=True)
     cfg = config.parse(raw)
     model = build_model(cfg)
-    return cfg, model, build_tube(cfg, model).radii
+    tube = build_tube(cfg, model)
+    if tube.weight is not None:  # the CasADi baseline and the tables assume disc erosion
+        raise ParameterError("bound", cfg.bound.name, "a Euclidean bound (the bench compares "
+                             "solvers on the disc erosion)")
+    return cfg, model, tube.radii
 
 
 def make(kind: str, cfg, model, radii):

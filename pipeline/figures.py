@@ -109,7 +109,10 @@ def plot_stabiliser_comparison(mpc_dir: str | Path, stabiliser_dir: str | Path,
     run, steps, _ = _load(mpc_dir)
     stab_run, stab_steps, stab_trajectories = _load(stabiliser_dir)
     fig, ax = plt.subplots(figsize=(6, 6), constrained_layout=True)
-    _draw_obstacles(ax, run, inflation=float(steps["r_t"].max()))
+    # the deepest erosion as a disc (an ellipsoidal tube's reach: its shadow lies inside)
+    reach = run.get("max_reach")
+    _draw_obstacles(ax, run, inflation=float(reach if reach is not None and np.isfinite(reach)
+                                             else steps["r_t"].max()))
     for positions in stab_trajectories["positions"]:
         xy = np.stack(positions)
         ax.plot(xy[:, 0], xy[:, 1], color="tab:green", lw=0.4, alpha=0.25)

@@ -5,7 +5,8 @@ so that t + m <= T:
 
 1. roll the current input guess out from both states on the true dynamics;
 2. linearise both predictions about those rollouts and take the tangent half-spaces of every
-   obstacle inflated by the tube radius ``r_{t+k}`` at the nominal rollout's positions;
+   obstacle eroded by the tube at ``t + k`` (inflated by ``r_{t+k}``, or by the shadow of an
+   ellipsoidal tube: :mod:`pipeline.erosion`) at the nominal rollout's positions;
 3. solve the convex restriction (trust region around the guess); repeat until the inputs
    move less than ``tol`` or ``max_iter`` is reached;
 4. re-check the plan on the true nonlinear nominal rollout: every inflated obstacle and the
