@@ -87,9 +87,16 @@ def _select(rows: pd.DataFrame, **equal) -> pd.DataFrame:
 
 def _monte_carlo_safe(system: str) -> Callable[[pd.DataFrame], Verdict]:
     def judge(rows: pd.DataFrame) -> Verdict:
-        runs = _select(rows, system=system, controller="mpc", bound=OURS, delta=1e-3)
-        runs = runs[~runs["scenario"].str.endswith(FREE_SUFFIX)]
-        runs = runs[runs["noisy"] & (runs["requested_trajectories"] > 1)]
+        candidates = _select(rows, system=system, controller="mpc", bound=OURS, delta=1e-3)
+        candidates = candidates[~candidates["scenario"].str.endswith(FREE_SUFFIX)]
+        runs = candidates[candidates["noisy"] & (candidates["requested_trajectories"] > 1)]
+        nominal = candidates[~candidates["noisy"] & (candidates["n_trajectories"] > 0)]
+        if runs.empty and not nominal.empty and float(nominal["safety_rate"].min()) < 1.0:
+            # no Monte Carlo, but the noise-free closed loop already hits an obstacle
+            run = nominal.sort_values("safety_rate").iloc[0]
+            return Verdict(f"no Monte Carlo run here; the noise-free closed loop itself is "
+                           f"unsafe (no plan at {int(run.get('no_plan_count', 0))} steps; "
+                           f"max reach {float(run['max_reach']):.3g})", "fails")
         if runs.empty:
             return Verdict(NOT_RUN, "not measured")
         run = runs.sort_values("requested_trajectories").iloc[-1]
@@ -246,9 +253,11 @@ def soundness(rows: pd.DataFrame, delta: float = 1e-3) -> list[str]:
     if rows.empty:
         return []
     lines = ["## Sound tubes: the paper's L, the estimated Euclidean L, a contraction metric",
-             "", f"eta_squared noise, δ = {delta:g}. Coverage: the fraction of trajectories "
-             "whose error stayed in the tube at every t (in the tube's norm), under MPC "
-             "feedback in the obstacle-free variant of each scenario (every tube fits there). "
+             "", f"eta_squared noise, δ = {delta:g}. Coverage: the trajectories whose error "
+             "stayed in the tube at every t (in the tube's norm; in position: the position "
+             "error in the tube's shadow), under MPC feedback in the obstacle-free variant of "
+             "each scenario (every tube fits there; the closed loops are the same for every "
+             "choice, only the tube differs). "
              "Visited check: the share of visited steps whose one-step ratio "
              "‖f(X,u) - f(x,u)‖/‖X - x‖ (in the tube's norm) exceeded the L used.", "",
              "| system | Lipschitz | what L is | L | 2 max reach | paper scenario | coverage "
@@ -308,8 +317,11 @@ def _coverage_cell(runs: pd.DataFrame) -> str:
         return "not run here"
     run = runs.sort_values("n_trajectories").iloc[-1]
     n = int(run["n_trajectories"])
-    return (f"{round(float(run['coverage_rate']) * n)}/{n} (95% CI "
+    text = (f"{round(float(run['coverage_rate']) * n)}/{n} (95% CI "
             f"{float(run['coverage_ci_low']):.3f}–{float(run['coverage_ci_high']):.3f})")
+    if "coverage_position_rate" in run and pd.notna(run["coverage_position_rate"]):
+        text += f"; in position {round(float(run['coverage_position_rate']) * n)}/{n}"
+    return text
 
 
 def _visited_cell(runs: pd.DataFrame) -> str:

@@ -104,23 +104,29 @@ def plot(depths: pd.DataFrame, feasible: pd.DataFrame, out: Path,
     ax = axes[2]
     if not feasible.empty:
         top = float(feasible["largest_tried"].max())
-        for choice, group in feasible.groupby("choice"):
+        bottom = float(feasible["smallest_d_min"].min()) if feasible[
+            "smallest_d_min"].notna().any() else None
+        for k, (choice, group) in enumerate(feasible.groupby("choice")):
             colour, line = STYLE.get(choice, ("black", "-"))
             group = group.sort_values("delta")
             fits = group["smallest_d_min"].notna()
-            ax.semilogx(group["delta"][fits], group["smallest_d_min"][fits], color=colour,
-                        ls=line, marker="o", label=choice)
-            if (~fits).any():
-                ax.semilogx(group["delta"][~fits], np.full((~fits).sum(), top * 1.05),
+            if fits.any():
+                ax.semilogx(group["delta"][fits], group["smallest_d_min"][fits], color=colour,
+                            ls=line, marker="o", label=choice)
+            if (~fits).any():  # above the grid, one row per choice so none hides another
+                ax.semilogx(group["delta"][~fits], np.full((~fits).sum(), top + 0.1 * (k + 1)),
                             color=colour, ls="none", marker="x", ms=8,
-                            label=f"{choice}: none up to {top:g}")
-        ax.axhline(top, color="black", lw=0.6, ls=":")
+                            label=f"{choice}: none up to d_min = {top:g}")
+        ax.axhline(top, color="black", lw=0.6, ls=":", label="largest d_min tried")
+        if bottom is not None:
+            ax.axhline(bottom, color="black", lw=0.6, ls="--",
+                       label=f"smallest d_min tried ({bottom:g})")
         ax.invert_xaxis()
-    ax.set_title("unicycle: smallest feasible gap d_min (noise-free MPC)")
+    ax.set_title("unicycle: smallest feasible d_min (noise-free MPC)")
     ax.set_xlabel("δ")
     ax.set_ylabel("d_min")
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="center right")
     fig.suptitle("The paper's L (unsound), the estimated Euclidean L, and a contraction metric "
                  "(eta_squared noise)")
     fig.tight_layout()

@@ -56,3 +56,11 @@ def test_every_reading_gets_its_own_lines_in_the_markdown():
     text = markdown(evaluate(rows), rows)
     assert "| literal | paper | 980/1000 safe" in text and "**fails**" in text
     assert "| eta_squared | paper | 1000/1000 safe" in text and "**holds**" in text
+
+
+def test_an_unsafe_noise_free_closed_loop_fails_the_monte_carlo_claim_without_a_monte_carlo():
+    nominal = row(system="quadrotor", noisy=False, n_trajectories=1, requested_trajectories=1,
+                  safety_rate=0.0, no_plan_count=1387, feasible_every_step=False)
+    holds = table_of([nominal])
+    assert holds.iloc[3] == "fails"
+    assert table_of([{**nominal, "safety_rate": 1.0}]).iloc[3] == "not measured"
