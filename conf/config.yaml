@@ -18,6 +18,7 @@ delta: 1.0e-3
 # Horizon T (steps); defaults to the system's paper horizon.
 T: ${system.T}
 # Lipschitz constant L of f in x: paper | estimated | a number >= 0 (THEORY section 6).
+# bound=liu_metric brings its own (the L_M of a fitted contraction metric) and ignores this.
 lipschitz: paper
 # A job whose output dir already holds complete, unaltered results of the same resolved
 # config (done.json, pipeline/jobstore.py) is skipped; force=true recomputes it.

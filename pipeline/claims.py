@@ -272,7 +272,7 @@ def soundness(rows: pd.DataFrame, delta: float = 1e-3) -> list[str]:
             if system == "unicycle":
                 paper = paper[np.isclose(paper["d_min"].astype(float), 1.04)]
             anchor = (free if not free.empty else group).iloc[0]
-            lines.append(f"| {system} | {choice} | {CHOICES[choice]} | {float(anchor['L']):.4g} "
+            lines.append(f"| {system} | {choice} | {CHOICES[choice]} | {float(anchor['L']):.5g} "
                          f"| {2 * float(anchor['max_reach']):.3g} | {_scenario_cell(paper)} | "
                          f"{_coverage_cell(free)} | {_visited_cell(free)} |")
     lines.append("")
@@ -294,7 +294,10 @@ def soundness(rows: pd.DataFrame, delta: float = 1e-3) -> list[str]:
             for d in deltas:
                 at = group[np.isclose(group["delta"], d)]
                 ok = at[at["feasible_every_step"].astype(bool)]["d_min"]
-                cells.append("not run" if at.empty else f"{ok.min():g}" if len(ok) else "—")
+                # the grid's smallest gap fitting says only "this narrow or narrower"
+                smallest = "" if not len(ok) else ("≤ " if ok.min() <= grid[0] else "")
+                cells.append("not run" if at.empty else f"{smallest}{ok.min():g}" if len(ok)
+                             else "—")
             lines.append(f"| {choice} | " + " | ".join(cells) + " |")
         lines.append("")
     return lines

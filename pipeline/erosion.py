@@ -38,7 +38,7 @@ _CANDIDATES = 4      # grid maxima refined (several faces compete for points ins
 _INVERSE_PHI = (np.sqrt(5.0) - 1.0) / 2.0
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # arrays inside: compare by identity
 class Erosion:
     """A tube's radii, the norm they are measured in, and its shadow on the positions.
 

@@ -35,8 +35,8 @@ from pipeline import tubes
 from pipeline.errors import ParameterError, check_range
 from pipeline.systems import System
 
-__all__ = ["Metric", "MetricSettings", "contraction_metric", "fit_metrics", "metric_tube",
-           "position_support", "sample_jacobians", "select_metric"]
+__all__ = ["Metric", "MetricSettings", "checked", "contraction_metric", "fit_metrics",
+           "metric_tube", "position_support", "sample_jacobians", "select_metric"]
 
 
 @dataclass(frozen=True)

@@ -163,3 +163,5 @@ def test_the_soundness_section_and_the_smallest_feasible_gap() -> None:
     feasible = smallest_feasible(rows).set_index("choice")
     assert feasible.loc["paper", "smallest_d_min"] == 1.04
     assert np.isnan(feasible.loc["metric", "smallest_d_min"])
+    rows.loc[1, "feasible_every_step"] = True   # fits the grid's narrowest gap: "or narrower"
+    assert "| paper | ≤ 0.6 |" in markdown(evaluate(rows), rows)
