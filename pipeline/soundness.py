@@ -91,7 +91,7 @@ def plot(depths: pd.DataFrame, feasible: pd.DataFrame, out: Path,
         for choice, group in depths[depths["system"] == system].groupby("choice"):
             colour, line = STYLE[choice]
             ax.loglog(group["delta"], group["depth"], color=colour, ls=line, marker="o", ms=3,
-                      label=f"{choice} (L = {group['L'].iloc[0]:.4g})")
+                      label=f"{choice} (L = {group['L'].iloc[0]:.5g})")
         if system == "unicycle":
             ax.axhline(reference, color="black", lw=0.8, ls=":",
                        label=f"the paper's gap d_min = {reference:g}")
