@@ -227,11 +227,12 @@ def _parse_bound(raw: Mapping[str, Any], T: int) -> BoundConfig:
                                                           low_open=True, high_open=True))
     dt = _optional(raw.get("dt"), lambda v: check_range("bound.dt", v, low=1, high=T,
                                                         integer=True))
-    metric = _parse_metric(raw.get("metric") or {}) if name == METRIC_BOUND else None
+    metric = parse_metric(raw.get("metric") or {}) if name == METRIC_BOUND else None
     return BoundConfig(name=name, eps=eps, dt=dt, metric=metric)
 
 
-def _parse_metric(raw: Mapping[str, Any]) -> MetricSettings:
+def parse_metric(raw: Mapping[str, Any]) -> MetricSettings:
+    """Validate ``bound.metric`` (defaults for missing keys) into :class:`MetricSettings`."""
     unknown = sorted(set(raw) - {f.name for f in dataclasses.fields(MetricSettings)})
     if unknown:
         raise ParameterError(f"bound.metric.{unknown[0]}", raw[unknown[0]],
@@ -430,11 +431,6 @@ class Model:
     #: ``bound=liu_metric``: the contraction metric (L is its L_M) and its tube.
     metric: Metric | None = None
     metric_tube: tubes.Tube | None = None
-
-    @property
-    def weight(self) -> np.ndarray | None:
-        """W of the norm the tube and the Lipschitz check use (None: Euclidean)."""
-        return None if self.metric is None else self.metric.M
 
 
 def build_model(cfg: RunConfig) -> Model:

@@ -80,11 +80,6 @@ class Erosion:
             [0.0, 0.0], np.sqrt(values), float(np.arctan2(vectors[1, 0], vectors[0, 0])),
             samples=_SHADOW_SAMPLES))
 
-    @property
-    def euclidean(self) -> bool:
-        """True when the tube is a Euclidean ball."""
-        return self.weight is None
-
     # --- norms ---------------------------------------------------------------------------
 
     def error_norm(self, errors: np.ndarray) -> np.ndarray:

@@ -111,8 +111,8 @@ def plot_stabiliser_comparison(mpc_dir: str | Path, stabiliser_dir: str | Path,
     fig, ax = plt.subplots(figsize=(6, 6), constrained_layout=True)
     # the deepest erosion as a disc (an ellipsoidal tube's reach: its shadow lies inside)
     reach = run.get("max_reach")
-    _draw_obstacles(ax, run, inflation=float(reach if reach is not None and np.isfinite(reach)
-                                             else steps["r_t"].max()))
+    inflation = float(reach if reach is not None and np.isfinite(reach) else steps["r_t"].max())
+    _draw_obstacles(ax, run, inflation=inflation)
     for positions in stab_trajectories["positions"]:
         xy = np.stack(positions)
         ax.plot(xy[:, 0], xy[:, 1], color="tab:green", lw=0.4, alpha=0.25)
@@ -124,8 +124,7 @@ def plot_stabiliser_comparison(mpc_dir: str | Path, stabiliser_dir: str | Path,
     ax.plot(nominal[:, 0], nominal[:, 1], color="tab:blue", lw=2, label="MPC nominal x")
     ax.plot(stab_nominal[:, 0], stab_nominal[:, 1], color="tab:purple", lw=2,
             label="stabiliser-only nominal")
-    ax.fill([], [], color="pink", label=f"eroded: obstacles ⊕ B(max r_t = "
-                                        f"{steps['r_t'].max():.3g})")
+    ax.fill([], [], color="pink", label=f"eroded: obstacles ⊕ B(max reach = {inflation:.3g})")
     ax.set_title(f"{run['system']}: MPC vs the stabiliser alone ({run['bound']}, "
                  f"δ = {run['delta']:g})", fontsize=9)
     _axes_labels(ax, run)

@@ -16,7 +16,7 @@ import numpy as np
 from omegaconf import OmegaConf
 
 from pipeline import lipschitz
-from pipeline.config import _parse_metric, build_system, parse_system
+from pipeline.config import build_system, parse_metric, parse_system
 from pipeline.erosion import Erosion
 from pipeline.metric import fit_metrics, metric_tube
 
@@ -60,7 +60,7 @@ def report(systems: tuple[str, ...] = ("unicycle", "quadrotor"), n_samples: int 
 def metric_report(systems: tuple[str, ...] = ("unicycle", "quadrotor"), seed: int = 0,
                   delta: float = 1e-3) -> str:
     """Markdown table of the contraction metrics ``bound=liu_metric`` fits for each system."""
-    settings = _parse_metric(OmegaConf.to_container(
+    settings = parse_metric(OmegaConf.to_container(
         OmegaConf.load(CONF_DIR / "bound" / "liu_metric.yaml"))["metric"])
     lines = [
         "| system | κ cap | L_M | cond(M) | Jacobians (fitted / checked in all) | Euclidean L "

@@ -61,11 +61,13 @@ class MPCRun:
     stabiliser_nominal: np.ndarray | None
 
 
-def check_terminal_set(system: System, scenario: Scenario, radii: np.ndarray,
+def check_terminal_set(system: System, scenario: Scenario, reach: np.ndarray,
                        samples: int = 2000, seed: int = 0) -> None:
     """Assumption 3.1: X_f lies in the eroded safe set and its terminal input keeps it.
 
-    For a ball: it must keep ``max r_t`` from every obstacle (exact), and states sampled in it
+    ``reach`` is the tube's reach in the plane at each time (``r_t`` for a ball, the disc
+    around an ellipsoidal tube's shadow otherwise). For a ball X_f: it must keep
+    ``max reach_t`` from every obstacle (exact for a ball tube), and states sampled in it
     (any heading) must stay in it under u = 0. For the hover set: states sampled in E(h) for
     hover points at the start and the goal must stay in E(h) under ``u_f(h)``.
 
@@ -76,14 +78,15 @@ def check_terminal_set(system: System, scenario: Scenario, radii: np.ndarray,
     """
     terminal = scenario.terminal
     rng = np.random.default_rng(seed)
-    r_max = float(np.max(radii))
+    r_max = float(np.max(reach))
     if isinstance(terminal, BallTerminal):
         rho, centre = terminal.radius, terminal.center
         room = float(scenario.min_clearance(centre, r_max)[0])
         if room < rho:
             raise ParameterError("scenario.terminal.radius", rho,
                                  f"at most {max(room, 0.0):.4g}: X_f must lie in the safe set "
-                                 f"eroded by max r_t = {r_max:.4g} (Assumption 3.1)")
+                                 f"eroded by the tube's reach max_t reach_t = {r_max:.4g} "
+                                 "(max_t r_t for a ball tube; Assumption 3.1)")
         states = np.tile(scenario.goal, (samples, 1))
         angle = rng.uniform(0, 2 * np.pi, samples)
         radius = rho * np.sqrt(rng.uniform(0, 1, samples))

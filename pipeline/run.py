@@ -135,7 +135,8 @@ def run_mpc(cfg: config.RunConfig, raw: dict, out_dir: Path,
         name=f"{cfg.scenario.name} {cfg.bound.name} δ={cfg.delta:g} seed={cfg.seed}"))
     row = result.runs.iloc[0]
     print(f"{row['scenario']} ({row['system']}, {row['controller']}), bound {row['bound']} at "
-          f"δ = {row['delta']:g}: max r_t = {row['max_radius']:.4g}, L = {row['L']:.4g} "
+          f"δ = {row['delta']:g}: max r_t = {row['max_radius']:.4g} (reach in the plane "
+          f"{row['max_reach']:.4g}), L = {row['L']:.4g} "
           f"[{row['lipschitz_source']}], noise {row['noise']}")
     if row["n_trajectories"] > 1:
         print(f"  {row['n_trajectories']} trajectories: safe {row['safety_rate']:.4f} "
