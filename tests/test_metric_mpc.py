@@ -123,8 +123,8 @@ def test_mpc_with_the_metric_tube_plans_around_the_ellipses_and_reports_the_metr
     assert steps["clearance_nominal_inflated"].min() >= -1e-6
     tube = result.tube
     erosion = Erosion(tube.radii, tube.weight)
-    ball = result.loop.x[:, :2]
-    disc_clearance = cfg.scenario.min_clearance(ball, erosion.reach)
+    positions = result.loop.x[:, :2]
+    disc_clearance = cfg.scenario.min_clearance(positions, erosion.reach)  # the enclosing disc
     assert np.all(steps["clearance_nominal_inflated"].to_numpy() >= disc_clearance - 1e-9)
     # coverage and the Lipschitz check are measured in the metric's norm
     error = erosion.error_norm(result.loop.X - result.loop.x)
