@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from pipeline.config import METRIC_BOUND
 from pipeline.sinks.atomic import write_text
 from pipeline.sinks.parquet import read_table
 
@@ -26,7 +27,6 @@ __all__ = ["CLAIMS", "Verdict", "evaluate", "load_runs", "main", "markdown"]
 
 PAPER_N = 1000  # the paper's Monte Carlo size
 NOT_RUN = "not run here (`make reproduce-full` runs every cell)"
-METRIC_BOUND = "liu_metric"
 METRIC = "metric"  # the Lipschitz choice of liu_metric runs
 #: "our tube" is liu with the paper's or the estimated L, or liu in a contraction metric
 OURS = ("liu", METRIC_BOUND)

@@ -27,9 +27,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pipeline.geometry import Circle, Ellipse, Obstacle, halfspaces
+from pipeline.geometry import Circle, Ellipse, Obstacle, halfspaces, stack_halfspaces
 
-__all__ = ["Erosion"]
+__all__ = ["Erosion", "as_erosion", "erosion_of"]
 
 _GRID = 256          # angles of the coarse search over normals (non-disc obstacles)
 _GOLDEN_STEPS = 40   # golden-section steps refining it: bracket shrinks by 0.618^40 ~ 4e-9
@@ -139,9 +139,8 @@ class Erosion:
         radii = self.radii[np.asarray(times)]
         if self._unit_shadow is None:
             return halfspaces(obstacles, points, radii)
-        pairs = [self._nearest(o, np.atleast_2d(points), radii) for o in obstacles]
-        return (np.stack([normal for _, normal, _ in pairs], axis=1),
-                np.stack([offset for _, _, offset in pairs], axis=1))
+        points = np.atleast_2d(points)
+        return stack_halfspaces([self._nearest(o, points, radii)[1:] for o in obstacles])
 
     def clearance(self, obstacles: Sequence[Obstacle], points: np.ndarray,
                   times: np.ndarray) -> np.ndarray:
@@ -159,16 +158,13 @@ class Erosion:
 
     def inflated_boundary(self, obstacle: Obstacle, radius: float, num: int = 128) -> np.ndarray:
         """Closed polyline of ``S ⊕ radius·E`` (support points add), (num + 1, 2), for plots."""
-        angles = np.linspace(0.0, 2.0 * np.pi, num + 1)
-        directions = np.stack([np.cos(angles), np.sin(angles)], axis=-1)
         if self._unit_shadow is None:
             return obstacle.boundary(radius, num)
-        return obstacle.support(directions) + radius * self._unit_shadow.support(directions)
+        return obstacle.support(_circle(num)) + radius * self.unit_shadow_outline(num)
 
     def unit_shadow_outline(self, num: int = 96) -> np.ndarray:
         """Closed polyline of the unit shadow E (the unit circle when Euclidean), (num + 1, 2)."""
-        angles = np.linspace(0.0, 2.0 * np.pi, num + 1)
-        directions = np.stack([np.cos(angles), np.sin(angles)], axis=-1)
+        directions = _circle(num)
         if self._unit_shadow is None:
             return directions
         return self._unit_shadow.support(directions)
@@ -235,3 +231,19 @@ class Erosion:
         pick = np.argmax(values, axis=1)
         rows = np.arange(points.shape[0])
         return values[rows, pick], normals[rows, pick], offsets[rows, pick]
+
+
+def _circle(num: int) -> np.ndarray:
+    """``num + 1`` unit directions around the circle, closed (first = last)."""
+    angles = np.linspace(0.0, 2.0 * np.pi, num + 1)
+    return np.stack([np.cos(angles), np.sin(angles)], axis=-1)
+
+
+def erosion_of(tube) -> Erosion:
+    """A :class:`~pipeline.tubes.Tube`'s erosion: its radii in its norm (Euclidean or M's)."""
+    return Erosion(tube.radii, tube.weight)
+
+
+def as_erosion(value: Erosion | np.ndarray) -> Erosion:
+    """``value`` itself, or an array of radii as Euclidean balls."""
+    return value if isinstance(value, Erosion) else Erosion(np.asarray(value, dtype=float))

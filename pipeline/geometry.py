@@ -24,7 +24,8 @@ import numpy as np
 
 from pipeline.errors import ParameterError, check_range, check_vector
 
-__all__ = ["Circle", "Ellipse", "Obstacle", "Polygon", "from_config", "halfspaces"]
+__all__ = ["Circle", "Ellipse", "Obstacle", "Polygon", "from_config", "halfspaces",
+           "stack_halfspaces"]
 
 
 def _points(points: np.ndarray) -> np.ndarray:
@@ -327,6 +328,11 @@ def halfspaces(obstacles: Sequence[Obstacle], points: np.ndarray,
         Constraint ``normals[k, j]·p_k >= offsets[k, j]`` keeps ``p_k`` outside obstacle j
         inflated by ``radii[k]``.
     """
-    normals, offsets = zip(*(o.tangent_halfspace(points, radii) for o in obstacles),
-                           strict=True)
+    return stack_halfspaces([o.tangent_halfspace(points, radii) for o in obstacles])
+
+
+def stack_halfspaces(pairs: Sequence[tuple[np.ndarray, np.ndarray]]
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """Per-obstacle ``(normals (K, 2), offsets (K,))`` as ``(K, J, 2)`` and ``(K, J)``."""
+    normals, offsets = zip(*pairs, strict=True)
     return np.stack(normals, axis=1), np.stack(offsets, axis=1)

@@ -17,8 +17,8 @@ from omegaconf import OmegaConf
 
 from pipeline import lipschitz
 from pipeline.config import build_system, parse_metric, parse_system
-from pipeline.erosion import Erosion
-from pipeline.metric import fit_metrics, metric_tube
+from pipeline.erosion import erosion_of
+from pipeline.metric import fit_metrics, metric_tube, select_metric
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 
@@ -74,13 +74,15 @@ def metric_report(systems: tuple[str, ...] = ("unicycle", "quadrotor"), seed: in
         sigma = float(np.sqrt(cfg.noise_variance["eta_squared"]))
         candidates = fit_metrics(system, cfg.lipschitz_low, cfg.lipschitz_high, settings, seed,
                                  cache_key={"name": cfg.name, "params": dict(cfg.params)})
-        depths = [2 * Erosion((t := metric_tube(m, sigma, system.n, cfg.T, delta)).radii,
-                              t.weight).max_reach for m in candidates]
-        best = int(np.argmin(depths))
-        for i, (m, depth) in enumerate(zip(candidates, depths, strict=True)):
+        def tube_of(m, n=system.n, T=cfg.T, sigma=sigma):
+            return metric_tube(m, sigma, n, T, delta)
+
+        chosen, _ = select_metric(candidates, tube_of)  # the rule the runs use
+        for m in candidates:
+            depth = 2 * erosion_of(tube_of(m)).max_reach
             lines.append(f"| {name} | {m.max_condition:g} | {m.L:.5f} | {m.condition:.3g} | "
                          f"{m.fit_samples} / {m.samples} | {m.euclidean_L:.4f} | {depth:.3g} | "
-                         f"{'yes' if i == best else ''} |")
+                         f"{'yes' if m is chosen else ''} |")
     lines += ["", "L_M is the largest ‖M^½ ∂f/∂x M^-½‖₂ over every sampled Jacobian (a lower "
               "bound on the supremum over the box, not a certificate). The run uses the κ whose "
               "tube erodes the positions least at its own δ; above, at δ = "

@@ -32,6 +32,7 @@ import cvxpy as cp
 import numpy as np
 
 from pipeline import tubes
+from pipeline.erosion import Erosion, erosion_of
 from pipeline.errors import ParameterError, check_range
 from pipeline.systems import System
 
@@ -265,8 +266,7 @@ def select_metric(candidates: Sequence[Metric],
     best = None
     for metric in candidates:
         tube = tube_of(metric)
-        shadow = np.linalg.inv(metric.M)[:2, :2]
-        reach = tube.max_radius * float(np.sqrt(np.linalg.eigvalsh(shadow).max()))
+        reach = erosion_of(tube).max_reach
         if best is None or reach < best[0]:
             best = (reach, metric, tube)
     if best is None:
@@ -310,8 +310,6 @@ def position_support(metric: Metric, radius: float, directions: np.ndarray,
         Unit directions.
     position : indices of the position coordinates.
     """
-    idx = list(position)
-    P = np.linalg.inv(metric.M)[np.ix_(idx, idx)]
-    d = np.atleast_2d(np.asarray(directions, dtype=float))
-    return float(radius) * np.sqrt(np.einsum("ki,ij,kj->k", d, P, d))
+    shadow = Erosion(np.zeros(1), metric.M, position)
+    return float(radius) * shadow.support(np.atleast_2d(np.asarray(directions, dtype=float)))
 

@@ -14,14 +14,12 @@ import numpy as np
 from tqdm import tqdm
 
 from pipeline.config import RunConfig, build_model
-from pipeline.erosion import Erosion
+from pipeline.erosion import Erosion, as_erosion
 from pipeline.lipschitz import visited_ratios
 from pipeline.mpc import MPCSettings, SetErosionMPC, StabiliserOnly, StepStatus
 from pipeline.simulate import ClosedLoop, closed_loop
-from pipeline.tubes import Tube
 
-__all__ = ["TrajectoryOutcome", "erosion_of", "make_controller", "run_trajectories",
-           "single_threaded"]
+__all__ = ["TrajectoryOutcome", "make_controller", "run_trajectories", "single_threaded"]
 
 
 @dataclass(frozen=True)
@@ -92,10 +90,6 @@ def make_controller(cfg: RunConfig, model, erosion: Erosion):
         return StabiliserOnly(model.system)
     return SetErosionMPC(model.system, cfg.scenario, erosion, cfg.mpc)
 
-
-def erosion_of(tube: Tube) -> Erosion:
-    """The tube's erosion of the plane: its radii in its norm (Euclidean or a metric's)."""
-    return Erosion(tube.radii, tube.weight)
 
 
 def trajectory_seeds(seed: int, count: int) -> list[np.random.SeedSequence]:
@@ -183,8 +177,7 @@ def run_trajectories(cfg: RunConfig, erosion: Erosion | np.ndarray, count: int,
         ``build_model(cfg)``, if already built (the workers get a copy, not a re-build:
         a metric's fit is not repeated per process).
     """
-    if not isinstance(erosion, Erosion):
-        erosion = Erosion(np.asarray(erosion, dtype=float))
+    erosion = as_erosion(erosion)
     model = build_model(cfg) if model is None else model
     # the same setting in every case keeps the results independent of the number of workers
     cfg = replace(cfg, mpc=single_threaded(cfg.mpc))

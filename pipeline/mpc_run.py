@@ -10,16 +10,10 @@ import pandas as pd
 
 from pipeline import tubes
 from pipeline.config import RunConfig, build_model, build_tube
-from pipeline.erosion import Erosion
+from pipeline.erosion import Erosion, erosion_of
 from pipeline.errors import ParameterError
 from pipeline.metrics import clopper_pearson
-from pipeline.montecarlo import (
-    TrajectoryOutcome,
-    erosion_of,
-    make_controller,
-    run_trajectories,
-    summarise,
-)
+from pipeline.montecarlo import TrajectoryOutcome, make_controller, run_trajectories, summarise
 from pipeline.mpc import StabiliserOnly
 from pipeline.provenance import git_commit, package_versions
 from pipeline.scenarios import Scenario
@@ -146,9 +140,9 @@ def run_closed_loop(cfg: RunConfig, flat_config: dict, progress: bool = False) -
         if not cfg.record_setup_errors:
             raise
         # the eroded safe set leaves no room for X_f: no MPC of this tube can be set up
-        return MPCRun(loop=None, tube=tube, runs=_runs_row(cfg, flat_config, model, tube, [],
-                                                           None, None, str(error)),
-                      steps=None, trajectories=None, samples=[], stabiliser_nominal=None)
+        runs = _runs_row(cfg, flat_config, model, tube, erosion, [], None, None, str(error))
+        return MPCRun(loop=None, tube=tube, runs=runs, steps=None, trajectories=None,
+                      samples=[], stabiliser_nominal=None)
     outcomes = run_trajectories(cfg, erosion, cfg.n_trajectories, cfg.workers,
                                 keep=cfg.record_trajectories, progress=progress, model=model)
     deterministic = None
@@ -162,7 +156,8 @@ def run_closed_loop(cfg: RunConfig, flat_config: dict, progress: bool = False) -
     stabiliser = closed_loop(system, StabiliserOnly(system), None, scenario.start, cfg.T,
                              np.random.default_rng(0)).x
     steps = _steps_table(cfg, scenario, erosion, outcomes[0])
-    runs = _runs_row(cfg, flat_config, model, tube, outcomes, stabiliser, deterministic)
+    runs = _runs_row(cfg, flat_config, model, tube, erosion, outcomes, stabiliser,
+                     deterministic)
     return MPCRun(loop=loop, tube=tube, runs=runs, steps=steps,
                   trajectories=_trajectories_table(outcomes),
                   samples=[o.loop.X for o in outcomes if o.loop is not None],
@@ -224,7 +219,7 @@ def _steps_table(cfg: RunConfig, scenario: Scenario, erosion: Erosion,
     })
 
 
-def _runs_row(cfg: RunConfig, flat_config: dict, model, tube: tubes.Tube,
+def _runs_row(cfg: RunConfig, flat_config: dict, model, tube: tubes.Tube, erosion: Erosion,
               outcomes: list[TrajectoryOutcome], stabiliser: np.ndarray | None,
               deterministic: TrajectoryOutcome | None, setup_error: str = "") -> pd.DataFrame:
     scenario, system = cfg.scenario, model.system
@@ -237,7 +232,7 @@ def _runs_row(cfg: RunConfig, flat_config: dict, model, tube: tubes.Tube,
         "d_min": scenario.d_min if scenario.d_min is not None else np.nan,
         "horizon": cfg.mpc.horizon, "solver": cfg.mpc.solver,
         "trajectory_level": tube.trajectory_level, "max_radius": tube.max_radius,
-        "max_reach": erosion_of(tube).max_reach,
+        "max_reach": erosion.max_reach,
         "metric_condition": model.metric.condition if model.metric else np.nan,
         "metric_samples": model.metric.samples if model.metric else 0,
         "setup_error": setup_error,
@@ -280,7 +275,7 @@ def _runs_row(cfg: RunConfig, flat_config: dict, model, tube: tubes.Tube,
         "min_clearance_actual": float(min(o.min_clearance for o in outcomes)),
         "min_clearance_nominal_inflated": float(min(o.nominal_min_clearance
                                                     for o in outcomes)),
-        "stabiliser_min_clearance_inflated": float(np.min(erosion_of(tube).clearance(
+        "stabiliser_min_clearance_inflated": float(np.min(erosion.clearance(
             scenario.obstacles, stabiliser[:, :2], np.arange(cfg.T + 1)))),
         "terminal_reached": all(o.terminal_reached for o in outcomes),
         "total_cost": float(costs.mean()), "nominal_total_cost": float(nominal_costs.mean()),

@@ -30,7 +30,7 @@ from omegaconf import OmegaConf
 
 from pipeline import config
 from pipeline.claims import METRIC, load_runs
-from pipeline.erosion import Erosion
+from pipeline.erosion import erosion_of
 from pipeline.sinks.parquet import write_table
 
 __all__ = ["CHOICES", "depth_curves", "main", "smallest_feasible"]
@@ -64,7 +64,7 @@ def depth_curves(deltas: np.ndarray, systems: tuple[str, ...] = ("unicycle", "qu
                 at = dataclasses.replace(cfg, delta=float(delta))
                 model = config.build_model(at)  # a metric's fits come from the cache
                 tube = config.build_tube(at, model)
-                reach = Erosion(tube.radii, tube.weight).max_reach
+                reach = erosion_of(tube).max_reach
                 rows.append({"system": system, "choice": choice, "delta": float(delta),
                              "L": model.L, "depth": 2.0 * reach})
     return pd.DataFrame(rows)

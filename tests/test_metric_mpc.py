@@ -127,7 +127,8 @@ def test_mpc_with_the_metric_tube_plans_around_the_ellipses_and_reports_the_metr
     disc_clearance = cfg.scenario.min_clearance(positions, erosion.reach)  # the enclosing disc
     assert np.all(steps["clearance_nominal_inflated"].to_numpy() >= disc_clearance - 1e-9)
     # coverage and the Lipschitz check are measured in the metric's norm
-    error = erosion.error_norm(result.loop.X - result.loop.x)
+    system = config.build_system(cfg.system)
+    error = erosion.error_norm(system.difference(result.loop.X, result.loop.x))
     assert bool(result.trajectories["covered"].iloc[0]) == bool(np.all(error <= tube.radii
                                                                        + 1e-12))
     assert row["lipschitz_checked_steps"] > 0

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pipeline.erosion import Erosion
+from pipeline.erosion import Erosion, as_erosion
 from pipeline.mpc.direct import DirectRestriction
 from pipeline.mpc.problem import ConvexRestriction, CostSpec
 from pipeline.scenarios import Scenario
@@ -145,9 +145,7 @@ class SetErosionMPC:
         self.system = system
         self.scenario = scenario
         self.position = (0, 1)
-        if not isinstance(erosion, Erosion):
-            erosion = Erosion(np.asarray(erosion, dtype=float), position=self.position)
-        self.erosion = erosion
+        self.erosion = erosion = as_erosion(erosion)
         self.radii = erosion.radii
         self.T = self.radii.shape[0] - 1
         self.settings = settings
