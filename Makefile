@@ -42,18 +42,18 @@ FEASIBILITY_GRID := delta=1e-1,2e-2,1e-2,1e-3,1e-5,1e-8 scenario.d_min=0.6,0.8,1
 reproduce: $(STAMP)
 	$(RUN) experiment=tubes system=unicycle tubes.reference_width=1.04 hydra.run.dir=$(OUT)/tubes_unicycle
 	$(RUN) experiment=tubes system=quadrotor hydra.run.dir=$(OUT)/tubes_quadrotor
-	$(PY) -m pipeline.lipschitz_report --out $(OUT)/lipschitz.md
+	$(PY) -m pipeline.report.lipschitz_table --out $(OUT)/lipschitz.md
 	$(RUN) scenario=unicycle_gap sim.n_trajectories=$(UNICYCLE_MPC_N) sim.workers=2 hydra.run.dir=$(OUT)/unicycle_mpc
 	$(RUN) scenario=unicycle_gap sim.controller=stabiliser sim.n_trajectories=1000 sim.workers=2 hydra.run.dir=$(OUT)/unicycle_stabiliser
-	$(PY) -m pipeline.figures --mpc $(OUT)/unicycle_mpc --stabiliser $(OUT)/unicycle_stabiliser --out $(OUT)/figures --name unicycle
+	$(PY) -m pipeline.report.figures --mpc $(OUT)/unicycle_mpc --stabiliser $(OUT)/unicycle_stabiliser --out $(OUT)/figures --name unicycle
 	$(RUN) scenario=quadrotor_obstacle sim.n_trajectories=$(QUADROTOR_MPC_N) sim.workers=2 hydra.run.dir=$(OUT)/quadrotor_mpc
 	$(RUN) scenario=quadrotor_obstacle sim.controller=stabiliser sim.n_trajectories=$(QUADROTOR_STABILISER_N) sim.workers=2 hydra.run.dir=$(OUT)/quadrotor_stabiliser
-	$(PY) -m pipeline.figures --mpc $(OUT)/quadrotor_mpc --stabiliser $(OUT)/quadrotor_stabiliser --out $(OUT)/figures --name quadrotor
+	$(PY) -m pipeline.report.figures --mpc $(OUT)/quadrotor_mpc --stabiliser $(OUT)/quadrotor_stabiliser --out $(OUT)/figures --name quadrotor
 	$(RUN) -m experiment=feasibility bound=liu,kohler,kohler_union $(FEASIBILITY_GRID) hydra.sweep.dir=$(OUT)/sweeps/feasibility hydra.callbacks.gather.out_dir=$(OUT)
 	$(MAKE) --no-print-directory claims-runs CLAIMS_UNICYCLE_N=$(CLAIMS_UNICYCLE_N) CLAIMS_QUADROTOR_N=$(CLAIMS_QUADROTOR_N) "CLAIMS_QUADROTOR_COMBOS=$(CLAIMS_QUADROTOR_COMBOS)"
 	$(MAKE) --no-print-directory soundness-runs SOUNDNESS_UNICYCLE_N=$(SOUNDNESS_UNICYCLE_N) SOUNDNESS_QUADROTOR_N=$(SOUNDNESS_QUADROTOR_N)
-	$(PY) -m pipeline.soundness $(OUT)/sweeps/feasibility $(SOUNDNESS_DIR)/sweeps --out $(OUT)/figures
-	$(PY) -m pipeline.claims $(OUT)/unicycle_mpc $(OUT)/unicycle_stabiliser $(OUT)/quadrotor_mpc $(OUT)/quadrotor_stabiliser $(OUT)/sweeps/feasibility $(CLAIMS_DIR) $(SOUNDNESS_DIR) --out results/paper/claims.md
+	$(PY) -m pipeline.report.soundness $(OUT)/sweeps/feasibility $(SOUNDNESS_DIR)/sweeps --out $(OUT)/figures
+	$(PY) -m pipeline.report.claims $(OUT)/unicycle_mpc $(OUT)/unicycle_stabiliser $(OUT)/quadrotor_mpc $(OUT)/quadrotor_stabiliser $(OUT)/sweeps/feasibility $(CLAIMS_DIR) $(SOUNDNESS_DIR) --out results/paper/claims.md
 
 # Issue 7: the paper's L (unsound), the estimated Euclidean L and the contraction-metric tube
 # (bound=liu_metric) side by side, eta_squared noise. The feasibility sweeps of the other two
@@ -66,7 +66,7 @@ SOUNDNESS_DIR := $(OUT)/soundness
 FREE_UNICYCLE := scenario=unicycle_gap 'scenario.obstacles=[]' scenario.name=unicycle_free sim.n_trajectories=$(SOUNDNESS_UNICYCLE_N) sim.workers=2 sim.record_trajectories=5
 FREE_QUADROTOR := scenario=quadrotor_obstacle 'scenario.obstacles=[]' scenario.name=quadrotor_free sim.n_trajectories=$(SOUNDNESS_QUADROTOR_N) sim.workers=2 sim.record_trajectories=2
 soundness-runs: $(STAMP)
-	$(PY) -m pipeline.lipschitz_report --out $(SOUNDNESS_DIR)/metrics.md
+	$(PY) -m pipeline.report.lipschitz_table --out $(SOUNDNESS_DIR)/metrics.md
 	$(RUN) -m experiment=feasibility bound=liu lipschitz=estimated $(FEASIBILITY_GRID) hydra.sweep.dir=$(SOUNDNESS_DIR)/sweeps/feasibility_estimated hydra.callbacks.gather.out_dir=$(SOUNDNESS_DIR)/estimated
 	$(RUN) -m experiment=feasibility bound=liu_metric $(FEASIBILITY_GRID) hydra.sweep.dir=$(SOUNDNESS_DIR)/sweeps/feasibility_metric hydra.callbacks.gather.out_dir=$(SOUNDNESS_DIR)/metric
 	$(RUN) scenario=unicycle_gap bound=liu_metric sim.n_trajectories=$(SOUNDNESS_UNICYCLE_N) sim.workers=2 sim.record_setup_errors=true hydra.run.dir=$(SOUNDNESS_DIR)/paper_scenario/unicycle_metric

@@ -1,14 +1,15 @@
 """The run schema: typed, documented settings, validated before any work starts.
 
-Hydra composes ``conf/``; :func:`parse` turns the composed mapping into frozen dataclasses and
-checks every value, raising :class:`~pipeline.errors.ParameterError` (one line: field, value,
-allowed range). Everything below the entry point takes these objects, never a ``DictConfig``,
-so the library is usable from a notebook without Hydra.
+Hydra composes ``pipeline/conf/`` (:mod:`pipeline.compose`); :func:`parse` turns the composed
+mapping into frozen dataclasses and checks every value, raising
+:class:`~pipeline.errors.ParameterError` (one line: field, value, allowed range). Nothing here
+runs anything: :mod:`pipeline.assemble` builds a run's objects from a :class:`RunConfig`.
+Everything below the entry point takes these objects, never a ``DictConfig``, so the library
+is usable from a notebook without Hydra.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -16,34 +17,26 @@ from typing import Any
 
 import numpy as np
 
-from pipeline import tubes
+from pipeline import bounds, tubes
 from pipeline.errors import ParameterError, check_range, check_vector
-from pipeline.metric import Metric, MetricSettings, fit_metrics, metric_tube, select_metric
-from pipeline.mpc import CostSpec, MPCSettings
-from pipeline.noise import NoiseModel
-from pipeline.noise import build as build_noise_model
+from pipeline.mpc import BACKENDS, CostSpec, MPCSettings
 from pipeline.scenarios import Scenario, parse_scenario
-from pipeline.systems import SYSTEMS, System
+from pipeline.systems import SYSTEMS
 from pipeline.systems import build as build_system_model
 
 __all__ = [
     "BoundConfig",
-    "Model",
     "NoiseConfig",
     "RunConfig",
     "SystemConfig",
     "TubesConfig",
-    "build_model",
-    "build_noise",
-    "build_system",
     "parse",
     "parse_system",
 ]
 
 TASKS = ("tubes", "mpc")
+CONTROLLERS = ("mpc", "stabiliser")
 NOISE_READINGS = ("literal", "eta_squared")
-#: The ellipsoidal tube of a fitted contraction metric (:mod:`pipeline.metric`).
-METRIC_BOUND = "liu_metric"
 
 
 @dataclass(frozen=True)
@@ -63,6 +56,13 @@ class SystemConfig:
     #: State box ``(low, high)`` for sampled Lipschitz estimates.
     lipschitz_low: tuple[float, ...]
     lipschitz_high: tuple[float, ...]
+    #: Further boxes the Lipschitz report samples, ``(label, low, high)`` (e.g. one that
+    #: holds a singularity, to show it).
+    report_regions: tuple[tuple[str, tuple[float, ...], tuple[float, ...]], ...] = ()
+
+    def cache_key(self) -> dict[str, Any]:
+        """What identifies this system in caches: its name and parameters."""
+        return {"name": self.name, "params": dict(self.params)}
 
 
 @dataclass(frozen=True)
@@ -81,22 +81,17 @@ class NoiseConfig:
 
 @dataclass(frozen=True)
 class BoundConfig:
-    """The tube bound the controller erodes with."""
+    """The tube bound the controller erodes with (:mod:`pipeline.bounds`)."""
 
     #: Registered bound name.
     name: str
-    #: ``liu``'s ε in (0, 1); None: optimised.
-    eps: float | None = None
-    #: ``liu``'s window Δt in 1..T; None: chosen to minimise ``max_t r_t``.
-    dt: int | None = None
-    #: ``liu_metric``: how the contraction metric is sampled and fitted.
-    metric: MetricSettings | None = None
+    #: The bound's validated options (e.g. ``liu``'s ``eps`` and ``dt``; ``liu_metric``'s
+    #: ``metric`` settings); options left null are not listed.
+    options: Mapping[str, Any] = field(default_factory=dict)
 
-    def options(self) -> dict[str, Any]:
-        """Keyword options for :func:`pipeline.tubes.compute` (only the ones the bound takes)."""
-        if self.name not in ("liu", METRIC_BOUND):
-            return {}
-        return {k: v for k, v in (("eps", self.eps), ("dt", self.dt)) if v is not None}
+    def formula_options(self) -> dict[str, Any]:
+        """The options that are keyword arguments of a tube formula (``eps``, ``dt``)."""
+        return {k: v for k, v in self.options.items() if k in ("eps", "dt")}
 
 
 @dataclass(frozen=True)
@@ -194,9 +189,23 @@ def parse_system(raw: Mapping[str, Any]) -> SystemConfig:
     if any(lo > hi for lo, hi in zip(low, high, strict=True)):
         raise ParameterError("system.lipschitz_region", {"low": low, "high": high},
                              "low <= high in every coordinate")
+    extra = raw.get("report_regions") or []
+    if isinstance(extra, str | bytes | Mapping) or not isinstance(extra, Sequence):
+        raise ParameterError("system.report_regions", extra,
+                             "a list of {label, low, high} boxes")
+    regions = []
+    for i, box in enumerate(extra):
+        where = f"system.report_regions[{i}]."
+        box_low = _vector(f"{where}low", _get(box, "low", where), system.n)
+        box_high = _vector(f"{where}high", _get(box, "high", where), system.n)
+        if any(lo > hi for lo, hi in zip(box_low, box_high, strict=True)):
+            raise ParameterError(where.rstrip("."), {"low": box_low, "high": box_high},
+                                 "low <= high in every coordinate")
+        regions.append((str(_get(box, "label", where)), box_low, box_high))
     return SystemConfig(name=name, T=T, x0=x0, params=params,
                         noise_variance={k: float(variances[k]) for k in NOISE_READINGS},
-                        lipschitz_low=low, lipschitz_high=high)
+                        lipschitz_low=low, lipschitz_high=high,
+                        report_regions=tuple(regions))
 
 
 def _parse_noise(raw: Mapping[str, Any]) -> NoiseConfig:
@@ -214,52 +223,10 @@ def _parse_noise(raw: Mapping[str, Any]) -> NoiseConfig:
     return NoiseConfig(kind=kind, reading=reading, variance=variance, half_width=half_width)
 
 
-def bound_names() -> tuple[str, ...]:
-    """Bounds a run can erode with: the registered ones and the metric tube."""
-    return (*tubes.available(), METRIC_BOUND)
-
-
 def _parse_bound(raw: Mapping[str, Any], T: int) -> BoundConfig:
     name = _get(raw, "name", "bound.")
-    if name not in bound_names():
-        raise ParameterError("bound", name, f"one of {', '.join(bound_names())}")
-    eps = _optional(raw.get("eps"), lambda v: check_range("bound.eps", v, low=0.0, high=1.0,
-                                                          low_open=True, high_open=True))
-    dt = _optional(raw.get("dt"), lambda v: check_range("bound.dt", v, low=1, high=T,
-                                                        integer=True))
-    metric = parse_metric(raw.get("metric") or {}) if name == METRIC_BOUND else None
-    return BoundConfig(name=name, eps=eps, dt=dt, metric=metric)
-
-
-def parse_metric(raw: Mapping[str, Any]) -> MetricSettings:
-    """Validate ``bound.metric`` (defaults for missing keys) into :class:`MetricSettings`."""
-    unknown = sorted(set(raw) - {f.name for f in dataclasses.fields(MetricSettings)})
-    if unknown:
-        raise ParameterError(f"bound.metric.{unknown[0]}", raw[unknown[0]],
-                             "one of the keys states, check_states, conditions, tol, rounds, "
-                             "added, cache")
-    default = MetricSettings()
-    count = {"low": 1, "integer": True}
-    conditions = raw.get("conditions", default.conditions)
-    if (not isinstance(conditions, Sequence) or isinstance(conditions, str) or not conditions
-            or any(isinstance(c, bool) or not isinstance(c, int | float) or not c >= 1
-                   for c in conditions)):
-        raise ParameterError("bound.metric.conditions", conditions,
-                             "a non-empty list of caps κ >= 1 on cond(M)")
-    cache = raw.get("cache", default.cache)
-    if cache is not None and not isinstance(cache, str):
-        raise ParameterError("bound.metric.cache", cache, "a directory path or null")
-    return MetricSettings(
-        states=check_range("bound.metric.states", raw.get("states", default.states), **count),
-        check_states=check_range("bound.metric.check_states",
-                                 raw.get("check_states", default.check_states), **count),
-        conditions=tuple(float(c) for c in conditions),
-        tol=check_range("bound.metric.tol", raw.get("tol", default.tol), low=0.0,
-                        low_open=True, high=1.0),
-        rounds=check_range("bound.metric.rounds", raw.get("rounds", default.rounds), low=0,
-                           integer=True),
-        added=check_range("bound.metric.added", raw.get("added", default.added), **count),
-        cache=cache)
+    bound = bounds.get(name)  # raises naming the registered bounds
+    return BoundConfig(name=name, options=bound.parse_options(raw, T))
 
 
 def _parse_tubes(raw: Mapping[str, Any]) -> TubesConfig:
@@ -314,15 +281,17 @@ def parse(raw: Mapping[str, Any]) -> RunConfig:
     scenario = mpc = None
     noisy = True
     if task == "mpc":
-        scenario = parse_scenario(_get(raw, "scenario", ""), build_system(system))
+        scenario = parse_scenario(_get(raw, "scenario", ""),
+                                  build_system_model(system.name, **system.params))
         mpc = _parse_mpc(_get(raw, "mpc", ""), len(system.x0), T)
         sim = _get(raw, "sim", "")
         noisy = sim.get("noise", True)
         if not isinstance(noisy, bool):
             raise ParameterError("sim.noise", noisy, "true or false")
         controller = sim.get("controller", "mpc")
-        if controller not in ("mpc", "stabiliser"):
-            raise ParameterError("sim.controller", controller, "one of mpc, stabiliser")
+        if controller not in CONTROLLERS:
+            raise ParameterError("sim.controller", controller,
+                                 f"one of {', '.join(CONTROLLERS)}")
         extra = {
             "controller": controller,
             "n_trajectories": check_range("sim.n_trajectories", sim.get("n_trajectories", 1),
@@ -371,8 +340,8 @@ def _parse_mpc(raw: Mapping[str, Any], n: int, T: int) -> MPCSettings:
         raise ParameterError("mpc.solver", solver,
                              f"an installed CVXPY solver: {', '.join(cvxpy.installed_solvers())}")
     backend = raw.get("backend", "direct")
-    if backend not in ("direct", "cvxpy"):
-        raise ParameterError("mpc.backend", backend, "one of direct, cvxpy")
+    if backend not in BACKENDS:
+        raise ParameterError("mpc.backend", backend, f"one of {', '.join(BACKENDS)}")
     solver_options = dict(raw.get("solver_options") or {})
     if backend == "direct":
         if solver != "CLARABEL":
@@ -399,70 +368,3 @@ def _parse_mpc(raw: Mapping[str, Any], n: int, T: int) -> MPCSettings:
         solver=solver,
         solver_options=solver_options,
     )
-
-
-def build_system(cfg: SystemConfig) -> System:
-    """The :class:`~pipeline.systems.System` a config describes."""
-    return build_system_model(cfg.name, **cfg.params)
-
-
-def build_noise(cfg: NoiseConfig, system: SystemConfig, n: int) -> tuple[NoiseModel, str]:
-    """The noise model and a label saying where its scale came from."""
-    variance = system.noise_variance[cfg.reading]
-    if cfg.kind == "gaussian":
-        if cfg.variance is not None:
-            return build_noise_model("gaussian", n, variance=cfg.variance), "given"
-        return build_noise_model("gaussian", n, variance=variance), f"paper {cfg.reading}"
-    if cfg.half_width is not None:
-        return build_noise_model("uniform", n, half_width=cfg.half_width), "given"
-    return (build_noise_model("uniform", n, half_width=math.sqrt(variance)),
-            f"paper {cfg.reading} (same σ)")
-
-
-@dataclass(frozen=True)
-class Model:
-    """The system, its noise and the Lipschitz constant a run uses, with their sources."""
-
-    system: System
-    noise: NoiseModel
-    noise_source: str
-    L: float
-    lipschitz_source: str
-    #: ``bound=liu_metric``: the contraction metric (L is its L_M) and its tube.
-    metric: Metric | None = None
-    metric_tube: tubes.Tube | None = None
-
-
-def build_model(cfg: RunConfig) -> Model:
-    """Build the system and noise of ``cfg`` and resolve its ``lipschitz`` choice."""
-    from pipeline import lipschitz
-
-    system = build_system(cfg.system)
-    noise, noise_source = build_noise(cfg.noise, cfg.system, system.n)
-    if cfg.bound.name == METRIC_BOUND:
-        # the metric replaces the `lipschitz` choice: its L_M is the constant the tube uses
-        candidates = fit_metrics(system, cfg.system.lipschitz_low, cfg.system.lipschitz_high,
-                                 cfg.bound.metric, seed=cfg.seed,
-                                 cache_key={"name": cfg.system.name,
-                                            "params": dict(cfg.system.params)})
-        metric, tube = select_metric(candidates, lambda m: metric_tube(
-            m, noise.sigma, system.n, cfg.T, cfg.delta, **cfg.bound.options()))
-        source = (f"metric L_M (sampled max over {metric.samples} Jacobians, a lower bound on "
-                  f"the supremum; cond(M) = {metric.condition:.3g})")
-        return Model(system=system, noise=noise, noise_source=noise_source, L=metric.L,
-                     lipschitz_source=source, metric=metric, metric_tube=tube)
-    L, source = lipschitz.resolve(
-        cfg.lipschitz, system,
-        lambda: lipschitz.estimate(system, cfg.system.lipschitz_low, cfg.system.lipschitz_high,
-                                   seed=cfg.seed),
-    )
-    return Model(system=system, noise=noise, noise_source=noise_source, L=L,
-                 lipschitz_source=source)
-
-
-def build_tube(cfg: RunConfig, model: Model) -> tubes.Tube:
-    """The tube of ``cfg``'s bound at its δ and T for ``model``'s L, σ and dimension."""
-    if cfg.bound.name == METRIC_BOUND:
-        return model.metric_tube
-    return tubes.compute(cfg.bound.name, L=model.L, sigma=model.noise.sigma, n=model.system.n,
-                         T=cfg.T, delta=cfg.delta, **cfg.bound.options())

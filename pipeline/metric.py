@@ -26,7 +26,7 @@ import hashlib
 import json
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from pathlib import Path
+from typing import Protocol
 
 import cvxpy as cp
 import numpy as np
@@ -34,9 +34,11 @@ import numpy as np
 from pipeline import tubes
 from pipeline.erosion import Erosion, erosion_of
 from pipeline.errors import ParameterError, check_range
+from pipeline.provenance import code_version
 from pipeline.systems import System
 
-__all__ = ["Metric", "MetricSettings", "checked", "contraction_metric", "fit_metrics",
+__all__ = ["METRIC_FIELDS", "Metric", "MetricCache", "MetricSettings", "checked",
+           "contraction_metric", "fit_metrics",
            "metric_tube", "position_support", "sample_jacobians", "select_metric"]
 
 
@@ -165,8 +167,18 @@ class MetricSettings:
     rounds: int = 2
     #: Jacobians moved per refit.
     added: int = 100
-    #: Directory of the on-disk cache of fits (None: no cache).
+    #: Directory of the on-disk cache of fits (None: no cache; see :class:`MetricCache`).
     cache: str | None = "results/cache/metrics"
+
+
+class MetricCache(Protocol):
+    """Where fitted metrics are kept between runs (:mod:`pipeline.sinks.metric_cache`)."""
+
+    def load(self, key: str) -> list[Metric] | None:
+        """The metrics stored under ``key``, or None."""
+
+    def store(self, key: str, metrics: list[Metric]) -> None:
+        """Keep ``metrics`` under ``key`` (atomically)."""
 
 
 def sample_jacobians(system: System, low: Sequence[float], high: Sequence[float],
@@ -186,7 +198,7 @@ def sample_jacobians(system: System, low: Sequence[float], high: Sequence[float]
 
 
 def fit_metrics(system: System, low: Sequence[float], high: Sequence[float],
-                settings: MetricSettings, seed: int,
+                settings: MetricSettings, seed: int, cache: MetricCache | None = None,
                 cache_key: dict | None = None) -> list[Metric]:
     """One checked metric per κ in ``settings.conditions`` over the box and all of U.
 
@@ -197,26 +209,26 @@ def fit_metrics(system: System, low: Sequence[float], high: Sequence[float],
     settings : MetricSettings
     seed : int
         Seeds the fitting sample (``seed``) and the checking sample (``seed + 1``).
+    cache : MetricCache, optional
+        Where fits are stored and re-used for the same key and code version.
     cache_key : dict, optional
-        What identifies the system beyond its name (its config); with ``settings.cache``
-        set, fits are stored there and re-used for the same key and code version.
+        What identifies the system beyond its name (its config); needed to use ``cache``.
     """
-    path = None
-    if settings.cache is not None and cache_key is not None:
-        from pipeline.jobstore import code_version
-
-        key = json.dumps({"system": system.name, "key": cache_key, "low": list(low),
-                          "high": list(high), "settings": dataclasses.asdict(settings),
-                          "seed": seed, "code": code_version("metric.py", "systems")},
-                         sort_keys=True, default=str)
-        path = Path(settings.cache) / f"{hashlib.sha256(key.encode()).hexdigest()[:16]}.npz"
-        if path.is_file():
-            return _load(path)
+    key = None
+    if cache is not None and cache_key is not None:
+        key = hashlib.sha256(json.dumps(
+            {"system": system.name, "key": cache_key, "low": list(low), "high": list(high),
+             "settings": dataclasses.asdict(settings), "seed": seed,
+             "code": code_version("metric.py", "systems")},
+            sort_keys=True, default=str).encode()).hexdigest()[:16]
+        stored = cache.load(key)
+        if stored is not None:
+            return stored
     fit = sample_jacobians(system, low, high, settings.states, seed)
     check = sample_jacobians(system, low, high, settings.check_states, seed + 1)
     metrics = [_fit_and_check(fit, check, kappa, settings) for kappa in settings.conditions]
-    if path is not None:
-        _store(path, metrics)
+    if key is not None:
+        cache.store(key, metrics)
     return metrics
 
 
@@ -236,24 +248,8 @@ def _fit_and_check(fit: np.ndarray, check: np.ndarray, kappa: float,
                                fit_samples=fit.shape[0])
 
 
-_FIELDS = ("L", "condition", "samples", "euclidean_L", "max_condition", "fit_samples")
-
-
-def _store(path: Path, metrics: list[Metric]) -> None:
-    from pipeline.sinks.atomic import replace_atomically
-
-    def write(tmp: Path) -> None:
-        with open(tmp, "wb") as handle:  # a file handle: np.savez would append ".npz"
-            np.savez(handle, M=np.stack([m.M for m in metrics]),
-                     **{f: np.array([getattr(m, f) for m in metrics]) for f in _FIELDS})
-
-    replace_atomically(path, write)
-
-
-def _load(path: Path) -> list[Metric]:
-    with np.load(path) as data:
-        return [Metric(M=data["M"][i], **{f: data[f][i].item() for f in _FIELDS})
-                for i in range(data["M"].shape[0])]
+#: The scalar fields of :class:`Metric` besides M (what a cache stores).
+METRIC_FIELDS = ("L", "condition", "samples", "euclidean_L", "max_condition", "fit_samples")
 
 
 def select_metric(candidates: Sequence[Metric],

@@ -1,13 +1,15 @@
-"""Where a result came from: git commit and package versions."""
+"""Where a result came from: git commit, package versions and the code's own hash."""
 
 from __future__ import annotations
 
 import functools
+import hashlib
+import json
 import subprocess
 from importlib import metadata
 from pathlib import Path
 
-__all__ = ["git_commit", "package_versions"]
+__all__ = ["code_version", "git_commit", "package_versions"]
 
 _PACKAGES = ("erosion-mpc", "numpy", "scipy", "cvxpy", "clarabel", "hydra-core", "pandas",
              "pyarrow", "rerun-sdk")
@@ -38,3 +40,21 @@ def package_versions() -> dict[str, str]:
         except metadata.PackageNotFoundError:
             versions[name] = "not installed"
     return versions
+
+
+@functools.cache
+def code_version(*parts: str) -> str:
+    """Hash of the ``pipeline`` package's source files and the numerical packages' versions.
+
+    ``parts`` narrows it to those modules or sub-packages (e.g. ``"metric.py"``,
+    ``"systems"``): for a cache whose entries depend on them alone.
+    """
+    digest = hashlib.sha256(json.dumps(package_versions(), sort_keys=True).encode())
+    root = Path(__file__).resolve().parent
+    files = root.rglob("*.py") if not parts else (
+        path for part in parts
+        for path in ([root / part] if part.endswith(".py") else (root / part).rglob("*.py")))
+    for path in sorted(files):
+        digest.update(str(path.relative_to(root)).encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]

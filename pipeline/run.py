@@ -3,7 +3,7 @@
 Thin on purpose: compose and validate the config, call the task, hand results to the sinks.
 Bad input exits with status 2 and one line on stderr naming the field and the allowed range.
 
-Every job is keyed by a hash of its resolved config (:mod:`pipeline.jobstore`): a job whose
+Every job is keyed by a hash of its resolved config (:mod:`pipeline.tasks.jobstore`): a job whose
 output dir already holds its complete results is skipped (``force=true`` recomputes), so a
 sweep re-run with the same ``hydra.sweep.dir`` resumes. Inside a multirun a job's failure
 stays local: an invalid value or a raising solver is recorded in the job's ``runs.parquet``
@@ -18,15 +18,30 @@ import traceback
 from pathlib import Path
 
 import hydra
+import pandas as pd
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
-from pipeline import config, jobstore
+from pipeline import config
+from pipeline.compose import CONF_DIR, check_group_choices
 from pipeline.errors import ParameterError
+from pipeline.report.plots import plot_tube_comparison
+from pipeline.sinks.parquet import (
+    STEPS_SCHEMA,
+    SUMMARY_SCHEMA,
+    TRAJECTORIES_SCHEMA,
+    TUBE_SCHEMA,
+    WIDTH_SCHEMA,
+    runs_schema,
+    write_table,
+)
+from pipeline.sinks.rerun import log_closed_loop
+from pipeline.tasks import jobstore
+from pipeline.tasks.closed_loop import RunSummary, run_closed_loop
+from pipeline.tasks.tube_comparison import compare
 
-CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
-_GROUPS = ("system", "noise", "bound", "experiment", "scenario")
+__all__ = ["cli", "flatten", "main", "print_summary", "run_mpc", "run_tubes"]
 
 
 def _fail(message: str) -> None:
@@ -34,29 +49,8 @@ def _fail(message: str) -> None:
     sys.exit(2)
 
 
-def check_group_choices(argv: list[str], conf_dir: Path = CONF_DIR) -> None:
-    """Reject an unknown config-group option (``system=foo``) in one line, before Hydra.
-
-    Hydra's own message for this spans many lines; sweep values (``bound=liu,kohler``) are
-    checked one by one; sweep functions such as ``choice(...)`` are left to Hydra.
-    """
-    for arg in argv:
-        key, sep, value = arg.partition("=")
-        if not sep or key.lstrip("+") not in _GROUPS or "(" in value:
-            continue
-        group = key.lstrip("+")
-        options = sorted(p.stem for p in (conf_dir / group).glob("*.yaml"))
-        for choice in value.split(","):
-            if choice not in options:
-                _fail(str(ParameterError(group, choice, f"one of {', '.join(options)}")))
-
-
 def run_tubes(cfg: config.RunConfig, out_dir: Path) -> list[Path]:
     """The tube comparison: Parquet tables, a figure and a short printed table."""
-    from pipeline.report import plot_tube_comparison
-    from pipeline.sinks.parquet import SUMMARY_SCHEMA, TUBE_SCHEMA, WIDTH_SCHEMA, write_table
-    from pipeline.tube_comparison import compare
-
     result = compare(cfg)
     written = [
         write_table(result.summary, out_dir / "summary.parquet", SUMMARY_SCHEMA),
@@ -86,39 +80,31 @@ def run_tubes(cfg: config.RunConfig, out_dir: Path) -> list[Path]:
     return written
 
 
-def _flatten(tree: dict, prefix: str = "") -> dict:
+def flatten(tree: dict, prefix: str = "") -> dict:
+    """A nested mapping as one level of dotted keys (``{"a": {"b": 1}}`` -> ``{"a.b": 1}``)."""
     flat = {}
     for key, value in tree.items():
         if isinstance(value, dict) and value:
-            flat.update(_flatten(value, f"{prefix}{key}."))
+            flat.update(flatten(value, f"{prefix}{key}."))
         else:
             flat[f"{prefix}{key}"] = value
     return flat
 
 
+
 def run_mpc(cfg: config.RunConfig, raw: dict, out_dir: Path,
             job: dict[str, str] | None = None) -> list[Path]:
     """One closed-loop MPC run: runs.parquet, steps.parquet, recording.rrd and a summary."""
-    from pipeline.mpc_run import run_closed_loop
-    from pipeline.sinks.parquet import (
-        STEPS_SCHEMA,
-        TRAJECTORIES_SCHEMA,
-        runs_schema,
-        write_table,
-    )
-    from pipeline.sinks.rerun import log_closed_loop
-
-    result = run_closed_loop(cfg, _flatten(raw), progress=True)
-    for column, value in (job or {}).items():  # config hash and overrides of the job
-        result.runs[column] = value
+    result = run_closed_loop(cfg, flatten(raw), progress=True)
+    summary = result.summary.with_job(job or {})  # config hash and overrides of the job
+    runs = pd.DataFrame([summary.row()])
     if result.loop is None:  # recorded set-up failure (feasibility sweeps)
-        path = write_table(result.runs, out_dir / "runs.parquet", runs_schema(result.runs),
-                           allow_missing=True)
-        print(f"infeasible: {result.runs['setup_error'].iloc[0]}")
+        path = write_table(runs, out_dir / "runs.parquet", runs_schema(runs), allow_missing=True)
+        print(f"infeasible: {summary.identity.setup_error}")
         print(f"wrote {path}")
         return [path]
     written = [
-        write_table(result.runs, out_dir / "runs.parquet", runs_schema(result.runs)),
+        write_table(runs, out_dir / "runs.parquet", runs_schema(runs)),
         write_table(result.steps, out_dir / "steps.parquet", STEPS_SCHEMA),
         write_table(result.trajectories, out_dir / "trajectories.parquet",
                     TRAJECTORIES_SCHEMA),
@@ -133,51 +119,52 @@ def run_mpc(cfg: config.RunConfig, raw: dict, out_dir: Path,
         clearance_nominal=steps["clearance_nominal_inflated"].to_numpy(),
         stabiliser_nominal=result.stabiliser_nominal, samples=result.samples[1:],
         name=f"{cfg.scenario.name} {cfg.bound.name} δ={cfg.delta:g} seed={cfg.seed}"))
-    row = result.runs.iloc[0]
-    print(f"{row['scenario']} ({row['system']}, {row['controller']}), bound {row['bound']} at "
-          f"δ = {row['delta']:g}: max r_t = {row['max_radius']:.4g} (reach in the plane "
-          f"{row['max_reach']:.4g}), L = {row['L']:.4g} "
-          f"[{row['lipschitz_source']}], noise {row['noise']}")
-    if row["n_trajectories"] > 1:
-        print(f"  {row['n_trajectories']} trajectories: safe {row['safety_rate']:.4f} "
-              f"(95% CI {row['safety_ci_low']:.4f}-{row['safety_ci_high']:.4f}; target 1 - δ = "
-              f"{row['target_safety']:.4g}; this N confirms δ >= {row['confirmable_delta']:.2g} "
-              f"at best), tube held {row['coverage_rate']:.4f} (95% CI "
-              f"{row['coverage_ci_low']:.4f}-{row['coverage_ci_high']:.4f}; in position "
-              f"{row['coverage_position_rate']:.4f})")
-        print(f"  mean cost {row['total_cost']:.4g}, noise-free closed loop "
-              f"{row['deterministic_cost']:.4g}, gap J(X,u) - J̃(x,u) = {row['cost_gap']:.4g} "
-              f"(Thm 2 bound {row['thm2_bound']:.4g})")
-    if row["lipschitz_checked_steps"]:
-        verdict = ("the tube's assumption does not hold on the visited region"
-                   if row["lipschitz_exceeded_fraction"] > 0 else "within L everywhere visited")
-        print(f"  Lipschitz check: the one-step ratio ‖f(X,u) - f(x,u)‖/‖X - x‖ exceeded "
-              f"L = {row['L']:.4g} at {row['lipschitz_exceeded_fraction']:.1%} of "
-              f"{row['lipschitz_checked_steps']} visited steps (max "
-              f"{row['lipschitz_max_visited_ratio']:.3g}): {verdict}")
-    print(f"  feasible at every step: {row['feasible_every_step']}  "
-          f"(fallbacks {row['fallback_count']}, steps without a plan {row['no_plan_count']})")
-    print(f"  min clearance: actual X to obstacles {row['min_clearance_actual']:.4f}, "
-          f"nominal x to inflated obstacles {row['min_clearance_nominal_inflated']:.4f} "
-          f"(stabiliser alone: {row['stabiliser_min_clearance_inflated']:.4f})")
-    print(f"  terminal set reached: {row['terminal_reached']}, total cost "
-          f"{row['total_cost']:.4g} (nominal {row['nominal_total_cost']:.4g})")
-    print(f"  solver time per step: median {1e3 * row['solve_time_median']:.1f} ms, p90 "
-          f"{1e3 * row['solve_time_p90']:.1f} ms; whole step median "
-          f"{1e3 * row['step_time_median']:.1f} ms")
+    print_summary(summary)
     for path in written:
         print(f"wrote {path}")
     print(f"view it: rerun {written[-1]}")
     return written
 
 
+def print_summary(summary: RunSummary) -> None:
+    """The console summary of a closed-loop run (from its typed summary)."""
+    run, m = summary.identity, summary.measured
+    print(f"{run.scenario} ({run.system}, {run.controller}), bound {run.bound} at "
+          f"δ = {run.delta:g}: max r_t = {run.max_radius:.4g} (reach in the plane "
+          f"{run.max_reach:.4g}), L = {run.L:.4g} "
+          f"[{run.lipschitz_source}], noise {run.noise}")
+    if m.n_trajectories > 1:
+        print(f"  {m.n_trajectories} trajectories: safe {m.safety_rate:.4f} "
+              f"(95% CI {m.safety_ci_low:.4f}-{m.safety_ci_high:.4f}; target 1 - δ = "
+              f"{m.target_safety:.4g}; this N confirms δ >= {m.confirmable_delta:.2g} "
+              f"at best), tube held {m.coverage_rate:.4f} (95% CI "
+              f"{m.coverage_ci_low:.4f}-{m.coverage_ci_high:.4f}; in position "
+              f"{m.coverage_position_rate:.4f})")
+        print(f"  mean cost {m.total_cost:.4g}, noise-free closed loop "
+              f"{m.deterministic_cost:.4g}, gap J(X,u) - J̃(x,u) = {m.cost_gap:.4g} "
+              f"(Thm 2 bound {m.thm2_bound:.4g})")
+    if m.lipschitz_checked_steps:
+        verdict = ("the tube's assumption does not hold on the visited region"
+                   if m.lipschitz_exceeded_fraction > 0 else "within L everywhere visited")
+        print(f"  Lipschitz check: the one-step ratio ‖f(X,u) - f(x,u)‖/‖X - x‖ exceeded "
+              f"L = {run.L:.4g} at {m.lipschitz_exceeded_fraction:.1%} of "
+              f"{m.lipschitz_checked_steps} visited steps (max "
+              f"{m.lipschitz_max_visited_ratio:.3g}): {verdict}")
+    print(f"  feasible at every step: {m.feasible_every_step}  "
+          f"(fallbacks {m.fallback_count}, steps without a plan {m.no_plan_count})")
+    print(f"  min clearance: actual X to obstacles {m.min_clearance_actual:.4f}, "
+          f"nominal x to inflated obstacles {m.min_clearance_nominal_inflated:.4f} "
+          f"(stabiliser alone: {m.stabiliser_min_clearance_inflated:.4f})")
+    print(f"  terminal set reached: {m.terminal_reached}, total cost "
+          f"{m.total_cost:.4g} (nominal {m.nominal_total_cost:.4g})")
+    print(f"  solver time per step: median {1e3 * m.solve_time_median:.1f} ms, p90 "
+          f"{1e3 * m.solve_time_p90:.1f} ms; whole step median "
+          f"{1e3 * m.step_time_median:.1f} ms")
+
+
 def _failure_row(out_dir: Path, raw: dict, job: dict[str, str], status: str,
                  message: str) -> Path:
     """A failed job's row in runs.parquet: what was asked for, the status and the message."""
-    import pandas as pd
-
-    from pipeline.sinks.parquet import runs_schema, write_table
-
     def pick(*keys):
         node = raw
         for key in keys:
@@ -191,7 +178,7 @@ def _failure_row(out_dir: Path, raw: dict, job: dict[str, str], status: str,
     row["delta"] = row["delta"] if isinstance(row["delta"], int | float) else None
     row["d_min"] = row["d_min"] if isinstance(row["d_min"], int | float) else None
     row["seed"] = row["seed"] if isinstance(row["seed"], int) else None
-    row.update({f"cfg.{k}": json.dumps(v, default=str) for k, v in _flatten(raw).items()})
+    row.update({f"cfg.{k}": json.dumps(v, default=str) for k, v in flatten(raw).items()})
     frame = pd.DataFrame([row])
     return write_table(frame, out_dir / "runs.parquet", runs_schema(frame), allow_missing=True)
 
@@ -237,7 +224,10 @@ def main(cfg: DictConfig) -> None:
 
 def cli() -> None:
     """Console entry point (also ``python -m pipeline.run``)."""
-    check_group_choices(sys.argv[1:])
+    try:
+        check_group_choices(sys.argv[1:])
+    except ParameterError as error:
+        _fail(str(error))
     main()
 
 

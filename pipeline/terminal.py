@@ -14,45 +14,20 @@ Two kinds:
   convex; like the obstacles it is restricted to tangent half-spaces at the previous h, and the
   previous plan's h stays feasible (recursive feasibility is kept).
 
-Each kind ``formulate``s its constraint on the last nominal state of a CVXPY problem and
-returns a :class:`TerminalForm` that loads per-solve data and reads the witness h back; and
-``formulate_conic``s the same rows into a :class:`~pipeline.mpc.conic.ConicTemplate` for the
-direct Clarabel path (a :class:`ConicTerminalForm`).
+This module holds no solver code: how each kind is written into a convex subproblem lives
+with the MPC (:mod:`pipeline.mpc.terminal_forms`).
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
 
-import cvxpy as cp
 import numpy as np
 
-from pipeline.geometry import Obstacle, halfspaces
+from pipeline.geometry import Obstacle
 
-__all__ = ["BallTerminal", "ConicTerminalForm", "HoverTerminal", "TerminalForm", "TerminalSet"]
-
-
-@dataclass
-class TerminalForm:
-    """A terminal set's part of one CVXPY problem."""
-
-    constraints: list
-    #: ``load(witness_ref, inflation)``: set the Parameters before a solve.
-    load: Callable[[np.ndarray | None, float], None]
-    #: ``witness()``: the solution's witness (hover point), or None.
-    witness: Callable[[], np.ndarray | None]
-
-
-@dataclass
-class ConicTerminalForm:
-    """A terminal set's rows of a :class:`~pipeline.mpc.conic.ConicProgram`."""
-
-    #: ``load(program, witness_ref, inflation)``: write the per-solve values.
-    load: Callable[[object, np.ndarray | None, float], None]
-    #: ``witness(x)``: the witness (hover point) in the solution vector x, or None.
-    witness: Callable[[np.ndarray], np.ndarray | None]
+__all__ = ["BallTerminal", "HoverTerminal", "TerminalSet"]
 
 
 class TerminalSet(ABC):
@@ -60,15 +35,6 @@ class TerminalSet(ABC):
 
     kind: str
     center: np.ndarray  # a reference position (for plots and the start-up check)
-
-    @abstractmethod
-    def formulate(self, x_last: cp.Expression, slack: cp.Expression | float) -> TerminalForm:
-        """Constraints ``x_last ∈ X_f`` (relaxed by ``slack`` >= 0 in phase 1)."""
-
-    @abstractmethod
-    def formulate_conic(self, template, x_last: np.ndarray,
-                        slack: int | None) -> ConicTerminalForm:
-        """The same constraints on the columns ``x_last`` of a conic template."""
 
     @abstractmethod
     def contains(self, state: np.ndarray, witness: np.ndarray | None, inflation: float,
@@ -99,23 +65,6 @@ class BallTerminal(TerminalSet):
         self.radius = float(radius)
         self.p = p
         self.position = position
-
-    def formulate(self, x_last: cp.Expression, slack: cp.Expression | float) -> TerminalForm:
-        i, j = self.position
-        constraint = cp.norm(x_last[i:j + 1] - self.center, 2) <= self.radius + slack
-        return TerminalForm([constraint], load=lambda witness, inflation: None,
-                            witness=lambda: None)
-
-    def formulate_conic(self, template, x_last: np.ndarray,
-                        slack: int | None) -> ConicTerminalForm:
-        rows = template.rows("soc", 3)  # (radius + slack, p - center)
-        template.rhs(rows[0], self.radius)
-        if slack is not None:
-            template.coefficients(rows[0], slack, -1.0)
-        template.coefficients(rows[1:], x_last[list(self.position)], -1.0)
-        template.rhs(rows[1:], -self.center)
-        return ConicTerminalForm(load=lambda program, witness, inflation: None,
-                                 witness=lambda x: None)
 
     def inside(self, states: np.ndarray, tol: float = 1e-7) -> np.ndarray:
         """Membership of each state (..., n)."""
@@ -176,63 +125,6 @@ class HoverTerminal(TerminalSet):
 
     def _hover_state(self, h: np.ndarray) -> np.ndarray:
         return self.embed @ np.asarray(h, dtype=float)
-
-    def formulate(self, x_last: cp.Expression, slack: cp.Expression | float) -> TerminalForm:
-        h = cp.Variable(2, name="hover_point")
-        constraints = [
-            cp.norm(self.sqrt_P @ (x_last - self.embed @ h), 2) <= np.sqrt(self.level) + slack,
-            self.gain @ (self.embed @ h - self.goal) >= self.u_low,
-            self.gain @ (self.embed @ h - self.goal) <= self.u_high,
-        ]
-        normals = offsets = None
-        if self.obstacles:
-            J = len(self.obstacles)
-            normals = cp.Parameter((J, 2), name="hover_normals")
-            offsets = cp.Parameter(J, name="hover_offsets")
-            constraints.append(normals @ h >= offsets - slack)
-
-        def load(witness: np.ndarray | None, inflation: float) -> None:
-            if normals is not None:
-                n_, o_ = halfspaces(self.obstacles, np.asarray(witness)[None],
-                                    np.array([inflation + self.reach]))
-                normals.value, offsets.value = n_[0], o_[0]
-
-        return TerminalForm(constraints, load=load, witness=lambda: np.array(h.value))
-
-    def formulate_conic(self, template, x_last: np.ndarray,
-                        slack: int | None) -> ConicTerminalForm:
-        h = template.variable(2)
-        n = x_last.size
-        # (sqrt(c) + slack, S (x_m - ĥ)) in the second-order cone
-        rows = template.rows("soc", n + 1)
-        template.rhs(rows[0], np.sqrt(self.level))
-        template.coefficients(rows[1:, None], x_last[None, :], -self.sqrt_P)
-        template.coefficients(rows[1:, None], h[None, :], self.sqrt_P @ self.embed)
-        # u_f = K (ĥ - goal) in the input box
-        G, offset = self.gain @ self.embed, self.gain @ self.goal
-        high, low = template.rows("nonneg", G.shape[0]), template.rows("nonneg", G.shape[0])
-        template.coefficients(high[:, None], h[None, :], G)
-        template.rhs(high, self.u_high + offset)
-        template.coefficients(low[:, None], h[None, :], -G)
-        template.rhs(low, -(self.u_low + offset))
-        slacks = [rows[0]]
-        halfspace_rows = block = None
-        if self.obstacles:  # normals · h >= offsets - slack
-            halfspace_rows = template.rows("nonneg", len(self.obstacles))
-            block = template.coefficients(halfspace_rows[:, None], h[None, :])
-            slacks.append(halfspace_rows)
-        if slack is not None:
-            for r in slacks:
-                template.coefficients(r, slack, -1.0)
-
-        def load(program, witness: np.ndarray | None, inflation: float) -> None:
-            if block is not None:
-                n_, o_ = halfspaces(self.obstacles, np.asarray(witness)[None],
-                                    np.array([inflation + self.reach]))
-                program.set(block, -n_[0])
-                program.b[halfspace_rows] = -o_[0]
-
-        return ConicTerminalForm(load=load, witness=lambda x: np.array(x[h]))
 
     def level_of(self, states: np.ndarray, witness: np.ndarray) -> np.ndarray:
         """``(x - ĥ)ᵀ P (x - ĥ)`` for states (..., n)."""

@@ -28,12 +28,14 @@ __all__ = [
     "available",
     "compute",
     "empirical",
+    "formula",
     "geometric_sum",
     "kohler",
     "kohler_union",
     "liu",
     "liu_G",
     "liu_optimal_G",
+    "needs_samples",
     "register",
 ]
 
@@ -101,6 +103,18 @@ def register(name: str) -> Callable[[BoundFunction], BoundFunction]:
 def available() -> tuple[str, ...]:
     """Names of the registered bounds."""
     return tuple(sorted(_REGISTRY))
+
+
+def needs_samples(name: str) -> bool:
+    """Whether the formula ``name`` is an estimate from simulated errors (takes ``errors``)."""
+    return "errors" in inspect.signature(formula(name)).parameters
+
+
+def formula(name: str) -> BoundFunction:
+    """The function registered as ``name`` (its keyword options are its signature)."""
+    if name not in _REGISTRY:
+        raise ParameterError("bound", name, f"one of {', '.join(available())}")
+    return _REGISTRY[name]
 
 
 def compute(

@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from scipy.stats import binom
+
+from pipeline.compose import compose_raw, load
 
 
 def significantly_above(failures: int, trials: int, rate: float, alpha: float = 1e-4) -> bool:
@@ -27,3 +30,15 @@ def orthogonal_matrix(n: int, L: float, seed: int) -> np.ndarray:
     rng = np.random.default_rng(seed)
     q, _ = np.linalg.qr(rng.standard_normal((n, n)))
     return L * q
+
+
+@pytest.fixture
+def load_config():
+    """The composition helper: ``load_config(*overrides) -> RunConfig`` (packaged configs)."""
+    return load
+
+
+@pytest.fixture
+def compose_config():
+    """``compose_config(*overrides) -> dict``: the resolved config as plain data."""
+    return compose_raw

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from pipeline import bench
+from pipeline.bench import timing as bench
 
 
 def test_timing_of_a_short_closed_loop_is_consistent():
@@ -33,7 +33,7 @@ def test_markdown_has_one_line_per_controller_and_the_speed_up():
 
 def test_casadi_baseline_refuses_non_circular_obstacles():
     pytest.importorskip("casadi")
-    from pipeline.bench_casadi import CasadiNMPC
+    from pipeline.bench.casadi_nmpc import CasadiNMPC
 
     cfg, model, radii = bench.load(
         "scenario=unicycle_gap",

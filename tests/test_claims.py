@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-from pipeline.claims import evaluate, markdown
+from pipeline.report.claims import evaluate, markdown
 
 
 def row(**values) -> dict:

@@ -10,22 +10,18 @@ from pathlib import Path
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
-from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
 
-from pipeline import config
+from pipeline import assemble, config
+from pipeline.compose import compose_raw
 from pipeline.errors import ParameterError
-from pipeline.run import CONF_DIR
 from pipeline.sinks.parquet import SUMMARY_SCHEMA, TUBE_SCHEMA, WIDTH_SCHEMA
-from pipeline.tube_comparison import compare
+from pipeline.tasks.tube_comparison import compare
 
 REPO = Path(__file__).resolve().parent.parent
 
 
 def composed(*overrides: str) -> dict:
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=list(overrides))
-    return OmegaConf.to_container(cfg, resolve=True)
+    return compose_raw(*overrides)
 
 
 @pytest.mark.parametrize("system", ["unicycle", "quadrotor", "linear"])
@@ -33,8 +29,8 @@ def composed(*overrides: str) -> dict:
 def test_every_shipped_config_validates(system, noise):
     cfg = config.parse(composed(f"system={system}", f"noise={noise}"))
     assert cfg.system.name == system and cfg.T == cfg.system.T
-    built = config.build_system(cfg.system)
-    model, source = config.build_noise(cfg.noise, cfg.system, built.n)
+    built = assemble.build_system(cfg.system)
+    model, source = assemble.build_noise(cfg.noise, cfg.system, built.n)
     assert model.sigma > 0 and "paper" in source
 
 
@@ -42,7 +38,7 @@ def test_noise_readings_and_overrides():
     eta2 = config.parse(composed())
     literal = config.parse(composed("noise.reading=literal"))
     given = config.parse(composed("noise.variance=1e-2"))
-    sigma = {name: config.build_noise(c.noise, c.system, 3)[0].sigma
+    sigma = {name: assemble.build_noise(c.noise, c.system, 3)[0].sigma
              for name, c in (("eta2", eta2), ("literal", literal), ("given", given))}
     assert sigma["eta2"] ** 2 == pytest.approx(2e-4)
     assert sigma["literal"] ** 2 == pytest.approx(2e-3)

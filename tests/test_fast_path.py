@@ -11,12 +11,13 @@ from scipy import sparse
 from test_mpc import quad_raw, raw_config
 
 from pipeline import config
-from pipeline.config import build_model, build_tube
-from pipeline.montecarlo import run_trajectories
-from pipeline.mpc import SetErosionMPC
+from pipeline.assemble import build_controller_factory, build_model, build_tube
+from pipeline.erosion import as_erosion
+from pipeline.mpc import SetErosionMPC, SolverStatus
 from pipeline.mpc.conic import ClarabelSession, ConicTemplate
-from pipeline.mpc.problem import ConvexRestriction
-from pipeline.simulate import closed_loop
+from pipeline.mpc.cvxpy_restriction import ConvexRestriction
+from pipeline.sim.montecarlo import TrajectoryJudge, run_trajectories
+from pipeline.sim.rollout import closed_loop
 
 # --- the conic template ---------------------------------------------------------------------
 
@@ -97,9 +98,9 @@ def test_fast_path_solves_the_recorded_subproblems_like_the_reference(raw, monke
     recorded = []
     original = ConvexRestriction.set
 
-    def record(self, **data):
+    def record(self, data):
         recorded.append((self.m, self.soft is not None, copy.deepcopy(data)))
-        return original(self, **data)
+        return original(self, data)
 
     monkeypatch.setattr(ConvexRestriction, "set", record)
     noise = model.noise if cfg.noisy else None
@@ -109,15 +110,15 @@ def test_fast_path_solves_the_recorded_subproblems_like_the_reference(raw, monke
     compared = 0
     for m, soft, data in recorded[::3] + [r for r in recorded if r[1]]:
         a, b = reference.problem(m, soft), fast.problem(m, soft)
-        a.set(**data)
-        b.set(**data)
-        status_a = a.solve(cfg.mpc.solver, **cfg.mpc.solver_options)
-        status_b = b.solve()
+        a.set(data)
+        b.set(data)
+        status_a, status_b = a.solve(), b.solve()
         assert status_a == status_b
-        if status_a != "optimal":
+        if status_a != SolverStatus.OPTIMAL:
             continue
         # (the hover witness is free wherever the terminal set is not tight: not compared)
-        (u_a, obj_a, _), (u_b, obj_b, _) = a.solution(), b.solution()
+        sol_a, sol_b = a.solution(), b.solution()
+        u_a, obj_a, u_b, obj_b = sol_a.u, sol_a.objective, sol_b.u, sol_b.objective
         # an L1 optimum need not be unique: then the objectives must agree
         assert (np.max(np.abs(u_a - u_b)) <= 1e-5
                 or abs(obj_a - obj_b) <= 1e-6 * max(1.0, abs(obj_a))), (m, soft)
@@ -130,9 +131,17 @@ def test_monte_carlo_gives_the_same_safety_statistics_with_both_paths():
     cfg = config.parse(raw)
     model = build_model(cfg)
     tube = build_tube(cfg, model)
-    runs = {backend: run_trajectories(replace(cfg, mpc=replace(cfg.mpc, backend=backend)),
-                                      tube.radii, 6, workers=2, progress=False)
-            for backend in ("direct", "cvxpy")}
+    erosion = as_erosion(tube.radii)
+    judge = TrajectoryJudge(model.system, cfg.scenario, cfg.mpc.cost, erosion, model.L)
+
+    def monte_carlo(backend: str):
+        settings = replace(cfg, mpc=replace(cfg.mpc, backend=backend))
+        return run_trajectories(model.system, model.noise,
+                                build_controller_factory(settings, model, erosion),
+                                cfg.scenario.start, cfg.T, judge, seed=cfg.seed, count=6,
+                                workers=2, progress=False)
+
+    runs = {backend: monte_carlo(backend) for backend in ("direct", "cvxpy")}
 
     def statistics(outcomes):
         return [(o.safe, o.feasible, o.covered_position, o.fallback_count) for o in outcomes]

@@ -2,25 +2,20 @@
 
 from __future__ import annotations
 
-from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
-
 from pipeline import config
-from pipeline.figures import main as figures_main
-from pipeline.mpc_run import run_closed_loop
-from pipeline.run import CONF_DIR
+from pipeline.compose import compose_raw
+from pipeline.report.figures import main as figures_main
 from pipeline.sinks.parquet import (
     STEPS_SCHEMA,
     TRAJECTORIES_SCHEMA,
     runs_schema,
     write_table,
 )
+from pipeline.tasks.closed_loop import run_closed_loop
 
 
 def write_run(directory, *overrides):
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        raw = compose(config_name="config", overrides=["scenario=unicycle_gap", *overrides])
-    result = run_closed_loop(config.parse(OmegaConf.to_container(raw, resolve=True)), {})
+    result = run_closed_loop(config.parse(compose_raw("scenario=unicycle_gap", *overrides)), {})
     write_table(result.runs, directory / "runs.parquet", runs_schema(result.runs))
     write_table(result.steps, directory / "steps.parquet", STEPS_SCHEMA)
     write_table(result.trajectories, directory / "trajectories.parquet", TRAJECTORIES_SCHEMA)

@@ -5,18 +5,17 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
-from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
 
-from pipeline import config, metric
-from pipeline.claims import evaluate, markdown
+from pipeline import assemble, config, metric
+from pipeline.compose import compose_raw
 from pipeline.erosion import Erosion
 from pipeline.errors import ParameterError
 from pipeline.lipschitz import visited_ratios
-from pipeline.mpc_run import run_closed_loop
-from pipeline.run import CONF_DIR
-from pipeline.soundness import smallest_feasible
+from pipeline.report.claims import evaluate, markdown
+from pipeline.report.soundness import smallest_feasible
+from pipeline.sinks.metric_cache import NpzMetricCache
 from pipeline.systems.linear import Linear
+from pipeline.tasks.closed_loop import run_closed_loop
 
 #: small fits (seconds) for the tests; the config default fits 80 800 Jacobians
 SMALL = ("bound=liu_metric", "bound.metric.states=40", "bound.metric.check_states=400",
@@ -24,9 +23,7 @@ SMALL = ("bound=liu_metric", "bound.metric.states=40", "bound.metric.check_state
 
 
 def parsed(*overrides: str) -> config.RunConfig:
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=list(overrides))
-    return config.parse(OmegaConf.to_container(cfg, resolve=True))
+    return config.parse(compose_raw(*overrides))
 
 
 @pytest.mark.parametrize(("override", "field"), [
@@ -46,24 +43,28 @@ def test_fits_are_cached_on_the_inputs_and_reused(tmp_path, monkeypatch) -> None
     system = Linear(A=[[0.5, 1.5], [0.0, 0.5]], B=[[0.0], [1.0]], u_max=1.0)
     settings = metric.MetricSettings(states=5, check_states=20, conditions=(10.0, 100.0),
                                      rounds=1, cache=str(tmp_path))
-    first = metric.fit_metrics(system, [-1, -1], [1, 1], settings, seed=0, cache_key={"a": 1})
+    cache = NpzMetricCache(settings.cache)
+    first = metric.fit_metrics(system, [-1, -1], [1, 1], settings, seed=0, cache=cache,
+                               cache_key={"a": 1})
     assert len(first) == 2 and len(list(tmp_path.glob("*.npz"))) == 1
     # 5 + 20 states, each with the 2 input vertices
     assert all(m.samples == 50 and m.fit_samples >= 10 for m in first)
     assert all(m.L < 0.8 < m.euclidean_L for m in first)   # ‖A‖₂ = 1.65, ρ(A) = 0.5
     monkeypatch.setattr(metric, "contraction_metric", lambda *a, **k: pytest.fail("refit"))
-    again = metric.fit_metrics(system, [-1, -1], [1, 1], settings, seed=0, cache_key={"a": 1})
+    again = metric.fit_metrics(system, [-1, -1], [1, 1], settings, seed=0, cache=cache,
+                               cache_key={"a": 1})
     for a, b in zip(first, again, strict=True):
         np.testing.assert_array_equal(a.M, b.M)
         assert (a.L, a.condition, a.samples, a.max_condition) == (
             b.L, b.condition, b.samples, b.max_condition)
     with pytest.raises(pytest.fail.Exception):  # another key is another fit
-        metric.fit_metrics(system, [-1, -1], [1, 1], settings, seed=1, cache_key={"a": 1})
+        metric.fit_metrics(system, [-1, -1], [1, 1], settings, seed=1, cache=cache,
+                           cache_key={"a": 1})
 
 
 def test_refits_on_the_worst_checking_jacobians_lower_the_checked_L() -> None:
     cfg = parsed("system=unicycle")
-    system = config.build_system(cfg.system)
+    system = assemble.build_system(cfg.system)
     low, high = cfg.system.lipschitz_low, cfg.system.lipschitz_high
     base = metric.MetricSettings(states=40, check_states=2000, conditions=(10.0,), rounds=0,
                                  added=50, cache=None)
@@ -127,7 +128,7 @@ def test_mpc_with_the_metric_tube_plans_around_the_ellipses_and_reports_the_metr
     disc_clearance = cfg.scenario.min_clearance(positions, erosion.reach)  # the enclosing disc
     assert np.all(steps["clearance_nominal_inflated"].to_numpy() >= disc_clearance - 1e-9)
     # coverage and the Lipschitz check are measured in the metric's norm
-    system = config.build_system(cfg.system)
+    system = assemble.build_system(cfg.system)
     error = erosion.error_norm(system.difference(result.loop.X, result.loop.x))
     assert bool(result.trajectories["covered"].iloc[0]) == bool(np.all(error <= tube.radii
                                                                        + 1e-12))

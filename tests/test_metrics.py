@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pipeline.metrics import clopper_pearson, tube_coverage
+from pipeline.sim.statistics import clopper_pearson, tube_coverage
 
 
 def test_clopper_pearson_known_values():

@@ -3,13 +3,11 @@
 from __future__ import annotations
 
 import pyarrow.parquet as pq
-from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
 
 from pipeline import config
-from pipeline.mpc_run import run_closed_loop
-from pipeline.run import CONF_DIR
+from pipeline.compose import compose_raw
 from pipeline.sinks.parquet import TRAJECTORIES_SCHEMA, write_table
+from pipeline.tasks.closed_loop import run_closed_loop
 
 DETERMINISTIC = [
     "trajectory", "safe", "covered", "covered_position", "feasible", "terminal_reached",
@@ -19,9 +17,7 @@ DETERMINISTIC = [
 
 
 def parsed(*overrides: str) -> config.RunConfig:
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=["scenario=unicycle_gap", *overrides])
-    return config.parse(OmegaConf.to_container(cfg, resolve=True))
+    return config.parse(compose_raw("scenario=unicycle_gap", *overrides))
 
 
 def test_small_monte_carlo_is_identical_with_one_and_two_workers(tmp_path):

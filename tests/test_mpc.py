@@ -8,35 +8,32 @@ from dataclasses import replace
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
-from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
 
-from pipeline import config
+from pipeline import assemble, config
+from pipeline.compose import compose_raw
 from pipeline.errors import ParameterError
 from pipeline.mpc import SetErosionMPC, StepStatus
-from pipeline.mpc_run import run_closed_loop
-from pipeline.run import CONF_DIR, _flatten
+from pipeline.run import flatten
 from pipeline.sinks.parquet import RUNS_SCHEMA, STEPS_SCHEMA, runs_schema, write_table
 from pipeline.sinks.rerun import ENTITY_PATHS, log_closed_loop, recorded_entity_paths
+from pipeline.tasks.closed_loop import run_closed_loop
 
 
 def raw_config(*overrides: str) -> dict:
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=["scenario=unicycle_gap", *overrides])
-    return OmegaConf.to_container(cfg, resolve=True)
+    return compose_raw("scenario=unicycle_gap", *overrides)
 
 
 @functools.cache
 def gap_run(*overrides: str):
     raw = raw_config(*overrides)
     cfg = config.parse(raw)
-    return cfg, run_closed_loop(cfg, _flatten(raw))
+    return cfg, run_closed_loop(cfg, flatten(raw))
 
 
 def test_reference_problem_is_dpp_for_every_horizon_and_variant():
     cfg = config.parse(raw_config("mpc.backend=cvxpy"))
     result = gap_run()[1]
-    controller = SetErosionMPC(config.build_system(cfg.system), cfg.scenario, result.tube.radii,
+    controller = SetErosionMPC(assemble.build_system(cfg.system), cfg.scenario, result.tube.radii,
                                cfg.mpc)
     for m in (1, 7, 20):
         for soft in (False, True):
@@ -81,7 +78,7 @@ def test_a_gap_too_narrow_is_reported_infeasible_without_a_crash():
 
 def test_fallback_shifts_the_previous_verified_plan(monkeypatch):
     cfg = config.parse(raw_config("sim.noise=false"))
-    system = config.build_system(cfg.system)
+    system = assemble.build_system(cfg.system)
     radii = gap_run("sim.noise=false")[1].tube.radii
     controller = SetErosionMPC(system, cfg.scenario, radii, cfg.mpc)
     x0 = cfg.scenario.start
@@ -157,21 +154,19 @@ QUAD_TEST = ("scenario=quadrotor_obstacle", "T=300", "sim.noise=false",
 
 
 def quad_raw(*overrides: str) -> dict:
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=[*QUAD_TEST, *overrides])
-    return OmegaConf.to_container(cfg, resolve=True)
+    return compose_raw(*QUAD_TEST, *overrides)
 
 
 @functools.cache
 def quad_run():
     raw = quad_raw()
     cfg = config.parse(raw)
-    return cfg, run_closed_loop(cfg, _flatten(raw))
+    return cfg, run_closed_loop(cfg, flatten(raw))
 
 
 def test_quadrotor_reference_problem_is_dpp():
     cfg, result = quad_run()
-    controller = SetErosionMPC(config.build_system(cfg.system), cfg.scenario, result.tube.radii,
+    controller = SetErosionMPC(assemble.build_system(cfg.system), cfg.scenario, result.tube.radii,
                                replace(cfg.mpc, backend="cvxpy"))
     for soft in (False, True):
         assert controller.problem(20, soft=soft).is_dpp()

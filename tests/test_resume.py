@@ -12,8 +12,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from pipeline import jobstore
-from pipeline.sweep import sweep_status
+from pipeline.tasks import jobstore
+from pipeline.tasks.gather import sweep_status
 
 REPO = Path(__file__).resolve().parent.parent
 

@@ -11,7 +11,7 @@ import pyarrow.parquet as pq
 
 from pipeline.sinks.parquet import RUNS_SCHEMA
 from pipeline.sinks.rerun import recorded_entity_paths
-from pipeline.sweep import gather, required_width
+from pipeline.tasks.gather import gather, required_width
 
 REPO = Path(__file__).resolve().parent.parent
 

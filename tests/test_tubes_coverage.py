@@ -16,7 +16,7 @@ from conftest import nonnormal_matrix, orthogonal_matrix, significantly_above
 
 from pipeline import tubes
 from pipeline.noise import GaussianNoise, UniformNoise
-from pipeline.simulate import error_norms
+from pipeline.sim.rollout import error_norms
 from pipeline.systems import Linear
 
 N_TRAJECTORIES = 20_000

@@ -1,14 +1,29 @@
-"""The set-erosion MPC: convex restriction (CVXPY, DPP) and the SCP controller around it."""
+"""The set-erosion MPC: protocols, settings, the SCP controller and its convex backends.
 
-from pipeline.mpc.controller import (
-    MPCSettings,
-    SetErosionMPC,
-    StabiliserOnly,
+- :mod:`~pipeline.mpc.base`: the :class:`Controller` and :class:`Restriction` protocols,
+  statuses, and the named data passed across them;
+- :mod:`~pipeline.mpc.settings`: :class:`MPCSettings` and :class:`CostSpec`;
+- :mod:`~pipeline.mpc.scp`: :class:`SetErosionMPC`, SCP over the convex restriction;
+- :mod:`~pipeline.mpc.stabiliser`: :class:`StabiliserOnly`, the u = 0 comparison;
+- :mod:`~pipeline.mpc.cvxpy_restriction` (DPP reference) and :mod:`~pipeline.mpc.direct`
+  with :mod:`~pipeline.mpc.conic` (Clarabel, laid out by hand): the two backends;
+- :mod:`~pipeline.mpc.terminal_forms`: how each terminal set is written into them.
+"""
+
+from pipeline.mpc.base import (
+    Controller,
+    Restriction,
+    RestrictionSpec,
+    Solution,
+    SolverStatus,
     StepResult,
     StepStatus,
+    SubproblemData,
 )
-from pipeline.mpc.problem import ConvexRestriction, CostSpec
+from pipeline.mpc.scp import BACKENDS, SetErosionMPC
+from pipeline.mpc.settings import CostSpec, MPCSettings
+from pipeline.mpc.stabiliser import StabiliserOnly
 
-__all__ = ["ConvexRestriction", "CostSpec", "MPCSettings", "SetErosionMPC", "StabiliserOnly",
-           "StepResult",
-           "StepStatus"]
+__all__ = ["BACKENDS", "Controller", "CostSpec", "MPCSettings", "Restriction",
+           "RestrictionSpec", "SetErosionMPC", "Solution", "SolverStatus", "StabiliserOnly",
+           "StepResult", "StepStatus", "SubproblemData"]

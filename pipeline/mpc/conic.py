@@ -22,22 +22,24 @@ import clarabel
 import numpy as np
 from scipy import sparse
 
+from pipeline.mpc.base import SolverStatus
+
 __all__ = ["STATUS", "ClarabelSession", "Coefficients", "ConicProgram", "ConicTemplate"]
 
 #: Clarabel's statuses in CVXPY's words (as cvxpy's clarabel_conif maps them), so both paths
 #: of the MPC record the same strings.
 STATUS = {
-    "Solved": "optimal",
-    "AlmostSolved": "optimal_inaccurate",
-    "PrimalInfeasible": "infeasible",
-    "AlmostPrimalInfeasible": "infeasible_inaccurate",
-    "DualInfeasible": "unbounded",
-    "AlmostDualInfeasible": "unbounded_inaccurate",
-    "MaxIterations": "user_limit",
-    "MaxTime": "user_limit",
-    "NumericalError": "solver_error",
-    "InsufficientProgress": "solver_error",
-    "Unsolved": "solver_error",
+    "Solved": SolverStatus.OPTIMAL,
+    "AlmostSolved": SolverStatus.OPTIMAL_INACCURATE,
+    "PrimalInfeasible": SolverStatus.INFEASIBLE,
+    "AlmostPrimalInfeasible": SolverStatus.INFEASIBLE_INACCURATE,
+    "DualInfeasible": SolverStatus.UNBOUNDED,
+    "AlmostDualInfeasible": SolverStatus.UNBOUNDED_INACCURATE,
+    "MaxIterations": SolverStatus.USER_LIMIT,
+    "MaxTime": SolverStatus.USER_LIMIT,
+    "NumericalError": SolverStatus.SOLVER_ERROR,
+    "InsufficientProgress": SolverStatus.SOLVER_ERROR,
+    "Unsolved": SolverStatus.SOLVER_ERROR,
 }
 
 _KINDS = ("zero", "nonneg", "soc")
@@ -229,7 +231,7 @@ class ClarabelSession:
         solver.update(A=p.A.data, b=p.b, q=p.q)
         return solver.solve()
 
-    def solve(self) -> str:
+    def solve(self) -> SolverStatus:
         """Solve with the program's current values; returns the status in CVXPY's words."""
         p = self.program
         if self._solver is None:
@@ -250,7 +252,7 @@ class ClarabelSession:
                 self.solution = self._solve_with(self._careful)
             self.retries += 1
             self.solve_time += float(self.solution.solve_time)
-        return STATUS.get(str(self.solution.status), "solver_error")
+        return STATUS.get(str(self.solution.status), SolverStatus.SOLVER_ERROR)
 
     @property
     def x(self) -> np.ndarray:

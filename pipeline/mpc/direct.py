@@ -1,6 +1,7 @@
-"""The convex restriction of :mod:`pipeline.mpc.problem`, laid out by hand for Clarabel.
+"""The convex restriction of :mod:`pipeline.mpc.cvxpy_restriction`, laid out by hand for Clarabel.
 
-The same program as the CVXPY reference (:class:`~pipeline.mpc.problem.ConvexRestriction`),
+The same program as the CVXPY reference
+(:class:`~pipeline.mpc.cvxpy_restriction.ConvexRestriction`),
 row for row where it matters: the input box and the trust region ``|u - u_ref| <= trust``
 stay separate rows, and ``|·|`` becomes the epigraph pair ``±(·) <= s`` as CVXPY's
 canonicalisation does, so the interior-point method sees the same constraints and, where an
@@ -17,24 +18,29 @@ from __future__ import annotations
 
 import numpy as np
 
+from pipeline.mpc.base import RestrictionSpec, Solution, SolverStatus, SubproblemData
 from pipeline.mpc.conic import ClarabelSession, ConicTemplate
-from pipeline.mpc.problem import CostSpec
-from pipeline.terminal import TerminalSet
+from pipeline.mpc.settings import CostSpec
+from pipeline.mpc.terminal_forms import conic_form
 
 __all__ = ["DirectRestriction"]
 
 
 class DirectRestriction:
-    """The convex subproblem for horizon ``m`` with ``J`` obstacles, solved by Clarabel directly.
+    """The convex subproblem of a :class:`~pipeline.mpc.base.RestrictionSpec`, solved by
+    Clarabel directly (a :class:`~pipeline.mpc.base.Restriction` backend).
 
-    Same parameters as :class:`~pipeline.mpc.problem.ConvexRestriction`, plus
-    ``solver_options`` (Clarabel settings by name).
+    Parameters
+    ----------
+    spec : RestrictionSpec
+    solver_options : dict, optional
+        Clarabel settings by name.
     """
 
-    def __init__(self, n: int, p: int, m: int, n_obstacles: int, position: tuple[int, int],
-                 u_low: np.ndarray, u_high: np.ndarray, goal: np.ndarray,
-                 terminal: TerminalSet, cost: CostSpec, soft: float | None = None,
-                 solver_options: dict | None = None) -> None:
+    def __init__(self, spec: RestrictionSpec, solver_options: dict | None = None) -> None:
+        n, p, m, n_obstacles = spec.n, spec.p, spec.m, spec.n_obstacles
+        position, u_low, u_high, goal = spec.position, spec.u_low, spec.u_high, spec.goal
+        terminal, cost, soft = spec.terminal, spec.cost, spec.soft
         self.n, self.p, self.m, self.n_obstacles = n, p, m, n_obstacles
         self.soft = soft  # phase-1 penalty, or None for the hard problem
         t = ConicTemplate()
@@ -80,7 +86,7 @@ class DirectRestriction:
             terminal_slack = int(t.variable(1)[0])
             t.coefficients(t.rows("nonneg", 1), terminal_slack, -1.0)
             t.linear_cost(terminal_slack, soft)
-        self.terminal = terminal.formulate_conic(t, x[m], terminal_slack)
+        self.terminal = conic_form(terminal, t, x[m], terminal_slack)
         self.program = t.compile()
         self.session = ClarabelSession(self.program, solver_options)
 
@@ -117,35 +123,29 @@ class DirectRestriction:
         t.linear_cost(z[m], -2.0 * q_f * goal)
         return float(m * (q * goal**2).sum() + (q_f * goal**2).sum())
 
-    def set(self, *, z0: np.ndarray, x0: np.ndarray, lin_z: tuple[np.ndarray, ...],
-            lin_x: tuple[np.ndarray, ...], normals: np.ndarray | None,
-            offsets: np.ndarray | None, u_ref: np.ndarray, trust: float,
-            witness: np.ndarray | None = None, inflation: float = 0.0) -> None:
-        """Load one SCP iteration's data (same arguments as the CVXPY reference)."""
+    def set(self, data: SubproblemData) -> None:
+        """Load one SCP iteration's data into fixed positions of ``A.data`` and ``b``."""
         prog, b = self.program, self.program.b
-        b[self._rows_z0], b[self._rows_x0] = z0, x0
-        for (rows, jac_x, jac_u), (A, B, c) in zip(self._dynamics, (lin_z, lin_x), strict=True):
-            prog.set(jac_x, -A)
-            prog.set(jac_u, -B)
-            b[rows.ravel()] = np.ravel(c)
-        b[self._trust_high] = (u_ref + trust).ravel()
-        b[self._trust_low] = (trust - u_ref).ravel()
+        b[self._rows_z0], b[self._rows_x0] = data.z0, data.x0
+        for (rows, jac_x, jac_u), lin in zip(self._dynamics, (data.lin_z, data.lin_x),
+                                             strict=True):
+            prog.set(jac_x, -lin.A)
+            prog.set(jac_u, -lin.B)
+            b[rows.ravel()] = np.ravel(lin.c)
+        b[self._trust_high] = (data.u_ref + data.trust).ravel()
+        b[self._trust_low] = (data.trust - data.u_ref).ravel()
         if self.n_obstacles:
-            prog.set(self._normal_x, -normals[..., 0])
-            prog.set(self._normal_y, -normals[..., 1])
-            b[self._obstacle_rows.ravel()] = -np.ravel(offsets)
-        self.terminal.load(prog, witness, inflation)
+            prog.set(self._normal_x, -data.normals[..., 0])
+            prog.set(self._normal_y, -data.normals[..., 1])
+            b[self._obstacle_rows.ravel()] = -np.ravel(data.offsets)
+        self.terminal.load(prog, data.witness, data.inflation)
 
     def reset(self) -> None:
         """Forget solver state (start of a trajectory; see :class:`ClarabelSession`)."""
         self.session.reset()
 
-    def solve(self, solver: str = "CLARABEL", **options) -> str:
-        """Solve and return the status in CVXPY's words (never raises on solver failure).
-
-        ``solver`` and ``options`` are accepted for the reference's signature; this path is
-        Clarabel with the settings given at construction.
-        """
+    def solve(self) -> SolverStatus:
+        """Solve with the settings given at construction (never raises on solver failure)."""
         return self.session.solve()
 
     @property
@@ -153,8 +153,8 @@ class DirectRestriction:
         """Seconds inside Clarabel in the last solve."""
         return self.session.solve_time
 
-    def solution(self) -> tuple[np.ndarray, float, np.ndarray | None]:
+    def solution(self) -> Solution:
         """The last solution: inputs (m, p), objective value and the terminal witness."""
         x = self.session.x
-        return (x[self._u], self.session.objective + self._constant,
-                self.terminal.witness(x))
+        return Solution(u=x[self._u], objective=self.session.objective + self._constant,
+                        witness=self.terminal.witness(x))

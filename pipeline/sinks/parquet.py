@@ -14,6 +14,7 @@ from pipeline.sinks.atomic import replace_atomically
 
 __all__ = [
     "RUNS_SCHEMA",
+    "SOUNDNESS_SCHEMA",
     "STEPS_SCHEMA",
     "SUMMARY_SCHEMA",
     "TRAJECTORIES_SCHEMA",
@@ -21,6 +22,7 @@ __all__ = [
     "WIDTH_SCHEMA",
     "read_table",
     "runs_schema",
+    "sweep_schema",
     "write_table",
 ]
 
@@ -208,10 +210,23 @@ STEPS_SCHEMA = pa.schema(
 )
 
 
+#: soundness.parquet: one row per (system, Lipschitz choice, δ); the feasibility columns are
+#: the unicycle's (null elsewhere)
+SOUNDNESS_SCHEMA = pa.schema([("system", pa.string()), ("choice", pa.string()),
+                              ("delta", pa.float64()), ("L", pa.float64()),
+                              ("depth", pa.float64()), ("smallest_d_min", pa.float64()),
+                              ("largest_tried", pa.float64())])
+
+
 def runs_schema(frame: pd.DataFrame) -> pa.Schema:
     """:data:`RUNS_SCHEMA` followed by the frame's ``cfg.*`` columns as strings."""
     extra = sorted(c for c in frame.columns if c.startswith("cfg."))
     return pa.schema(list(RUNS_SCHEMA) + [pa.field(c, pa.string()) for c in extra])
+
+
+def sweep_schema(frame: pd.DataFrame) -> pa.Schema:
+    """A gathered sweep's table: the ``job`` column, then :func:`runs_schema`."""
+    return pa.schema([pa.field("job", pa.string()), *runs_schema(frame)])
 
 
 def write_table(frame: pd.DataFrame, path: str | os.PathLike, schema: pa.Schema,

@@ -1,4 +1,4 @@
-"""Rerun recordings of closed-loop runs. The only module that imports rerun.
+"""Rerun recordings of closed-loop runs and of sweeps. The only module that imports rerun.
 
 One ``RecordingStream`` per run, saved to a ``.rrd`` file, on a ``step`` timeline:
 
@@ -183,3 +183,40 @@ def recorded_entity_paths(path: str | Path) -> set[str]:
     from rerun.chunk import RrdReader
 
     return {str(chunk.entity_path).lstrip("/") for chunk in RrdReader(path).stream()}
+
+
+def log_sweep(rows, path: str | Path, name: str, widths=None) -> Path:
+    """Feasibility, required d_min and mean cost against δ for each bound, on a δ timeline.
+
+    Parameters
+    ----------
+    rows : pandas.DataFrame
+        The gathered runs (columns ``bound``, ``delta``, ``feasible_every_step``,
+        ``total_cost``).
+    path : path-like
+        The ``.rrd`` file to write.
+    name : str
+        The recording's name.
+    widths : pandas.DataFrame, optional
+        :func:`pipeline.tasks.gather.required_width` of the rows (a gap-width sweep).
+    """
+    rec = rr.RecordingStream("erosion-mpc-sweep")
+    rec.save(path)
+    rec.send_recording_name(name)
+    for bound, group in rows.groupby("bound"):
+        for delta, at_delta in group.groupby("delta"):
+            # sequence = 100·log10(1/δ): the timeline runs from large to small δ
+            rec.set_time("minus_log10_delta_x100", sequence=round(-100.0 * float(np.log10(delta))))
+            rec.log(f"sweep/feasible_fraction/{bound}",
+                    rr.Scalars(float(at_delta["feasible_every_step"].astype(bool).mean())))
+            cost = at_delta["total_cost"].astype(float)
+            if cost.notna().any():
+                rec.log(f"sweep/mean_cost/{bound}", rr.Scalars(float(cost.mean())))
+            if widths is not None:
+                width = widths[(widths.bound == bound) & (widths.delta == delta)]
+                if len(width) and np.isfinite(width["min_feasible_d_min"].iloc[0]):
+                    rec.log(f"sweep/min_feasible_d_min/{bound}",
+                            rr.Scalars(float(width["min_feasible_d_min"].iloc[0])))
+    rec.flush()
+    rec.disconnect()
+    return Path(path)

@@ -50,6 +50,7 @@ class Unicycle(System):
 
     name = "unicycle"
     state_names = ("p_x", "p_y", "theta")
+    angle_indices = (2,)
     input_names = ("u_v", "u_omega")
 
     def __init__(

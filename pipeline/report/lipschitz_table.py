@@ -1,10 +1,11 @@
 """Sampled Lipschitz estimates and contraction metrics of the paper's systems (markdown).
 
-``python -m pipeline.lipschitz_report [--out FILE] [--samples N] [--seed S] [--no-metric]``
-samples each system over the state box of its ``conf/system/*.yaml`` and over all inputs in
-U; then fits the contraction metrics of ``bound=liu_metric`` (``conf/bound/liu_metric.yaml``,
-one per cap κ on cond(M), cached) and reports L_M, cond(M), the sample sizes and the erosion
-depth each gives at δ = 1e-3 (eta_squared noise, the system's paper horizon).
+``python -m pipeline.report.lipschitz_table [--out FILE] [--samples N] [--seed S] [--no-metric]``
+samples each system over the state box of its ``conf/system/*.yaml`` (and its
+``report_regions``) and over all inputs in U; then fits the contraction metrics of
+``bound=liu_metric`` (``conf/bound/liu_metric.yaml``, one per cap κ on cond(M), cached) and
+reports L_M, cond(M), the sample sizes and the erosion depth each gives at δ = 1e-3
+(eta_squared noise, the system's paper horizon).
 """
 
 from __future__ import annotations
@@ -13,14 +14,18 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-from omegaconf import OmegaConf
 
 from pipeline import lipschitz
-from pipeline.config import build_system, parse_metric, parse_system
+from pipeline.assemble import build_system
+from pipeline.bounds import parse_metric_settings
+from pipeline.compose import load_group
+from pipeline.config import parse_system
 from pipeline.erosion import erosion_of
 from pipeline.metric import fit_metrics, metric_tube, select_metric
+from pipeline.sinks.atomic import write_text
+from pipeline.sinks.metric_cache import NpzMetricCache
 
-CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
+__all__ = ["main", "metric_report", "report"]
 
 
 def _fmt(values) -> str:
@@ -36,12 +41,10 @@ def report(systems: tuple[str, ...] = ("unicycle", "quadrotor"), n_samples: int 
         "|---|---|---|---|---|---|---|",
     ]
     for name in systems:
-        cfg = parse_system(OmegaConf.to_container(OmegaConf.load(CONF_DIR / "system" /
-                                                                 f"{name}.yaml")))
+        cfg = parse_system(load_group("system", name))
         system = build_system(cfg)
         boxes = [(cfg.lipschitz_low, cfg.lipschitz_high)]
-        if name == "unicycle":  # also the box with the goal in it, to show the singularity
-            boxes.append(((-0.5, -0.5, -np.pi), cfg.lipschitz_high))
+        boxes += [(low, high) for _, low, high in cfg.report_regions]
         for low, high in boxes:
             est = lipschitz.estimate(system, low, high, n_samples=n_samples, seed=seed)
             q = est.norm_quantiles
@@ -60,20 +63,19 @@ def report(systems: tuple[str, ...] = ("unicycle", "quadrotor"), n_samples: int 
 def metric_report(systems: tuple[str, ...] = ("unicycle", "quadrotor"), seed: int = 0,
                   delta: float = 1e-3) -> str:
     """Markdown table of the contraction metrics ``bound=liu_metric`` fits for each system."""
-    settings = parse_metric(OmegaConf.to_container(
-        OmegaConf.load(CONF_DIR / "bound" / "liu_metric.yaml"))["metric"])
+    settings = parse_metric_settings(load_group("bound", "liu_metric")["metric"])
+    cache = NpzMetricCache(settings.cache) if settings.cache is not None else None
     lines = [
         "| system | κ cap | L_M | cond(M) | Jacobians (fitted / checked in all) | Euclidean L "
         f"on them | 2 max reach at δ = {delta:g} | used |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for name in systems:
-        raw = OmegaConf.to_container(OmegaConf.load(CONF_DIR / "system" / f"{name}.yaml"))
-        cfg = parse_system(raw)
+        cfg = parse_system(load_group("system", name))
         system = build_system(cfg)
         sigma = float(np.sqrt(cfg.noise_variance["eta_squared"]))
         candidates = fit_metrics(system, cfg.lipschitz_low, cfg.lipschitz_high, settings, seed,
-                                 cache_key={"name": cfg.name, "params": dict(cfg.params)})
+                                 cache=cache, cache_key=cfg.cache_key())
         def tube_of(m, n=system.n, T=cfg.T, sigma=sigma):
             return metric_tube(m, sigma, n, T, delta)
 
@@ -91,6 +93,7 @@ def metric_report(systems: tuple[str, ...] = ("unicycle", "quadrotor"), seed: in
 
 
 def main(argv: list[str] | None = None) -> None:
+    """``python -m pipeline.report.lipschitz_table [--out FILE] ...``."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, help="markdown file to write (default: print)")
     parser.add_argument("--samples", type=int, default=20_000, help="random states per box")
@@ -103,8 +106,7 @@ def main(argv: list[str] | None = None) -> None:
         text += "\n" + metric_report(seed=args.seed)
     print(text, end="")
     if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(text)
+        write_text(args.out, text)
         print(f"wrote {args.out}")
 
 

@@ -3,7 +3,7 @@
 ``python -m pipeline.bench`` (``make bench``) times, on the same problems and in the same
 process: (a) the CVXPY DPP reference (``mpc.backend=cvxpy``), (b) the direct Clarabel fast
 path (``mpc.backend=direct``, the default) and (c) a CasADi Opti + IPOPT NMPC of the same
-problem (:mod:`pipeline.bench_casadi`, if casadi is installed). It writes
+problem (:mod:`pipeline.bench.casadi_nmpc`, if casadi is installed). It writes
 ``results/bench/bench.json`` and ``bench.md``. ``--scaling`` instead measures the fast path's
 step time against the horizon and the number of obstacles, and the Monte Carlo wall time
 against N (``scaling.json``, ``scaling.md``).
@@ -24,35 +24,33 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
 
-from pipeline import config
-from pipeline.config import build_model, build_tube
+from pipeline import compose
+from pipeline.assemble import build_controller_factory, build_model
+from pipeline.erosion import as_erosion
 from pipeline.errors import ParameterError
-from pipeline.montecarlo import run_trajectories, single_threaded
-from pipeline.mpc import SetErosionMPC
+from pipeline.mpc import SetErosionMPC, StepStatus
 from pipeline.provenance import git_commit, package_versions
-from pipeline.simulate import closed_loop
+from pipeline.sim.montecarlo import TrajectoryJudge, run_trajectories
+from pipeline.sim.rollout import closed_loop
 from pipeline.sinks.atomic import write_text
 
-__all__ = ["main", "run", "run_scaling", "time_controller"]
+__all__ = ["SYSTEMS", "load", "main", "make", "markdown", "monte_carlo", "run", "run_scaling",
+           "time_controller"]
 
-CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
+#: The benched scenarios: their overrides, and whether ``--quad-steps`` caps their length
+#: (the quadrotor's 2000 steps are more than a timing needs).
 SYSTEMS = {
-    "unicycle": ("scenario=unicycle_gap",),
-    "quadrotor": ("scenario=quadrotor_obstacle",),
+    "unicycle": (("scenario=unicycle_gap",), False),
+    "quadrotor": (("scenario=quadrotor_obstacle",), True),
 }
 
 
 def load(*overrides: str):
     """Config, model and tube radii of a scenario with overrides."""
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        raw = OmegaConf.to_container(compose(config_name="config", overrides=list(overrides)),
-                                     resolve=True)
-    cfg = config.parse(raw)
+    cfg = compose.load(*overrides)
     model = build_model(cfg)
-    tube = build_tube(cfg, model)
+    tube = model.tube
     if tube.weight is not None:  # the CasADi baseline and the tables assume disc erosion
         raise ParameterError("bound", cfg.bound.name, "a Euclidean bound (the bench compares "
                              "solvers on the disc erosion)")
@@ -61,9 +59,9 @@ def load(*overrides: str):
 
 def make(kind: str, cfg, model, radii):
     """Controller ``kind``: "cvxpy", "direct" or "casadi"."""
-    settings = single_threaded(cfg.mpc)  # as in the Monte Carlo workers
+    settings = cfg.mpc.single_threaded()  # as in the Monte Carlo workers
     if kind == "casadi":
-        from pipeline.bench_casadi import CasadiNMPC
+        from pipeline.bench.casadi_nmpc import CasadiNMPC
 
         # IPOPT's 3000-iteration default ran for seconds per step near the unicycle's singular
         # goal; a user would cap it. Failures are counted in the table.
@@ -92,7 +90,7 @@ def time_controller(kind: str, cfg, model, radii, steps: int) -> dict:
         "iterations_median": float(np.median([s.iterations for s in loop.steps])),
         "solve_ms_per_iteration": 1e3 * float(solver.sum() / max(
             1, sum(s.iterations for s in loop.steps))),
-        "solved_steps": sum(s.status == "solved" for s in loop.steps),
+        "solved_steps": sum(s.status == StepStatus.SOLVED for s in loop.steps),
         "closed_loop_s": seconds,
         "min_clearance": float(clearance.min()),
         "cost": float(np.sum(cfg.mpc.cost.stage(loop.X[:-1], loop.u, cfg.scenario.goal))),
@@ -119,8 +117,14 @@ def monte_carlo(cfg, radii, count: int, workers: int, kind: str = "direct") -> d
 
 def _monte_carlo_child(queue, cfg, radii, count: int, workers: int, kind: str) -> None:
     cfg = replace(cfg, mpc=replace(cfg.mpc, backend=kind))
+    model = build_model(cfg)
+    erosion = as_erosion(radii)
+    judge = TrajectoryJudge(model.system, cfg.scenario, cfg.mpc.cost, erosion, model.L)
     begin = time.perf_counter()
-    outcomes = run_trajectories(cfg, radii, count, workers=workers, progress=False)
+    outcomes = run_trajectories(model.system, model.noise if cfg.noisy else None,
+                                build_controller_factory(cfg, model, erosion),
+                                cfg.scenario.start, cfg.T, judge, seed=cfg.seed, count=count,
+                                workers=workers, progress=False)
     seconds = time.perf_counter() - begin
     peak = resource.getrusage(resource.RUSAGE_CHILDREN if workers > 1 else
                               resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB -> MiB on Linux
@@ -157,17 +161,17 @@ def run(quad_steps: int, mc_n: int, mc_reference_n: int, workers: int) -> dict:
     """The side-by-side measurements (see the module doc)."""
     kinds = ["cvxpy", "direct"] + (["casadi"] if _has_casadi() else [])
     results: dict = {"machine": machine(), "steps": {}, "monte_carlo": []}
-    for name, overrides in SYSTEMS.items():
+    for name, (overrides, capped) in SYSTEMS.items():
         cfg, model, radii = load(*overrides)
-        steps = cfg.T if name == "unicycle" else min(cfg.T, quad_steps)
+        steps = min(cfg.T, quad_steps) if capped else cfg.T
         results["steps"][name] = {k: time_controller(k, cfg, model, radii, steps)
                                   for k in kinds}
         print(name, {k: round(v["step_ms_median"], 2)
                      for k, v in results["steps"][name].items()}, flush=True)
-    cfg, model, radii = load(*SYSTEMS["unicycle"])
+    cfg, model, radii = load(*SYSTEMS["unicycle"][0])
     results["monte_carlo"].append(monte_carlo(cfg, radii, mc_n, workers))
     results["monte_carlo"].append(monte_carlo(cfg, radii, mc_reference_n, workers, "cvxpy"))
-    qcfg, _, qradii = load(*SYSTEMS["quadrotor"])
+    qcfg, _, qradii = load(*SYSTEMS["quadrotor"][0])
     results["monte_carlo"].append({**monte_carlo(qcfg, qradii, workers, workers),
                                    "system": "quadrotor"})
     return results
@@ -178,12 +182,12 @@ def run_scaling(workers: int, sizes: list[int]) -> dict:
     results: dict = {"machine": machine(), "horizon": {}, "obstacles": {}, "monte_carlo": []}
     for m in (10, 20, 40):  # T = 60 so that every horizon fits
         results["horizon"][m] = time_controller(
-            "direct", *load(*SYSTEMS["unicycle"], "T=60", f"mpc.horizon={m}"), steps=30)
+            "direct", *load(*SYSTEMS["unicycle"][0], "T=60", f"mpc.horizon={m}"), steps=30)
     for per_side in (1, 4, 16):  # smaller circles so that 32 of them still leave the gap
         results["obstacles"][2 * per_side] = time_controller("direct", *load(
-            *SYSTEMS["unicycle"], f"scenario.layout.per_side={per_side}",
+            *SYSTEMS["unicycle"][0], f"scenario.layout.per_side={per_side}",
             "scenario.layout.radius=0.12"), steps=30)
-    cfg, _, radii = load(*SYSTEMS["unicycle"])
+    cfg, _, radii = load(*SYSTEMS["unicycle"][0])
     results["monte_carlo"] = [monte_carlo(cfg, radii, n, workers) for n in sizes]
     return results
 

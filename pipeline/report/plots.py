@@ -96,7 +96,7 @@ def plot_feasibility(rows: pd.DataFrame, path: str | Path) -> Path:
     triangle above the largest swept width. The thin lines are the widths ``2·max_t r_t`` the
     bounds erode by, a lower bound on any feasible gap.
     """
-    from pipeline.sweep import required_width
+    from pipeline.tasks.gather import required_width
 
     widths = required_width(rows)
     top = float(rows["d_min"].max())

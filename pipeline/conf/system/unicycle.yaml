@@ -22,3 +22,9 @@ noise_variance:
 lipschitz_region:
   low: [0.5, 0.5, -3.141592653589793]
   high: [3.0, 4.0, 3.141592653589793]
+# Further boxes the Lipschitz report samples: this one holds the goal, where the polar
+# stabiliser is singular, to show how the sampled maximum grows there.
+report_regions:
+  - label: with the goal
+    low: [-0.5, -0.5, -3.141592653589793]
+    high: [3.0, 4.0, 3.141592653589793]

@@ -1,6 +1,6 @@
 """The paper's closed-loop figures from two run directories (matplotlib PNG).
 
-``python -m pipeline.figures --mpc DIR --stabiliser DIR --out DIR --name NAME`` reads a Monte
+``python -m pipeline.report.figures --mpc DIR --stabiliser DIR --out DIR --name NAME`` reads a Monte
 Carlo run of the MPC and one of the stabiliser alone (``sim.controller=stabiliser``), both
 written by ``python -m pipeline.run``, and draws
 

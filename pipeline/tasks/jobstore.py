@@ -16,16 +16,16 @@ a truncated or tampered file is detected and the job recomputed, never trusted.
 
 from __future__ import annotations
 
-import functools
 import hashlib
 import json
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
+from pipeline.provenance import code_version
 from pipeline.sinks.atomic import write_text
 
-__all__ = ["MARKER", "clear", "code_version", "config_hash", "is_complete", "mark_complete",
+__all__ = ["MARKER", "clear", "config_hash", "is_complete", "mark_complete",
            "read_marker"]
 
 MARKER = "done.json"
@@ -39,26 +39,6 @@ def config_hash(raw: Mapping[str, Any], code: str | None = None) -> str:
     text = json.dumps({"config": kept, "code": code if code is not None else code_version()},
                       sort_keys=True, default=str, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:16]
-
-
-@functools.cache
-def code_version(*parts: str) -> str:
-    """Hash of the ``pipeline`` package's source files and the numerical packages' versions.
-
-    ``parts`` narrows it to those modules or sub-packages (e.g. ``"metric.py"``,
-    ``"systems"``): for a cache whose entries depend on them alone.
-    """
-    from pipeline.provenance import package_versions
-
-    digest = hashlib.sha256(json.dumps(package_versions(), sort_keys=True).encode())
-    root = Path(__file__).resolve().parent
-    files = root.rglob("*.py") if not parts else (
-        path for part in parts
-        for path in ([root / part] if part.endswith(".py") else (root / part).rglob("*.py")))
-    for path in sorted(files):
-        digest.update(str(path.relative_to(root)).encode())
-        digest.update(path.read_bytes())
-    return digest.hexdigest()[:16]
 
 
 def _sha256(path: Path) -> str:

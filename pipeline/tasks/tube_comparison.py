@@ -8,11 +8,12 @@ import numpy as np
 import pandas as pd
 
 from pipeline import tubes
-from pipeline.config import RunConfig, build_model
+from pipeline.assemble import build_model
+from pipeline.config import RunConfig
 from pipeline.errors import ParameterError
-from pipeline.metrics import clopper_pearson, tube_coverage
 from pipeline.provenance import git_commit, package_versions
-from pipeline.simulate import error_norms
+from pipeline.sim.rollout import error_norms
+from pipeline.sim.statistics import clopper_pearson, tube_coverage
 
 __all__ = ["TubeComparison", "compare"]
 
@@ -73,11 +74,11 @@ def compare(cfg: RunConfig) -> TubeComparison:
     check_norms = error_norms(system, noise, x0, cfg.T, samples, check_rng)
 
     def tube_at(name: str, delta: float) -> tubes.Tube | None:
-        if name == "empirical":
+        options = cfg.bound.formula_options() if name == cfg.bound.name else {}
+        if tubes.needs_samples(name):  # an estimate: N samples say nothing below δ = 1/N
             if norms.shape[0] * delta < 1.0:
                 return None
-            return tubes.compute(name, delta=delta, errors=norms, **common)
-        options = cfg.bound.options() if name == cfg.bound.name else {}
+            options = {**options, "errors": norms}
         return tubes.compute(name, delta=delta, **options, **common)
 
     at_delta = {}

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.geometry import Circle
-from pipeline.mpc import MPCSettings, StepResult
+from pipeline.mpc import MPCSettings, SolverStatus, StepResult, StepStatus
 from pipeline.scenarios import Scenario
 from pipeline.systems import System
 from pipeline.systems.quadrotor import PlanarQuadrotor
@@ -190,8 +190,8 @@ class CasadiNMPC:
         solver_time = time.perf_counter() - solve_start
         u_now = np.clip(plan["u"][:, 0], self.system.u_low, self.system.u_high)
         return StepResult(
-            u=u_now, status="solved" if status == "optimal" else "fallback",
-            solver_status=status, iterations=int(stats.get("iter_count", 0)),
+            u=u_now, status=StepStatus.SOLVED if status == "optimal" else StepStatus.FALLBACK,
+            solver_status=SolverStatus.parse(status), iterations=int(stats.get("iter_count", 0)),
             solve_time=solver_time, wall_time=time.perf_counter() - start, horizon=m,
             plan_u=plan["u"].T, plan_x=plan["x"].T, plan_z=plan["z"].T,
             plan_clearance=float("nan"), objective=float("nan"))

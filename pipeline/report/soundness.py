@@ -1,6 +1,6 @@
 """The three Lipschitz choices side by side: how deep each erodes, and where the MPC still fits.
 
-``python -m pipeline.soundness SWEEP_DIR ... --out DIR`` draws ``DIR/soundness.png`` and
+``python -m pipeline.report.soundness SWEEP_DIR ... --out DIR`` draws ``DIR/soundness.png`` and
 writes ``DIR/soundness.parquet``:
 
 - the erosion depth ``2 max_t reach_t`` against δ for each paper system under the paper's L
@@ -15,7 +15,6 @@ writes ``DIR/soundness.parquet``:
 from __future__ import annotations
 
 import argparse
-import dataclasses
 from pathlib import Path
 
 import matplotlib
@@ -24,29 +23,20 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
-import pyarrow as pa
-from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
 
-from pipeline import config
-from pipeline.claims import METRIC, load_runs
-from pipeline.erosion import erosion_of
-from pipeline.sinks.parquet import write_table
+from pipeline.assemble import at_delta, build_model
+from pipeline.compose import load
+from pipeline.report.claims import METRIC, load_runs
+from pipeline.sinks.parquet import SOUNDNESS_SCHEMA, write_table
 
-__all__ = ["CHOICES", "depth_curves", "main", "smallest_feasible"]
+__all__ = ["CHOICES", "depth_curves", "main", "plot", "smallest_feasible"]
 
-CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 #: label -> config overrides of each Lipschitz choice
 CHOICES = {
     "paper": ("bound=liu", "lipschitz=paper"),
     "estimated": ("bound=liu", "lipschitz=estimated"),
     METRIC: ("bound=liu_metric",),
 }
-#: soundness.parquet: one row per (system, choice, δ); the feasibility columns are the
-#: unicycle's (null elsewhere)
-SCHEMA = pa.schema([("system", pa.string()), ("choice", pa.string()), ("delta", pa.float64()),
-                    ("L", pa.float64()), ("depth", pa.float64()),
-                    ("smallest_d_min", pa.float64()), ("largest_tried", pa.float64())])
 STYLE = {"paper": ("tab:red", "--"), "estimated": ("tab:gray", "-."), METRIC: ("tab:blue", "-")}
 
 
@@ -56,15 +46,10 @@ def depth_curves(deltas: np.ndarray, systems: tuple[str, ...] = ("unicycle", "qu
     rows = []
     for system in systems:
         for choice, overrides in CHOICES.items():
-            with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-                raw = compose(config_name="config", overrides=[
-                    f"system={system}", f"noise.reading={reading}", *overrides])
-            cfg = config.parse(OmegaConf.to_container(raw, resolve=True))
+            cfg = load(f"system={system}", f"noise.reading={reading}", *overrides)
             for delta in deltas:
-                at = dataclasses.replace(cfg, delta=float(delta))
-                model = config.build_model(at)  # a metric's fits come from the cache
-                tube = config.build_tube(at, model)
-                reach = erosion_of(tube).max_reach
+                model = build_model(at_delta(cfg, delta))  # a metric's fits come from the cache
+                reach = model.erosion.max_reach
                 rows.append({"system": system, "choice": choice, "delta": float(delta),
                              "L": model.L, "depth": 2.0 * reach})
     return pd.DataFrame(rows)
@@ -138,6 +123,7 @@ def plot(depths: pd.DataFrame, feasible: pd.DataFrame, out: Path,
 
 
 def main(argv: list[str] | None = None) -> None:
+    """``python -m pipeline.report.soundness SWEEP_DIR ... --out DIR``."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("sweeps", type=Path, nargs="*",
                         help="feasibility sweep directories (their runs.parquet)")
@@ -154,7 +140,7 @@ def main(argv: list[str] | None = None) -> None:
     if not feasible.empty:
         table = depths.merge(feasible.assign(system="unicycle"), how="left",
                              on=["system", "choice", "delta"])
-    write_table(table, args.out / "soundness.parquet", SCHEMA, allow_missing=True)
+    write_table(table, args.out / "soundness.parquet", SOUNDNESS_SCHEMA, allow_missing=True)
     print(depths.pivot_table(index="delta", columns=["system", "choice"], values="depth")
           .sort_index(ascending=False).to_string(float_format=lambda v: f"{v:.3g}"))
     if not feasible.empty:

@@ -17,85 +17,49 @@ CVXPY compilation (asserted in the tests).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import cvxpy as cp
 import numpy as np
 
-from pipeline.terminal import TerminalSet
+from pipeline.mpc.base import RestrictionSpec, Solution, SolverStatus, SubproblemData
+from pipeline.mpc.settings import CostSpec
+from pipeline.mpc.terminal_forms import cvxpy_form
 
-__all__ = ["ConvexRestriction", "CostSpec"]
+__all__ = ["ConvexRestriction", "cost_expression"]
 
 
-@dataclass(frozen=True)
-class CostSpec:
-    """Stage cost ``L(z, u)`` and terminal cost ``Φ(z)`` of the prediction from X_t.
-
-    ``l1`` (the paper's unicycle cost): ``L = a‖z - g‖₁ + b‖u‖₁``, ``Φ = a‖z - g‖₂``.
-    ``quadratic``: ``L = (z-g)ᵀQ(z-g) + uᵀRu``, ``Φ = (z-g)ᵀQ_f(z-g)``, diagonal weights.
-    """
-
-    kind: str
-    a: float = 1.0
-    b: float = 0.1
-    q: tuple[float, ...] = ()
-    r: tuple[float, ...] = ()
-    q_terminal: tuple[float, ...] = ()
-
-    def stage(self, z: np.ndarray, u: np.ndarray, goal: np.ndarray) -> np.ndarray:
-        """Stage cost evaluated on arrays (for the record), batched over leading axes."""
-        dz = np.asarray(z) - goal
-        if self.kind == "l1":
-            return self.a * np.abs(dz).sum(-1) + self.b * np.abs(u).sum(-1)
-        return (dz**2 * np.asarray(self.q)).sum(-1) + (np.asarray(u) ** 2 * np.asarray(
-            self.r)).sum(-1)
-
-    def terminal(self, z: np.ndarray, goal: np.ndarray) -> np.ndarray:
-        """Terminal cost on arrays."""
-        dz = np.asarray(z) - goal
-        if self.kind == "l1":
-            return self.a * np.linalg.norm(dz, axis=-1)
-        return (dz**2 * np.asarray(self.q_terminal)).sum(-1)
-
-    def expression(self, z: cp.Expression, u: cp.Expression, goal: np.ndarray) -> cp.Expression:
-        """The same cost as a CVXPY expression over the whole horizon."""
-        m = u.shape[0]
-        dz = z - np.broadcast_to(goal, (m + 1, goal.size))
-        if self.kind == "l1":
-            return (self.a * cp.sum(cp.abs(dz[:m])) + self.b * cp.sum(cp.abs(u))
-                    + self.a * cp.norm(dz[m], 2))
-        return (cp.sum(cp.multiply(np.broadcast_to(self.q, (m, goal.size)), cp.square(dz[:m])))
-                + cp.sum(cp.multiply(np.broadcast_to(self.r, u.shape), cp.square(u)))
-                + cp.sum(cp.multiply(np.asarray(self.q_terminal), cp.square(dz[m]))))
+def cost_expression(cost: CostSpec, z: cp.Expression, u: cp.Expression,
+                    goal: np.ndarray) -> cp.Expression:
+    """The cost of :class:`~pipeline.mpc.settings.CostSpec` as a CVXPY expression."""
+    m = u.shape[0]
+    dz = z - np.broadcast_to(goal, (m + 1, goal.size))
+    if cost.kind == "l1":
+        return (cost.a * cp.sum(cp.abs(dz[:m])) + cost.b * cp.sum(cp.abs(u))
+                + cost.a * cp.norm(dz[m], 2))
+    return (cp.sum(cp.multiply(np.broadcast_to(cost.q, (m, goal.size)), cp.square(dz[:m])))
+            + cp.sum(cp.multiply(np.broadcast_to(cost.r, u.shape), cp.square(u)))
+            + cp.sum(cp.multiply(np.asarray(cost.q_terminal), cp.square(dz[m]))))
 
 
 class ConvexRestriction:
-    """The convex subproblem for horizon ``m`` with ``J`` obstacles.
+    """The convex subproblem of a :class:`~pipeline.mpc.base.RestrictionSpec`, in CVXPY.
+
+    A :class:`~pipeline.mpc.base.Restriction` backend.
 
     Parameters
     ----------
-    n, p : int
-        State and input dimensions.
-    m : int
-        Horizon (number of inputs).
-    n_obstacles : int
-    position : tuple of two ints
-        Indices of the planar position in the state.
-    u_low, u_high : (p,) arrays
-        Input box.
-    goal : (n,) array
-    terminal : TerminalSet
-        The terminal set ``x̃_m ∈ X_f`` (it adds its own variables and Parameters).
-    cost : CostSpec
-    soft : float, optional
-        If given, the obstacle and terminal constraints get non-negative slacks penalised with
-        this weight: a phase-1 problem that is always feasible, used only to find a first
-        feasible plan (the applied plans always come from the hard problem).
+    spec : RestrictionSpec
+    solver : str
+        An installed CVXPY solver.
+    solver_options : dict, optional
+        Passed to ``Problem.solve``.
     """
 
-    def __init__(self, n: int, p: int, m: int, n_obstacles: int, position: tuple[int, int],
-                 u_low: np.ndarray, u_high: np.ndarray, goal: np.ndarray,
-                 terminal: TerminalSet, cost: CostSpec, soft: float | None = None) -> None:
+    def __init__(self, spec: RestrictionSpec, solver: str = "CLARABEL",
+                 solver_options: dict | None = None) -> None:
+        n, p, m, n_obstacles = spec.n, spec.p, spec.m, spec.n_obstacles
+        position, u_low, u_high, goal = spec.position, spec.u_low, spec.u_high, spec.goal
+        terminal, cost, soft = spec.terminal, spec.cost, spec.soft
+        self.solver, self.solver_options = solver, dict(solver_options or {})
         self.n, self.p, self.m, self.n_obstacles = n, p, m, n_obstacles
         self.soft = soft  # phase-1 penalty, or None for the hard problem
         self.u = cp.Variable((m, p), name="u")
@@ -144,50 +108,42 @@ class ConvexRestriction:
         if soft is not None:
             terminal_slack = cp.Variable(nonneg=True, name="terminal_slack")
             penalty += soft * terminal_slack
-        self.terminal = terminal.formulate(self.x[m], terminal_slack)
+        self.terminal = cvxpy_form(terminal, self.x[m], terminal_slack)
         constraints += self.terminal.constraints
-        self.problem = cp.Problem(cp.Minimize(cost.expression(self.z, self.u, goal) + penalty),
-                                  constraints)
+        self.problem = cp.Problem(cp.Minimize(cost_expression(cost, self.z, self.u, goal)
+                                              + penalty), constraints)
 
     def is_dpp(self) -> bool:
         """Whether re-solving with new Parameter values avoids recompilation."""
         return self.problem.is_dpp()
 
-    def set(self, *, z0: np.ndarray, x0: np.ndarray, lin_z: tuple[np.ndarray, ...],
-            lin_x: tuple[np.ndarray, ...], normals: np.ndarray | None,
-            offsets: np.ndarray | None, u_ref: np.ndarray, trust: float,
-            witness: np.ndarray | None = None, inflation: float = 0.0) -> None:
-        """Load one SCP iteration's data.
-
-        ``lin_*`` are ``(A, B, c)`` with shapes ``(m, n, n)``, ``(m, n, p)``, ``(m, n)``;
-        ``normals`` is ``(m, J, 2)`` and ``offsets`` ``(m, J)``; ``witness`` is the terminal
-        set's reference (hover point) and ``inflation`` the erosion X_f must respect.
-        """
-        self.terminal.load(witness, inflation)
+    def set(self, data: SubproblemData) -> None:
+        """Load one SCP iteration's data into the Parameters."""
+        self.terminal.load(data.witness, data.inflation)
         m, n, p = self.m, self.n, self.p
-        self.z0.value, self.x0.value = z0, x0
-        for (A, B, c), (pa, pb, pc) in ((lin_z, (self.A_z, self.B_z, self.c_z)),
-                                        (lin_x, (self.A_x, self.B_x, self.c_x))):
-            pa.value = A.reshape(m, n * n)
-            pb.value = B.reshape(m, n * p)
-            pc.value = c
+        self.z0.value, self.x0.value = data.z0, data.x0
+        for lin, (pa, pb, pc) in ((data.lin_z, (self.A_z, self.B_z, self.c_z)),
+                                  (data.lin_x, (self.A_x, self.B_x, self.c_x))):
+            pa.value = lin.A.reshape(m, n * n)
+            pb.value = lin.B.reshape(m, n * p)
+            pc.value = lin.c
         if self.n_obstacles:
-            self.normal_x.value = normals[..., 0]
-            self.normal_y.value = normals[..., 1]
-            self.offset.value = offsets
-        self.u_ref.value = u_ref
-        self.trust.value = trust
+            self.normal_x.value = data.normals[..., 0]
+            self.normal_y.value = data.normals[..., 1]
+            self.offset.value = data.offsets
+        self.u_ref.value = data.u_ref
+        self.trust.value = data.trust
 
     def reset(self) -> None:
         """Nothing to forget: CVXPY's compiled problem holds no solver state between solves."""
 
-    def solve(self, solver: str, **options) -> str:
-        """Solve and return CVXPY's status string (never raises on solver failure)."""
+    def solve(self) -> SolverStatus:
+        """Solve and return CVXPY's status (never raises on solver failure)."""
         try:
-            self.problem.solve(solver=solver, **options)
+            self.problem.solve(solver=self.solver, **self.solver_options)
         except cp.error.SolverError:
-            return "solver_error"
-        return self.problem.status
+            return SolverStatus.SOLVER_ERROR
+        return SolverStatus.parse(self.problem.status)
 
     @property
     def solve_time(self) -> float:
@@ -195,9 +151,10 @@ class ConvexRestriction:
         stats = self.problem.solver_stats
         return (stats.solve_time or 0.0) if stats is not None else 0.0
 
-    def solution(self) -> tuple[np.ndarray, float, np.ndarray | None]:
+    def solution(self) -> Solution:
         """The last solution: inputs (m, p), objective value and the terminal witness."""
-        return np.array(self.u.value), float(self.problem.value), self.terminal.witness()
+        return Solution(u=np.array(self.u.value), objective=float(self.problem.value),
+                        witness=self.terminal.witness())
 
 
 def _spread(n: int, q: int) -> tuple[np.ndarray, np.ndarray]:

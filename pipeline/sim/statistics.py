@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.stats import beta
+from scipy.stats import binomtest
 
 __all__ = ["clopper_pearson", "tube_coverage"]
 
 
 def clopper_pearson(successes: int, trials: int, level: float = 0.95) -> tuple[float, float]:
     """Exact two-sided Clopper-Pearson interval for a binomial proportion.
+
+    ``scipy.stats.binomtest(...).proportion_ci(method="exact")``, with the argument checks
+    stated in our terms.
 
     Parameters
     ----------
@@ -27,12 +30,9 @@ def clopper_pearson(successes: int, trials: int, level: float = 0.95) -> tuple[f
                          f"{trials}")
     if not 0.0 < level < 1.0:
         raise ValueError(f"level must be in (0, 1), got {level}")
-    alpha = 1.0 - level
-    low = 0.0 if successes == 0 else float(beta.ppf(alpha / 2, successes,
-                                                     trials - successes + 1))
-    high = 1.0 if successes == trials else float(beta.ppf(1 - alpha / 2, successes + 1,
-                                                           trials - successes))
-    return low, high
+    interval = binomtest(int(successes), int(trials)).proportion_ci(confidence_level=level,
+                                                                    method="exact")
+    return float(interval.low), float(interval.high)
 
 
 def tube_coverage(norms: np.ndarray, radii: np.ndarray) -> tuple[int, np.ndarray]:

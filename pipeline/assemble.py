@@ -1,0 +1,128 @@
+"""The composition root: a validated :class:`~pipeline.config.RunConfig` -> a run's objects.
+
+:mod:`pipeline.config` says what a run asks for; this module builds it: the system, its noise,
+the bound resolved into a tube and a Lipschitz constant (:mod:`pipeline.bounds`), the erosion
+the controller uses and a factory for the controller itself. The tasks, the bench and the
+reports call these functions; nothing below this layer reads a ``RunConfig``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from pipeline import bounds, tubes
+from pipeline.config import NoiseConfig, RunConfig, SystemConfig
+from pipeline.erosion import Erosion, erosion_of
+from pipeline.metric import Metric
+from pipeline.mpc import Controller, SetErosionMPC, StabiliserOnly
+from pipeline.noise import NoiseModel
+from pipeline.noise import build as build_noise_model
+from pipeline.sinks.metric_cache import NpzMetricCache
+from pipeline.systems import System
+from pipeline.systems import build as build_system_model
+
+__all__ = ["Model", "build_controller_factory", "build_model", "build_noise", "build_system",
+           "build_tube", "resolve_bound"]
+
+
+def build_system(cfg: SystemConfig) -> System:
+    """The :class:`~pipeline.systems.System` a config describes."""
+    return build_system_model(cfg.name, **cfg.params)
+
+
+def build_noise(cfg: NoiseConfig, system: SystemConfig, n: int) -> tuple[NoiseModel, str]:
+    """The noise model and a label saying where its scale came from."""
+    variance = system.noise_variance[cfg.reading]
+    if cfg.kind == "gaussian":
+        if cfg.variance is not None:
+            return build_noise_model("gaussian", n, variance=cfg.variance), "given"
+        return build_noise_model("gaussian", n, variance=variance), f"paper {cfg.reading}"
+    if cfg.half_width is not None:
+        return build_noise_model("uniform", n, half_width=cfg.half_width), "given"
+    return (build_noise_model("uniform", n, half_width=math.sqrt(variance)),
+            f"paper {cfg.reading} (same σ)")
+
+
+@dataclass(frozen=True)
+class Model:
+    """The system, its noise and the bound a run uses, resolved, with their sources."""
+
+    system: System
+    noise: NoiseModel
+    noise_source: str
+    #: The Lipschitz constant the tube uses.
+    L: float
+    lipschitz_source: str
+    #: The run's tube at its δ and T.
+    tube: tubes.Tube
+    #: The contraction metric whose norm the tube is measured in (None: Euclidean).
+    metric: Metric | None = None
+
+    @property
+    def erosion(self) -> Erosion:
+        """How deep the tube erodes the safe set (its radii in its own norm)."""
+        return erosion_of(self.tube)
+
+
+def resolve_bound(cfg: RunConfig, system: System, sigma: float) -> bounds.ResolvedBound:
+    """Resolve ``cfg``'s bound for ``system`` at ``cfg``'s δ and T."""
+    metric_settings = cfg.bound.options.get("metric")
+    cache = (NpzMetricCache(metric_settings.cache)
+             if metric_settings is not None and metric_settings.cache is not None else None)
+    request = bounds.BoundRequest(
+        system=system, sigma=sigma, T=cfg.T, delta=cfg.delta, lipschitz=cfg.lipschitz,
+        region=(cfg.system.lipschitz_low, cfg.system.lipschitz_high), seed=cfg.seed,
+        system_key=cfg.system.cache_key(), metric_cache=cache)
+    return bounds.get(cfg.bound.name).resolve(request, cfg.bound.options)
+
+
+def build_model(cfg: RunConfig) -> Model:
+    """Build the system and noise of ``cfg`` and resolve its bound (tube and L)."""
+    system = build_system(cfg.system)
+    noise, noise_source = build_noise(cfg.noise, cfg.system, system.n)
+    resolved = resolve_bound(cfg, system, noise.sigma)
+    return Model(system=system, noise=noise, noise_source=noise_source, L=resolved.L,
+                 lipschitz_source=resolved.lipschitz_source, tube=resolved.tube,
+                 metric=resolved.metric)
+
+
+def build_tube(cfg: RunConfig, model: Model) -> tubes.Tube:
+    """The tube of ``cfg``'s bound at its δ and T for ``model`` (resolved with the model)."""
+    return model.tube
+
+
+def at_delta(cfg: RunConfig, delta: float) -> RunConfig:
+    """``cfg`` at another δ (everything else equal)."""
+    return dataclasses.replace(cfg, delta=float(delta))
+
+
+#: Makes the run's controller (a fresh one per worker process).
+ControllerFactory = Callable[[], Controller]
+
+
+def build_controller_factory(cfg: RunConfig, model: Model,
+                             erosion: Erosion | None = None) -> ControllerFactory:
+    """A factory of ``cfg``'s controller: the set-erosion MPC or the stabiliser alone.
+
+    The MPC's solver runs single-threaded: the Monte Carlo's processes are the parallelism,
+    and the same setting everywhere keeps results independent of the number of workers.
+    """
+    if cfg.controller == "stabiliser":
+        return _Factory(StabiliserOnly, (model.system,))
+    erosion = model.erosion if erosion is None else erosion
+    return _Factory(SetErosionMPC, (model.system, cfg.scenario, erosion,
+                                    cfg.mpc.single_threaded()))
+
+
+@dataclass(frozen=True)
+class _Factory:
+    """A picklable ``lambda: kind(*args)`` (worker processes receive it)."""
+
+    kind: type
+    args: tuple
+
+    def __call__(self) -> Controller:
+        return self.kind(*self.args)

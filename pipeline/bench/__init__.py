@@ -1,0 +1,1 @@
+"""``make bench``: the MPC's backends (and a CasADi NMPC) timed side by side."""

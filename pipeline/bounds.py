@@ -1,0 +1,247 @@
+"""The bounds a run can erode with, by name: each parses its own options and resolves itself.
+
+A run names one bound (``bound=liu``). Resolving it against a system gives the tube the MPC
+erodes with and the Lipschitz constant that tube used (:class:`ResolvedBound`):
+
+- every radius formula of :mod:`pipeline.tubes` (``liu``, ``kohler``, ...) is a
+  :class:`FormulaBound`: L comes from the run's ``lipschitz`` choice
+  (:func:`pipeline.lipschitz.resolve`) and the options are the formula's keyword arguments;
+- ``liu_metric`` is a :class:`MetricBound`: it fits contraction metrics
+  (:mod:`pipeline.metric`) over the system's region, keeps the one that erodes the positions
+  least at the run's δ, and its L is that metric's L_M (the ``lipschitz`` choice is ignored).
+
+Adding a bound means registering one more :class:`Bound` here (or a formula in
+:mod:`pipeline.tubes`); nothing elsewhere tests a bound's name.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+from pipeline import lipschitz, tubes
+from pipeline.errors import ParameterError, check_range
+from pipeline.metric import (
+    Metric,
+    MetricCache,
+    MetricSettings,
+    fit_metrics,
+    metric_tube,
+    select_metric,
+)
+from pipeline.systems import System
+
+__all__ = ["Bound", "BoundRequest", "FormulaBound", "MetricBound", "ResolvedBound", "available",
+           "get", "parse_metric_settings", "register"]
+
+
+@dataclass(frozen=True)
+class BoundRequest:
+    """What resolving a bound may need to know about a run.
+
+    Attributes
+    ----------
+    system : System
+    sigma : float
+        Sub-Gaussian parameter of the noise.
+    T : int
+        Horizon.
+    delta : float
+        Failure probability.
+    lipschitz : str or float
+        The run's ``lipschitz`` choice (``paper``, ``estimated`` or a number).
+    region : (low, high)
+        The state box Lipschitz constants and metrics are sampled over.
+    seed : int
+        Seeds every sample.
+    system_key : dict
+        What identifies the system beyond its name (its config), for caches.
+    metric_cache : MetricCache or None
+        Where fitted metrics are kept between runs.
+    """
+
+    system: System
+    sigma: float
+    T: int
+    delta: float
+    lipschitz: str | float
+    region: tuple[Sequence[float], Sequence[float]]
+    seed: int
+    system_key: Mapping[str, Any] = field(default_factory=dict)
+    metric_cache: MetricCache | None = None
+
+    def estimate_lipschitz(self) -> lipschitz.LipschitzEstimate:
+        """The sampled Lipschitz estimate over the region."""
+        low, high = self.region
+        return lipschitz.estimate(self.system, low, high, seed=self.seed)
+
+
+@dataclass(frozen=True)
+class ResolvedBound:
+    """A bound resolved for one run."""
+
+    tube: tubes.Tube
+    #: The Lipschitz constant the tube used.
+    L: float
+    #: Where L came from, in words.
+    lipschitz_source: str
+    #: The contraction metric whose norm the tube is measured in (None: Euclidean).
+    metric: Metric | None = None
+
+
+class Bound(Protocol):
+    """A bound a run can erode with."""
+
+    name: str
+
+    def parse_options(self, raw: Mapping[str, Any], T: int) -> dict[str, Any]:
+        """Validate the config block ``bound`` (all keys but ``name``) into options."""
+
+    def resolve(self, request: BoundRequest, options: Mapping[str, Any]) -> ResolvedBound:
+        """The tube and the L of this bound for the run described by ``request``."""
+
+
+#: Checks of the formulas' options, by keyword (the value is never None here).
+_OPTION_CHECKS: dict[str, Callable[[Any, int], Any]] = {
+    "eps": lambda v, T: check_range("bound.eps", v, low=0.0, high=1.0, low_open=True,
+                                    high_open=True),
+    "dt": lambda v, T: check_range("bound.dt", v, low=1, high=T, integer=True),
+}
+
+
+def _formula_options(name: str) -> tuple[str, ...]:
+    """The options a formula of :mod:`pipeline.tubes` takes that a config can set."""
+    parameters = inspect.signature(tubes.formula(name)).parameters
+    return tuple(key for key in parameters if key in _OPTION_CHECKS)
+
+
+def _parse_formula_options(name: str, raw: Mapping[str, Any], T: int,
+                           extra: Sequence[str] = ()) -> dict[str, Any]:
+    """Validated options of formula ``name``: null means 'the formula's default'."""
+    accepted = _formula_options(name)
+    options = {}
+    for key, value in raw.items():
+        if key == "name" or key in extra or value is None:
+            continue
+        if key not in accepted:
+            raise ParameterError(f"bound.{key}", value,
+                                 f"null (the {name} bound takes "
+                                 f"{', '.join(accepted) or 'no options'})")
+        options[key] = _OPTION_CHECKS[key](value, T)
+    return options
+
+
+@dataclass(frozen=True)
+class FormulaBound:
+    """A radius formula of :mod:`pipeline.tubes`, with L from the run's ``lipschitz`` choice."""
+
+    name: str
+
+    def parse_options(self, raw: Mapping[str, Any], T: int) -> dict[str, Any]:
+        """The formula's options (``eps``, ``dt`` for ``liu``); others must be null."""
+        return _parse_formula_options(self.name, raw, T)
+
+    def resolve(self, request: BoundRequest, options: Mapping[str, Any]) -> ResolvedBound:
+        """L from the ``lipschitz`` choice, then the formula's tube."""
+        L, source = lipschitz.resolve(request.lipschitz, request.system,
+                                      request.estimate_lipschitz)
+        tube = tubes.compute(self.name, L=L, sigma=request.sigma, n=request.system.n,
+                             T=request.T, delta=request.delta, **options)
+        return ResolvedBound(tube=tube, L=L, lipschitz_source=source)
+
+
+def parse_metric_settings(raw: Mapping[str, Any]) -> MetricSettings:
+    """Validate ``bound.metric`` (defaults for missing keys) into :class:`MetricSettings`."""
+    if not isinstance(raw, Mapping):
+        raise ParameterError("bound.metric", raw, "a mapping of metric settings")
+    unknown = sorted(set(raw) - {f.name for f in dataclasses.fields(MetricSettings)})
+    if unknown:
+        raise ParameterError(f"bound.metric.{unknown[0]}", raw[unknown[0]],
+                             "one of the keys states, check_states, conditions, tol, rounds, "
+                             "added, cache")
+    default = MetricSettings()
+    count = {"low": 1, "integer": True}
+    conditions = raw.get("conditions", default.conditions)
+    if (not isinstance(conditions, Sequence) or isinstance(conditions, str) or not conditions
+            or any(isinstance(c, bool) or not isinstance(c, int | float) or not c >= 1
+                   for c in conditions)):
+        raise ParameterError("bound.metric.conditions", conditions,
+                             "a non-empty list of caps κ >= 1 on cond(M)")
+    cache = raw.get("cache", default.cache)
+    if cache is not None and not isinstance(cache, str):
+        raise ParameterError("bound.metric.cache", cache, "a directory path or null")
+    return MetricSettings(
+        states=check_range("bound.metric.states", raw.get("states", default.states), **count),
+        check_states=check_range("bound.metric.check_states",
+                                 raw.get("check_states", default.check_states), **count),
+        conditions=tuple(float(c) for c in conditions),
+        tol=check_range("bound.metric.tol", raw.get("tol", default.tol), low=0.0,
+                        low_open=True, high=1.0),
+        rounds=check_range("bound.metric.rounds", raw.get("rounds", default.rounds), low=0,
+                           integer=True),
+        added=check_range("bound.metric.added", raw.get("added", default.added), **count),
+        cache=cache)
+
+
+@dataclass(frozen=True)
+class MetricBound:
+    """The ``liu`` tube in the norm of a fitted contraction metric (:mod:`pipeline.metric`)."""
+
+    name: str = "liu_metric"
+
+    def parse_options(self, raw: Mapping[str, Any], T: int) -> dict[str, Any]:
+        """``liu``'s options plus ``metric`` (:class:`MetricSettings`)."""
+        options = _parse_formula_options("liu", raw, T, extra=("metric",))
+        options["metric"] = parse_metric_settings(raw.get("metric") or {})
+        return options
+
+    def resolve(self, request: BoundRequest, options: Mapping[str, Any]) -> ResolvedBound:
+        """Fit (or load) the metrics, keep the least-eroding one at δ; L is its L_M."""
+        liu_options = {k: v for k, v in options.items() if k != "metric"}
+        settings = options.get("metric") or MetricSettings()
+        low, high = request.region
+        candidates = fit_metrics(request.system, low, high, settings, seed=request.seed,
+                                 cache=request.metric_cache,
+                                 cache_key=dict(request.system_key))
+        metric, tube = select_metric(candidates, lambda m: metric_tube(
+            m, request.sigma, request.system.n, request.T, request.delta, **liu_options))
+        source = (f"metric L_M (sampled max over {metric.samples} Jacobians, a lower bound on "
+                  f"the supremum; cond(M) = {metric.condition:.3g})")
+        return ResolvedBound(tube=tube, L=metric.L, lipschitz_source=source, metric=metric)
+
+
+_REGISTRY: dict[str, Bound] = {}
+
+
+def register(bound: Bound) -> Bound:
+    """Make ``bound`` available to configs under its name."""
+    if bound.name in _REGISTRY:
+        raise ValueError(f"bound {bound.name!r} is already registered")
+    _REGISTRY[bound.name] = bound
+    return bound
+
+
+def available() -> tuple[str, ...]:
+    """Names of the bounds a run can erode with."""
+    return tuple(sorted(_REGISTRY))
+
+
+def get(name: str) -> Bound:
+    """The bound registered as ``name``.
+
+    Raises
+    ------
+    ParameterError
+        Naming the field ``bound`` and the registered names.
+    """
+    if name not in _REGISTRY:
+        raise ParameterError("bound", name, f"one of {', '.join(available())}")
+    return _REGISTRY[name]
+
+
+for _name in tubes.available():
+    register(FormulaBound(_name))
+register(MetricBound())

@@ -1,0 +1,89 @@
+"""Settings of the set-erosion MPC: its cost and its SCP loop (plain data, no solver code)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+__all__ = ["CostSpec", "MPCSettings"]
+
+
+@dataclass(frozen=True)
+class CostSpec:
+    """Stage cost ``L(z, u)`` and terminal cost ``Φ(z)`` of the prediction from X_t.
+
+    ``l1`` (the paper's unicycle cost): ``L = a‖z - g‖₁ + b‖u‖₁``, ``Φ = a‖z - g‖₂``.
+    ``quadratic``: ``L = (z-g)ᵀQ(z-g) + uᵀRu``, ``Φ = (z-g)ᵀQ_f(z-g)``, diagonal weights.
+    """
+
+    kind: str
+    a: float = 1.0
+    b: float = 0.1
+    q: tuple[float, ...] = ()
+    r: tuple[float, ...] = ()
+    q_terminal: tuple[float, ...] = ()
+
+    def stage(self, z: np.ndarray, u: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """Stage cost evaluated on arrays (for the record), batched over leading axes."""
+        dz = np.asarray(z) - goal
+        if self.kind == "l1":
+            return self.a * np.abs(dz).sum(-1) + self.b * np.abs(u).sum(-1)
+        return (dz**2 * np.asarray(self.q)).sum(-1) + (np.asarray(u) ** 2 * np.asarray(
+            self.r)).sum(-1)
+
+    def terminal(self, z: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """Terminal cost on arrays."""
+        dz = np.asarray(z) - goal
+        if self.kind == "l1":
+            return self.a * np.linalg.norm(dz, axis=-1)
+        return (dz**2 * np.asarray(self.q_terminal)).sum(-1)
+
+    def state_lipschitz(self, n: int) -> float:
+        """Lipschitz constant of the stage cost in z (Euclidean): ``a√n`` for L1, NaN otherwise.
+
+        A quadratic cost has none on an unbounded set (Thm 2 then gives no bound).
+        """
+        return self.a * float(np.sqrt(n)) if self.kind == "l1" else float("nan")
+
+
+@dataclass(frozen=True)
+class MPCSettings:
+    """Settings of the MPC and its SCP loop."""
+
+    #: Prediction horizon m (inputs), shrunk near T so that t + m <= T.
+    horizon: int = 20
+    #: Stage and terminal cost of the prediction from X_t.
+    cost: CostSpec = field(default_factory=lambda: CostSpec("l1"))
+    #: SCP iteration cap.
+    max_iter: int = 10
+    #: SCP convergence: max change of the inputs between iterations.
+    tol: float = 1e-3
+    #: SCP convergence, alternatively: relative change of the objective between two verified
+    #: iterates (an L1 cost has flat directions where the inputs can keep moving).
+    objective_tol: float = 1e-4
+    #: Trust region ``‖u - u_prev‖∞ <= trust_radius`` of the first SCP iteration.
+    trust_radius: float = 1.0
+    #: Factor on the trust radius after each iteration (< 1 makes the SCP converge: an LP-like
+    #: L1 subproblem otherwise jumps between vertices).
+    trust_shrink: float = 0.5
+    #: How the convex restriction is solved: "direct" (laid out once and handed to Clarabel
+    #: through its data update, :mod:`pipeline.mpc.direct`) or "cvxpy" (the DPP reference
+    #: model, any installed CVXPY solver). The tests hold both to the same answers.
+    backend: str = "direct"
+    #: CVXPY solver name (the "cvxpy" backend; "direct" is Clarabel).
+    solver: str = "CLARABEL"
+    #: Allowed violation when re-checking a plan on the true dynamics.
+    check_tol: float = 1e-6
+    #: Slack penalty of the phase-1 problem that finds a first feasible plan.
+    phase1_penalty: float = 1e3
+    #: Iteration cap of phase 1.
+    phase1_max_iter: int = 30
+    #: Options passed to the solver (e.g. ``max_threads``).
+    solver_options: dict = field(default_factory=dict)
+
+    def single_threaded(self) -> MPCSettings:
+        """These settings with one solver thread (Clarabel): the processes are the parallelism."""
+        if self.solver.upper() != "CLARABEL":
+            return self
+        return replace(self, solver_options={"max_threads": 1, **self.solver_options})

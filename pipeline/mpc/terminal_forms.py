@@ -1,0 +1,153 @@
+"""The terminal sets' constraints, as CVXPY expressions and as rows of a conic template.
+
+:mod:`pipeline.terminal` says what a terminal set *is* (membership, invariance, its input);
+this module says how each kind is *written* into the two convex-restriction backends:
+
+- :func:`cvxpy_form` adds ``x_last ∈ X_f`` to a CVXPY problem (:class:`TerminalForm`);
+- :func:`conic_form` lays the same rows into a :class:`~pipeline.mpc.conic.ConicTemplate`
+  (:class:`ConicTerminalForm`).
+
+A new terminal kind adds one function to each (registered with ``functools.singledispatch``).
+For the hover set the hover point h is a decision variable; the non-convex requirement that
+h keeps ``inflation + ρ_E`` from every obstacle is restricted to tangent half-spaces at the
+reference h, reloaded every solve.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import cvxpy as cp
+import numpy as np
+
+from pipeline.geometry import halfspaces
+from pipeline.mpc.conic import ConicProgram, ConicTemplate
+from pipeline.terminal import BallTerminal, HoverTerminal, TerminalSet
+
+__all__ = ["ConicTerminalForm", "TerminalForm", "conic_form", "cvxpy_form"]
+
+
+@dataclass
+class TerminalForm:
+    """A terminal set's part of one CVXPY problem."""
+
+    constraints: list
+    #: ``load(witness_ref, inflation)``: set the Parameters before a solve.
+    load: Callable[[np.ndarray | None, float], None]
+    #: ``witness()``: the solution's witness (hover point), or None.
+    witness: Callable[[], np.ndarray | None]
+
+
+@dataclass
+class ConicTerminalForm:
+    """A terminal set's rows of a :class:`~pipeline.mpc.conic.ConicProgram`."""
+
+    #: ``load(program, witness_ref, inflation)``: write the per-solve values.
+    load: Callable[[ConicProgram, np.ndarray | None, float], None]
+    #: ``witness(x)``: the witness (hover point) in the solution vector x, or None.
+    witness: Callable[[np.ndarray], np.ndarray | None]
+
+
+@functools.singledispatch
+def cvxpy_form(terminal: TerminalSet, x_last: cp.Expression,
+               slack: cp.Expression | float) -> TerminalForm:
+    """Constraints ``x_last ∈ X_f`` (relaxed by ``slack`` >= 0 in phase 1)."""
+    raise TypeError(f"no CVXPY formulation of the terminal set {type(terminal).__name__}")
+
+
+@functools.singledispatch
+def conic_form(terminal: TerminalSet, template: ConicTemplate, x_last: np.ndarray,
+               slack: int | None) -> ConicTerminalForm:
+    """The same constraints on the columns ``x_last`` of a conic template."""
+    raise TypeError(f"no conic formulation of the terminal set {type(terminal).__name__}")
+
+
+@cvxpy_form.register
+def _(terminal: BallTerminal, x_last: cp.Expression,
+      slack: cp.Expression | float) -> TerminalForm:
+    i, j = terminal.position
+    constraint = cp.norm(x_last[i:j + 1] - terminal.center, 2) <= terminal.radius + slack
+    return TerminalForm([constraint], load=lambda witness, inflation: None, witness=lambda: None)
+
+
+@conic_form.register
+def _(terminal: BallTerminal, template: ConicTemplate, x_last: np.ndarray,
+      slack: int | None) -> ConicTerminalForm:
+    rows = template.rows("soc", 3)  # (radius + slack, p - center)
+    template.rhs(rows[0], terminal.radius)
+    if slack is not None:
+        template.coefficients(rows[0], slack, -1.0)
+    template.coefficients(rows[1:], x_last[list(terminal.position)], -1.0)
+    template.rhs(rows[1:], -terminal.center)
+    return ConicTerminalForm(load=lambda program, witness, inflation: None,
+                             witness=lambda x: None)
+
+
+def _hover_halfspaces(terminal: HoverTerminal, witness: np.ndarray | None,
+                      inflation: float) -> tuple[np.ndarray, np.ndarray]:
+    """Tangent half-spaces ``normal · h >= offset`` keeping h clear by ``inflation + ρ_E``."""
+    normals, offsets = halfspaces(terminal.obstacles, np.asarray(witness)[None],
+                                  np.array([inflation + terminal.reach]))
+    return normals[0], offsets[0]
+
+
+@cvxpy_form.register
+def _(terminal: HoverTerminal, x_last: cp.Expression,
+      slack: cp.Expression | float) -> TerminalForm:
+    h = cp.Variable(2, name="hover_point")
+    hover = terminal.embed @ h
+    constraints = [
+        cp.norm(terminal.sqrt_P @ (x_last - hover), 2) <= np.sqrt(terminal.level) + slack,
+        terminal.gain @ (hover - terminal.goal) >= terminal.u_low,
+        terminal.gain @ (hover - terminal.goal) <= terminal.u_high,
+    ]
+    normals = offsets = None
+    if terminal.obstacles:
+        J = len(terminal.obstacles)
+        normals = cp.Parameter((J, 2), name="hover_normals")
+        offsets = cp.Parameter(J, name="hover_offsets")
+        constraints.append(normals @ h >= offsets - slack)
+
+    def load(witness: np.ndarray | None, inflation: float) -> None:
+        if normals is not None:
+            normals.value, offsets.value = _hover_halfspaces(terminal, witness, inflation)
+
+    return TerminalForm(constraints, load=load, witness=lambda: np.array(h.value))
+
+
+@conic_form.register
+def _(terminal: HoverTerminal, template: ConicTemplate, x_last: np.ndarray,
+      slack: int | None) -> ConicTerminalForm:
+    h = template.variable(2)
+    n = x_last.size
+    # (sqrt(c) + slack, S (x_m - ĥ)) in the second-order cone
+    rows = template.rows("soc", n + 1)
+    template.rhs(rows[0], np.sqrt(terminal.level))
+    template.coefficients(rows[1:, None], x_last[None, :], -terminal.sqrt_P)
+    template.coefficients(rows[1:, None], h[None, :], terminal.sqrt_P @ terminal.embed)
+    # u_f = K (ĥ - goal) in the input box
+    G, offset = terminal.gain @ terminal.embed, terminal.gain @ terminal.goal
+    high, low = template.rows("nonneg", G.shape[0]), template.rows("nonneg", G.shape[0])
+    template.coefficients(high[:, None], h[None, :], G)
+    template.rhs(high, terminal.u_high + offset)
+    template.coefficients(low[:, None], h[None, :], -G)
+    template.rhs(low, -(terminal.u_low + offset))
+    slacks = [rows[0]]
+    halfspace_rows = block = None
+    if terminal.obstacles:  # normals · h >= offsets - slack
+        halfspace_rows = template.rows("nonneg", len(terminal.obstacles))
+        block = template.coefficients(halfspace_rows[:, None], h[None, :])
+        slacks.append(halfspace_rows)
+    if slack is not None:
+        for r in slacks:
+            template.coefficients(r, slack, -1.0)
+
+    def load(program: ConicProgram, witness: np.ndarray | None, inflation: float) -> None:
+        if block is not None:
+            normals, offsets = _hover_halfspaces(terminal, witness, inflation)
+            program.set(block, -normals)
+            program.b[halfspace_rows] = -offsets
+
+    return ConicTerminalForm(load=load, witness=lambda x: np.array(x[h]))

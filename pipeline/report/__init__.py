@@ -1,0 +1,2 @@
+"""Reports from result tables: figures, plots, the claims table, the soundness comparison and
+the Lipschitz table."""

@@ -1,0 +1,247 @@
+"""Monte Carlo over closed-loop trajectories, in parallel worker processes.
+
+The simulation takes what it needs, not a run config: the system, the noise, a factory of
+the controller, the start, the horizon, the seed, the count and a :class:`TrajectoryJudge`
+(the scenario, cost and tube a trajectory is measured against). Trajectory i draws its noise
+from child i of ``SeedSequence(seed)``, so the results do not depend on how many workers run
+them or in which order. Each worker builds its own controller (and with it its solvers) once.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+from tqdm import tqdm
+
+from pipeline.erosion import Erosion
+from pipeline.lipschitz import visited_ratios
+from pipeline.mpc import Controller, CostSpec, StepStatus
+from pipeline.noise import NoiseModel
+from pipeline.scenarios import Scenario
+from pipeline.sim.rollout import ClosedLoop, closed_loop
+from pipeline.systems import System
+
+__all__ = ["TrajectoryJudge", "TrajectoryOutcome", "run_trajectories", "trajectory_seeds"]
+
+
+@dataclass(frozen=True)
+class TrajectoryOutcome:
+    """What one trajectory did (scalars), plus its states when they are kept.
+
+    Attributes
+    ----------
+    index : int
+    safe : bool
+        Every X_t, t <= T, strictly outside every true obstacle.
+    covered : bool
+        ``‖X_t - x_t‖ <= r_t`` for every t (the tube held, in the full state).
+    covered_position : bool
+        The same for the position part only (what the obstacle erosion relies on).
+    feasible : bool
+        Every MPC step applied a freshly solved, verified plan.
+    terminal_reached : bool
+        The nominal x_T lies in the terminal set (of the last plan's witness).
+    min_clearance : float
+        Smallest clearance of X to the true obstacles.
+    nominal_min_clearance : float
+        Smallest clearance of x to the obstacles inflated by r_t.
+    fallback_count, no_plan_count : int
+    cost, nominal_cost : float
+        ``Σ L(X_t, u_t) + Φ(X_T)`` and the same along the nominal x.
+    solve_times, step_times : (T,) arrays
+        Solver seconds and whole-step seconds of each MPC step.
+    stage_cost, nominal_stage_cost : (T + 1,) arrays
+        Instantaneous cost ``L(X_t, u_t)`` (``Φ(X_T)`` last), and the same along x.
+    positions : (K, 2) array
+        Positions of X, thinned to at most about 500 points (for figures).
+    lipschitz_checked, lipschitz_exceeded : int
+        Visited steps with a defined one-step ratio ``‖f(X,u) - f(x,u)‖ / ‖X - x‖``, and
+        how many of them exceeded the L the tube uses (:func:`pipeline.lipschitz.visited_ratios`).
+    lipschitz_max_ratio : float
+        The largest of those ratios (NaN if none is defined, e.g. without noise).
+    loop : ClosedLoop or None
+        The full trajectory, kept for the first ``keep`` indices only.
+    """
+
+    index: int
+    safe: bool
+    covered: bool
+    covered_position: bool
+    feasible: bool
+    terminal_reached: bool
+    min_clearance: float
+    nominal_min_clearance: float
+    fallback_count: int
+    no_plan_count: int
+    cost: float
+    nominal_cost: float
+    solve_times: np.ndarray
+    step_times: np.ndarray
+    stage_cost: np.ndarray
+    nominal_stage_cost: np.ndarray
+    positions: np.ndarray
+    lipschitz_checked: int
+    lipschitz_exceeded: int
+    lipschitz_max_ratio: float
+    loop: ClosedLoop | None
+
+
+def trajectory_seeds(seed: int, count: int) -> list[np.random.SeedSequence]:
+    """Independent, reproducible seed sequences, one per trajectory."""
+    return np.random.SeedSequence(seed).spawn(count)
+
+
+@dataclass(frozen=True)
+class TrajectoryJudge:
+    """What a trajectory is measured against: its scenario, cost, tube and Lipschitz constant.
+
+    Attributes
+    ----------
+    system : System
+    scenario : Scenario
+        Obstacles (safety), goal (cost) and terminal set.
+    cost : CostSpec
+    erosion : Erosion
+        The tube: errors are measured in its norm.
+    L : float
+        The Lipschitz constant the tube uses (checked on the visited pairs).
+    """
+
+    system: System
+    scenario: Scenario
+    cost: CostSpec
+    erosion: Erosion
+    L: float
+
+    def outcome(self, index: int, loop: ClosedLoop, keep: bool) -> TrajectoryOutcome:
+        """Reduce one closed loop to its outcome (errors measured in the tube's norm)."""
+        scenario, cost, erosion = self.scenario, self.cost, self.erosion
+        T = loop.u.shape[0]
+        radii = erosion.radii
+        clearance = scenario.min_clearance(loop.X[:, :2])
+        difference = self.system.difference(loop.X, loop.x)
+        error = erosion.error_norm(difference)
+        position_error = erosion.position_norm(difference[:, :2])
+        stage = np.append(cost.stage(loop.X[:T], loop.u, scenario.goal),
+                          cost.terminal(loop.X[T], scenario.goal))
+        nominal = np.append(cost.stage(loop.x[:T], loop.u, scenario.goal),
+                            cost.terminal(loop.x[T], scenario.goal))
+        statuses = [s.status for s in loop.steps]
+        ratios = visited_ratios(self.system, loop.X, loop.x, loop.u, weight=erosion.weight)
+        return TrajectoryOutcome(
+            index=index, safe=bool(np.all(clearance > 0)),
+            covered=bool(np.all(error <= radii + 1e-12)),
+            covered_position=bool(np.all(position_error <= radii + 1e-12)),
+            feasible=all(s == StepStatus.SOLVED for s in statuses),
+            terminal_reached=scenario.terminal.contains(loop.x[-1], loop.steps[-1].witness,
+                                                        erosion.max_reach, 1e-6),
+            min_clearance=float(clearance.min()),
+            nominal_min_clearance=float(np.min(erosion.clearance(
+                scenario.obstacles, loop.x[:, :2], np.arange(T + 1)))),
+            fallback_count=statuses.count(StepStatus.FALLBACK),
+            no_plan_count=statuses.count(StepStatus.NO_PLAN),
+            cost=float(stage.sum()), nominal_cost=float(nominal.sum()),
+            solve_times=np.array([s.solve_time for s in loop.steps]),
+            step_times=np.array([s.wall_time for s in loop.steps]),
+            stage_cost=stage, nominal_stage_cost=nominal,
+            positions=loop.X[::max(1, (T + 1) // 500), :2],
+            lipschitz_checked=int(ratios.size),
+            lipschitz_exceeded=int(np.sum(ratios > self.L * (1 + 1e-9))),
+            lipschitz_max_ratio=float(ratios.max()) if ratios.size else float("nan"),
+            loop=loop if keep else None)
+
+
+# --- worker processes --------------------------------------------------------------------------
+
+@dataclass
+class _Worker:
+    """What one worker process holds: its own controller and the shared inputs."""
+
+    system: System
+    noise: NoiseModel | None
+    controller: Controller
+    start: np.ndarray
+    T: int
+    judge: TrajectoryJudge
+    keep: int
+
+    def run(self, job: tuple[int, np.random.SeedSequence]) -> TrajectoryOutcome:
+        """Trajectory ``index`` with the noise of its own seed sequence."""
+        index, seed = job
+        loop = closed_loop(self.system, self.controller, self.noise, self.start, self.T,
+                           np.random.default_rng(seed))
+        return self.judge.outcome(index, loop, keep=index < self.keep)
+
+
+#: This process's worker (set by the pool's initializer, or in-process for one worker).
+_WORKER: _Worker | None = None
+
+
+def _init_worker(system: System, noise: NoiseModel | None,
+                 make_controller: Callable[[], Controller], start: np.ndarray, T: int,
+                 judge: TrajectoryJudge, keep: int) -> None:
+    global _WORKER
+    _WORKER = _Worker(system, noise, make_controller(), start, T, judge, keep)
+
+
+def _run_index(job: tuple[int, np.random.SeedSequence]) -> TrajectoryOutcome:
+    return _WORKER.run(job)
+
+
+def run_trajectories(system: System, noise: NoiseModel | None,
+                     make_controller: Callable[[], Controller], start: np.ndarray, T: int,
+                     judge: TrajectoryJudge, *, seed: int, count: int, workers: int = 1,
+                     keep: int = 1, progress: bool = True) -> list[TrajectoryOutcome]:
+    """Run ``count`` closed-loop trajectories and return their outcomes in index order.
+
+    Parameters
+    ----------
+    system : System
+    noise : NoiseModel or None
+        None: the noise-free closed loop (X = x).
+    make_controller : callable
+        A picklable factory of the controller; each worker calls it once.
+    start : (n,) array
+    T : int
+        Horizon.
+    judge : TrajectoryJudge
+        How each trajectory is reduced to its outcome.
+    seed : int
+        Seeds every trajectory's noise (child i of ``SeedSequence(seed)``).
+    count : int
+        Number of trajectories.
+    workers : int
+        Worker processes (1: run in this process).
+    keep : int
+        Keep the full trajectories of the first ``keep`` indices.
+    progress : bool
+        Show a progress bar on stderr.
+    """
+    global _WORKER
+    inputs = (system, noise, make_controller, np.asarray(start, dtype=float), T, judge, keep)
+    jobs = list(enumerate(trajectory_seeds(seed, count)))
+    bar = tqdm(total=count, desc="trajectories", disable=not progress or count == 1,
+               unit="traj")
+    outcomes: list[TrajectoryOutcome] = []
+    if workers <= 1:
+        previous = _WORKER
+        _init_worker(*inputs)
+        try:
+            for job in jobs:
+                outcomes.append(_run_index(job))
+                bar.update()
+        finally:
+            _WORKER = previous
+    else:
+        with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker,
+                                 initargs=inputs) as pool:
+            # small chunks keep the progress bar moving; a trajectory outweighs the IPC
+            chunks = max(1, min(4, count // (8 * workers)))
+            for outcome in pool.map(_run_index, jobs, chunksize=chunks):
+                outcomes.append(outcome)
+                bar.update()
+    bar.close()
+    return outcomes

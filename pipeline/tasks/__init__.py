@@ -1,0 +1,1 @@
+"""What a run does: the tube comparison, the closed-loop run, sweep gathering, the job store."""

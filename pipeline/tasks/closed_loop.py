@@ -1,0 +1,415 @@
+"""The closed-loop MPC task: one run of the set-erosion MPC on a scenario, with its metrics.
+
+:func:`run_closed_loop` assembles the run (:mod:`pipeline.assemble`), checks the terminal set,
+runs the Monte Carlo (:mod:`pipeline.sim.montecarlo`) and reduces it to a typed
+:class:`RunSummary` (built once: the runs table is its :meth:`RunSummary.row`, and the
+console prints from its fields) plus the steps and trajectories tables.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from pipeline import tubes
+from pipeline.assemble import Model, build_controller_factory, build_model
+from pipeline.config import RunConfig
+from pipeline.erosion import Erosion
+from pipeline.errors import ParameterError
+from pipeline.mpc import StabiliserOnly
+from pipeline.provenance import git_commit, package_versions
+from pipeline.scenarios import Scenario
+from pipeline.sim.montecarlo import TrajectoryJudge, TrajectoryOutcome, run_trajectories
+from pipeline.sim.rollout import ClosedLoop, closed_loop
+from pipeline.sim.statistics import clopper_pearson
+from pipeline.systems import System
+from pipeline.terminal import BallTerminal, HoverTerminal
+
+__all__ = ["MPCRun", "MonteCarloSummary", "RunIdentity", "RunSummary", "check_terminal_set",
+           "run_closed_loop", "thm2_bound"]
+
+
+@dataclass(frozen=True)
+class MPCRun:
+    """A closed-loop run (one trajectory or a Monte Carlo) and its tables.
+
+    Attributes
+    ----------
+    loop : ClosedLoop or None
+        Trajectory 0 (its steps are the steps table); None when the set-up was infeasible
+        (then only ``summary`` is filled).
+    tube : Tube
+    erosion : Erosion
+        The tube's erosion (radii in its own norm).
+    summary : RunSummary
+        The run's row, typed (``summary.row()`` is the runs table's one row).
+    steps : pandas.DataFrame
+        One row per t = 0..T of trajectory 0 (:data:`pipeline.sinks.parquet.STEPS_SCHEMA`).
+    trajectories : pandas.DataFrame
+        One row per trajectory (:data:`pipeline.sinks.parquet.TRAJECTORIES_SCHEMA`).
+    samples : list of (T + 1, n) arrays
+        Actual trajectories kept for the recording.
+    stabiliser_nominal : (T + 1, n) array
+        The nominal trajectory under the stabiliser alone (u = 0), for comparison.
+    """
+
+    loop: ClosedLoop | None
+    tube: tubes.Tube
+    erosion: Erosion
+    summary: RunSummary
+    steps: pd.DataFrame | None
+    trajectories: pd.DataFrame | None
+    samples: list
+    stabiliser_nominal: np.ndarray | None
+
+    @property
+    def runs(self) -> pd.DataFrame:
+        """The runs table's one row (:meth:`RunSummary.row`) as a frame."""
+        return pd.DataFrame([self.summary.row()])
+
+
+def check_terminal_set(system: System, scenario: Scenario, reach: np.ndarray,
+                       samples: int = 2000, seed: int = 0) -> None:
+    """Assumption 3.1: X_f lies in the eroded safe set and its terminal input keeps it.
+
+    ``reach`` is the tube's reach in the plane at each time (``r_t`` for a ball, the disc
+    around an ellipsoidal tube's shadow otherwise). For a ball X_f: it must keep
+    ``max reach_t`` from every obstacle (exact for a ball tube), and states sampled in it
+    (any heading) must stay in it under u = 0. For the hover set: states sampled in E(h) for
+    hover points at the start and the goal must stay in E(h) under ``u_f(h)``.
+
+    Raises
+    ------
+    ParameterError
+        Naming the terminal field and, for the ball, the largest radius that would do.
+    """
+    terminal = scenario.terminal
+    rng = np.random.default_rng(seed)
+    r_max = float(np.max(reach))
+    if isinstance(terminal, BallTerminal):
+        rho, centre = terminal.radius, terminal.center
+        room = float(scenario.min_clearance(centre, r_max)[0])
+        if room < rho:
+            raise ParameterError("scenario.terminal.radius", rho,
+                                 f"at most {max(room, 0.0):.4g}: X_f must lie in the safe set "
+                                 f"eroded by the tube's reach max_t reach_t = {r_max:.4g} "
+                                 "(max_t r_t for a ball tube; Assumption 3.1)")
+        states = np.tile(scenario.goal, (samples, 1))
+        angle = rng.uniform(0, 2 * np.pi, samples)
+        radius = rho * np.sqrt(rng.uniform(0, 1, samples))
+        states[:, 0] = centre[0] + radius * np.cos(angle)
+        states[:, 1] = centre[1] + radius * np.sin(angle)
+        for index in system.angle_indices:  # any heading: the set holds positions only
+            states[:, index] = rng.uniform(-np.pi, np.pi, samples)
+        witnesses = [None]
+        batches = [states]
+    elif isinstance(terminal, HoverTerminal):
+        witnesses = [scenario.start[:2], scenario.goal[:2]]
+        batches = []
+        for h in witnesses:
+            # uniform on the boundary of E(h), the hardest place to stay inside
+            directions = rng.standard_normal((samples, system.n))
+            directions /= np.sqrt(np.einsum("ij,jk,ik->i", directions, terminal.P, directions)
+                                  )[:, None] / np.sqrt(terminal.level)
+            batches.append(terminal.embed @ h + directions)
+    else:  # pragma: no cover - parse_scenario builds only these kinds
+        raise TypeError(type(terminal))
+    for witness, states in zip(witnesses, batches, strict=True):
+        after = system.step(states, terminal.terminal_input(witness))
+        if witness is None:
+            inside = terminal.inside(after)
+            field, value = "scenario.terminal.radius", terminal.radius
+        else:
+            inside = terminal.level_of(after, witness) <= terminal.level
+            field, value = "scenario.terminal.level", terminal.level
+        if not np.all(inside):
+            raise ParameterError(field, value,
+                                 "a set its terminal input keeps invariant (Assumption 3.1); "
+                                 f"{int(np.sum(~inside))} of {inside.size} sampled states left it")
+
+
+@dataclass(frozen=True)
+class RunIdentity:
+    """What a run was: its configuration's key facts, the resolved bound and provenance."""
+
+    system: str
+    scenario: str
+    bound: str
+    controller: str
+    delta: float
+    T: int
+    seed: int
+    L: float
+    lipschitz_source: str
+    sigma: float
+    noise: str
+    noise_source: str
+    d_min: float
+    horizon: int
+    solver: str
+    trajectory_level: bool
+    max_radius: float
+    max_reach: float
+    metric_condition: float
+    metric_samples: int
+    git_commit: str
+    package_versions: str
+    obstacles: str
+    setup_error: str = ""
+    #: The job: "ok", or a failure kept local to its row ("invalid_config", "error").
+    status: str = "ok"
+    error: str = ""
+    config_hash: str = ""
+    overrides: str = ""
+
+
+@dataclass(frozen=True)
+class MonteCarloSummary:
+    """What the run's trajectories measured (each one a :class:`TrajectoryOutcome`)."""
+
+    n_trajectories: int
+    safety_rate: float
+    safety_ci_low: float
+    safety_ci_high: float
+    target_safety: float
+    #: With zero failures in N, the one-sided 95% bound 0.05^(1/N) is all N can confirm.
+    confirmable_delta: float
+    coverage_rate: float
+    coverage_ci_low: float
+    coverage_ci_high: float
+    coverage_position_rate: float
+    feasible_every_step: bool
+    feasible_rate: float
+    fallback_count: int
+    no_plan_count: int
+    min_clearance_actual: float
+    min_clearance_nominal_inflated: float
+    stabiliser_min_clearance_inflated: float
+    terminal_reached: bool
+    total_cost: float
+    nominal_total_cost: float
+    deterministic_cost: float
+    deterministic_stage_cost: list | None
+    cost_gap: float
+    thm2_bound: float
+    solve_time_median: float
+    solve_time_p90: float
+    step_time_median: float
+    step_time_p90: float
+    lipschitz_checked_steps: int
+    lipschitz_exceeded_fraction: float
+    lipschitz_max_visited_ratio: float
+
+
+#: The runs row of a run whose set-up failed (nothing measured: infeasible).
+_SETUP_FAILED = {"n_trajectories": 0, "feasible_every_step": False, "feasible_rate": 0.0,
+                 "fallback_count": 0, "no_plan_count": 0, "terminal_reached": False}
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """One run, typed: its identity, what it measured (None if the set-up failed) and its
+    flattened config."""
+
+    identity: RunIdentity
+    measured: MonteCarloSummary | None
+    #: The resolved config flattened to dotted keys (``cfg.<key>`` columns, JSON values).
+    config: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def infeasible_setup(self) -> bool:
+        """True if no MPC could be set up (the row says why in ``setup_error``)."""
+        return self.measured is None
+
+    def with_job(self, job: Mapping[str, str]) -> RunSummary:
+        """This summary with the job's ``config_hash`` and ``overrides`` filled in."""
+        return RunSummary(identity=replace(self.identity, **dict(job)), measured=self.measured,
+                          config=self.config)
+
+    def row(self) -> dict[str, Any]:
+        """The runs table's row: identity, measurements and ``cfg.*`` columns."""
+        row = dict(vars(self.identity))
+        row.update({f"cfg.{key}": json.dumps(value)
+                    for key, value in sorted(self.config.items())})
+        row.update(vars(self.measured) if self.measured is not None else _SETUP_FAILED)
+        return row
+
+
+def run_closed_loop(cfg: RunConfig, flat_config: Mapping[str, Any],
+                    progress: bool = False) -> MPCRun:
+    """Run the configured closed loop (``sim.n_trajectories`` seeded trajectories) and tabulate.
+
+    Parameters
+    ----------
+    cfg : RunConfig
+        A validated config with task ``mpc``.
+    flat_config : mapping
+        The resolved config flattened to dotted keys (stored with the run).
+    progress : bool
+        Show a progress bar for a Monte Carlo.
+    """
+    model = build_model(cfg)
+    system, tube, erosion = model.system, model.tube, model.erosion
+    scenario = cfg.scenario
+    identity = _identity(cfg, model, erosion)
+    try:
+        if cfg.controller != "stabiliser":  # u = 0 alone needs no terminal set
+            # an ellipsoidal tube's shadows lie in discs of radius reach_t (on the safe side)
+            check_terminal_set(system, scenario, erosion.reach, seed=cfg.seed)
+    except ParameterError as error:
+        if not cfg.record_setup_errors:
+            raise
+        # the eroded safe set leaves no room for X_f: no MPC of this tube can be set up
+        summary = RunSummary(replace(identity, setup_error=str(error)), None, flat_config)
+        return MPCRun(loop=None, tube=tube, erosion=erosion, summary=summary, steps=None,
+                      trajectories=None, samples=[], stabiliser_nominal=None)
+    make_controller = build_controller_factory(cfg, model, erosion)
+    judge = TrajectoryJudge(system, scenario, cfg.mpc.cost, erosion, model.L)
+    outcomes = run_trajectories(system, model.noise if cfg.noisy else None, make_controller,
+                                scenario.start, cfg.T, judge, seed=cfg.seed,
+                                count=cfg.n_trajectories, workers=cfg.workers,
+                                keep=cfg.record_trajectories, progress=progress)
+    deterministic = None
+    if cfg.n_trajectories > 1 and cfg.noisy:  # the noise-free closed loop, for the costs
+        free = closed_loop(system, make_controller(), None, scenario.start, cfg.T,
+                           np.random.default_rng(0))
+        deterministic = judge.outcome(0, free, keep=False)
+    loop = outcomes[0].loop
+    # the nominal under u = 0 is noise-free: the same closed loop, stabiliser alone
+    stabiliser = closed_loop(system, StabiliserOnly(system), None, scenario.start, cfg.T,
+                             np.random.default_rng(0)).x
+    summary = RunSummary(identity, _measured(cfg, model, erosion, outcomes, stabiliser,
+                                             deterministic), flat_config)
+    return MPCRun(loop=loop, tube=tube, erosion=erosion, summary=summary,
+                  steps=_steps_table(cfg, scenario, erosion, outcomes[0]),
+                  trajectories=_trajectories_table(outcomes),
+                  samples=[o.loop.X for o in outcomes if o.loop is not None],
+                  stabiliser_nominal=stabiliser)
+
+
+def thm2_bound(L: float, sigma: float, n: int, T: int, lipschitz_cost: float) -> float:
+    """Thm 2: ``J(X,u) - J̃(x,u) <= Σ_{t=0}^{T} sqrt(n L_c² σ² (L^{2t} - 1)/(L² - 1))``."""
+    return float(np.sum(np.sqrt(n * lipschitz_cost**2 * sigma**2
+                                * tubes.geometric_sum(L * L, np.arange(T + 1)))))
+
+
+#: trajectories.parquet column -> TrajectoryOutcome attribute
+_TRAJECTORY_COLUMNS = {
+    "trajectory": "index", "safe": "safe", "covered": "covered",
+    "covered_position": "covered_position", "feasible": "feasible",
+    "terminal_reached": "terminal_reached", "min_clearance": "min_clearance",
+    "nominal_min_clearance_inflated": "nominal_min_clearance",
+    "fallback_count": "fallback_count", "no_plan_count": "no_plan_count", "cost": "cost",
+    "nominal_cost": "nominal_cost", "stage_cost": "stage_cost",
+    "lipschitz_checked": "lipschitz_checked", "lipschitz_exceeded": "lipschitz_exceeded",
+    "lipschitz_max_ratio": "lipschitz_max_ratio",
+}
+
+
+def _trajectories_table(outcomes: list[TrajectoryOutcome]) -> pd.DataFrame:
+    frame = pd.DataFrame({column: [getattr(o, attr) for o in outcomes]
+                          for column, attr in _TRAJECTORY_COLUMNS.items()})
+    frame["solve_time_median"] = [float(np.median(o.solve_times)) for o in outcomes]
+    # positions thinned to at most ~500 points, so long runs stay small on disk
+    frame["positions"] = [list(o.positions) for o in outcomes]
+    return frame
+
+
+def _steps_table(cfg: RunConfig, scenario: Scenario, erosion: Erosion,
+                 outcome: TrajectoryOutcome) -> pd.DataFrame:
+    T, loop = cfg.T, outcome.loop
+    steps = loop.steps
+    pad = [None]
+    return pd.DataFrame({
+        "t": np.arange(T + 1),
+        "X": list(loop.X),
+        "x": list(loop.x),
+        "u": [*list(loop.u), None],
+        "r_t": erosion.radii,
+        "status": [str(s.status) for s in steps] + ["final"],
+        "solver_status": [str(s.solver_status) for s in steps] + pad,
+        "scp_iterations": [s.iterations for s in steps] + [0],
+        "horizon": [s.horizon for s in steps] + [0],
+        "solve_time": [s.solve_time for s in steps] + [np.nan],
+        "wall_time": [s.wall_time for s in steps] + [np.nan],
+        "objective": [s.objective for s in steps] + [np.nan],
+        "stage_cost": outcome.stage_cost,
+        "nominal_stage_cost": outcome.nominal_stage_cost,
+        "clearance_actual": scenario.min_clearance(loop.X[:, :2]),
+        "clearance_nominal_inflated": erosion.clearance(scenario.obstacles, loop.x[:, :2],
+                                                        np.arange(T + 1)),
+        "plan_clearance": [s.plan_clearance for s in steps] + [np.nan],
+    })
+
+
+def _identity(cfg: RunConfig, model: Model, erosion: Erosion) -> RunIdentity:
+    scenario, tube = cfg.scenario, model.tube
+    return RunIdentity(
+        system=cfg.system.name, scenario=scenario.name, bound=cfg.bound.name,
+        controller=cfg.controller, delta=cfg.delta, T=cfg.T, seed=cfg.seed,
+        L=model.L, lipschitz_source=model.lipschitz_source, sigma=model.noise.sigma,
+        noise=model.noise.describe() if cfg.noisy else "none",
+        noise_source=model.noise_source,
+        d_min=scenario.d_min if scenario.d_min is not None else np.nan,
+        horizon=cfg.mpc.horizon, solver=cfg.mpc.solver,
+        trajectory_level=tube.trajectory_level, max_radius=tube.max_radius,
+        max_reach=erosion.max_reach,
+        metric_condition=model.metric.condition if model.metric else np.nan,
+        metric_samples=model.metric.samples if model.metric else 0,
+        git_commit=git_commit(),
+        package_versions=json.dumps(package_versions(), sort_keys=True),
+        obstacles=json.dumps(scenario.obstacle_configs()))
+
+
+def _measured(cfg: RunConfig, model: Model, erosion: Erosion,
+              outcomes: list[TrajectoryOutcome], stabiliser: np.ndarray,
+              deterministic: TrajectoryOutcome | None) -> MonteCarloSummary:
+    scenario, system = cfg.scenario, model.system
+    N = len(outcomes)
+    solve = np.concatenate([o.solve_times for o in outcomes])
+    walls = np.concatenate([o.step_times for o in outcomes])
+    safe = sum(o.safe for o in outcomes)
+    covered = sum(o.covered for o in outcomes)
+    safety_low, safety_high = clopper_pearson(safe, N)
+    coverage_low, coverage_high = clopper_pearson(covered, N)
+    costs = np.array([o.cost for o in outcomes])
+    nominal_costs = np.array([o.nominal_cost for o in outcomes])
+    # the tube's Lipschitz assumption, checked on the pairs (X_t, x_t) the runs visited
+    checked = sum(o.lipschitz_checked for o in outcomes)
+    ratios = [o.lipschitz_max_ratio for o in outcomes if o.lipschitz_checked]
+    return MonteCarloSummary(
+        n_trajectories=N,
+        safety_rate=safe / N, safety_ci_low=safety_low, safety_ci_high=safety_high,
+        target_safety=1.0 - cfg.delta,
+        confirmable_delta=1.0 - 0.05 ** (1.0 / N),
+        coverage_rate=covered / N, coverage_ci_low=coverage_low,
+        coverage_ci_high=coverage_high,
+        coverage_position_rate=sum(o.covered_position for o in outcomes) / N,
+        feasible_every_step=all(o.feasible for o in outcomes),
+        feasible_rate=sum(o.feasible for o in outcomes) / N,
+        fallback_count=int(sum(o.fallback_count for o in outcomes)),
+        no_plan_count=int(sum(o.no_plan_count for o in outcomes)),
+        min_clearance_actual=float(min(o.min_clearance for o in outcomes)),
+        min_clearance_nominal_inflated=float(min(o.nominal_min_clearance for o in outcomes)),
+        stabiliser_min_clearance_inflated=float(np.min(erosion.clearance(
+            scenario.obstacles, stabiliser[:, :2], np.arange(cfg.T + 1)))),
+        terminal_reached=all(o.terminal_reached for o in outcomes),
+        total_cost=float(costs.mean()), nominal_total_cost=float(nominal_costs.mean()),
+        deterministic_cost=deterministic.cost if deterministic else np.nan,
+        deterministic_stage_cost=(list(deterministic.stage_cost) if deterministic else None),
+        cost_gap=float(np.mean(costs - nominal_costs)),
+        thm2_bound=thm2_bound(model.L, model.noise.sigma, system.n, cfg.T,
+                              cfg.mpc.cost.state_lipschitz(system.n)),
+        solve_time_median=float(np.median(solve)),
+        solve_time_p90=float(np.quantile(solve, 0.9)),
+        step_time_median=float(np.median(walls)),
+        step_time_p90=float(np.quantile(walls, 0.9)),
+        lipschitz_checked_steps=int(checked),
+        lipschitz_exceeded_fraction=(sum(o.lipschitz_exceeded for o in outcomes) / checked
+                                     if checked else np.nan),
+        lipschitz_max_visited_ratio=float(max(ratios)) if ratios else np.nan)
