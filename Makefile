@@ -5,19 +5,35 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 OUT    := results/reproduce
 
-.PHONY: test lint reproduce reproduce-full claims-runs soundness-runs bench bench-scaling view clean
+# requirements.lock pins every package (pip-tools, from pyproject.toml's dependencies and the
+# dev extra) to the versions the committed results were made with; `make lock` refreshes it.
+LOCK := requirements.lock
 
-$(STAMP): pyproject.toml
+.PHONY: test test-fast lint lock reproduce reproduce-full claims-runs soundness-runs bench bench-scaling view clean
+
+$(STAMP): pyproject.toml $(LOCK)
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[dev]'
+	$(PY) -m pip install --quiet -c $(LOCK) -e '.[dev]'
 	touch $@
 
+# ruff, then the architecture contracts (import-linter, pyproject.toml: layers, where Hydra,
+# rerun, pyarrow and the solvers may be imported, no cycles)
 lint: $(STAMP)
 	$(VENV)/bin/ruff check pipeline tests
+	$(VENV)/bin/lint-imports
 
 test: lint
 	$(PY) -m pytest -q
+
+# The edit-test loop: everything but the tests marked slow (under a minute on 2 cores).
+test-fast: $(STAMP)
+	$(PY) -m pytest -q -m "not slow"
+
+lock:
+	$(PY) -m pip install --quiet pip-tools
+	$(VENV)/bin/pip-compile --quiet --all-extras --strip-extras --no-emit-index-url \
+	  --no-emit-find-links --output-file $(LOCK) pyproject.toml
 
 # The main job (about 15 min on 2 cores; `make reproduce-full` for everything at paper scale).
 # Every run is keyed by its config and code (pipeline/jobstore.py): an interrupted reproduce
@@ -104,7 +120,7 @@ claims-runs: $(STAMP)
 # Monte Carlo wall time vs N. Benchmarks, not tests: they assert nothing about speed.
 BENCH_STAMP := $(VENV)/.bench-stamp
 $(BENCH_STAMP): $(STAMP)
-	$(PY) -m pip install --quiet -e '.[dev,bench]'
+	$(PY) -m pip install --quiet -c $(LOCK) -e '.[dev,bench]'
 	touch $@
 
 bench: $(BENCH_STAMP)

@@ -101,6 +101,7 @@ def run_cli(*args: str, cwd: Path = REPO) -> subprocess.CompletedProcess:
         ("system.params.A=[]", "system.params.A"),
     ],
 )
+@pytest.mark.slow
 def test_cli_bad_input_is_one_line_and_no_traceback(override, expected, tmp_path):
     args = [override, f"hydra.run.dir={tmp_path}"]
     if override.startswith("system.params.A"):
@@ -114,6 +115,7 @@ def test_cli_bad_input_is_one_line_and_no_traceback(override, expected, tmp_path
     assert not (tmp_path / "tubes.parquet").exists()
 
 
+@pytest.mark.slow
 def test_run_writes_tables_and_figure_and_is_reproducible(tmp_path):
     outputs = []
     for attempt in ("a", "b"):
@@ -157,6 +159,7 @@ def test_paper_lipschitz_constant_is_unsound_for_the_quadrotor():
     assert summary.loc["kohler", "coverage_verdict"] == "consistent"
 
 
+@pytest.mark.slow
 def test_cli_mpc_run_writes_tables_and_recording(tmp_path):
     result = run_cli("scenario=unicycle_gap", "bound=liu", "delta=1e-3", "T=10",
                      "mpc.horizon=10", f"hydra.run.dir={tmp_path}")

@@ -93,6 +93,7 @@ def _controllers(raw: dict):
 
 @pytest.mark.parametrize("raw", [raw_config("seed=3"), quad_raw("T=60")],
                          ids=["unicycle", "quadrotor"])
+@pytest.mark.slow
 def test_fast_path_solves_the_recorded_subproblems_like_the_reference(raw, monkeypatch):
     cfg, model, reference, fast = _controllers(raw)
     recorded = []
@@ -126,6 +127,7 @@ def test_fast_path_solves_the_recorded_subproblems_like_the_reference(raw, monke
     assert compared >= 20
 
 
+@pytest.mark.slow
 def test_monte_carlo_gives_the_same_safety_statistics_with_both_paths():
     raw = raw_config("sim.n_trajectories=6", "scenario.d_min=0.8")
     cfg = config.parse(raw)

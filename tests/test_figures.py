@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pytest
+
 from pipeline import config
 from pipeline.compose import compose_raw
 from pipeline.report.figures import main as figures_main
@@ -22,6 +24,7 @@ def write_run(directory, *overrides):
     return directory
 
 
+@pytest.mark.slow
 def test_closed_loop_figures(tmp_path, capsys):
     mpc = write_run(tmp_path / "mpc", "sim.n_trajectories=2")
     stabiliser = write_run(tmp_path / "stab", "sim.controller=stabiliser",

@@ -62,6 +62,7 @@ def test_fits_are_cached_on_the_inputs_and_reused(tmp_path, monkeypatch) -> None
                            cache_key={"a": 1})
 
 
+@pytest.mark.slow
 def test_refits_on_the_worst_checking_jacobians_lower_the_checked_L() -> None:
     cfg = parsed("system=unicycle")
     system = assemble.build_system(cfg.system)
@@ -108,6 +109,7 @@ def test_visited_ratios_in_the_metric_norm_stay_below_its_L() -> None:
     assert weighted.max() <= fitted.L * (1 + 1e-9)    # the metric's does not
 
 
+@pytest.mark.slow
 def test_mpc_with_the_metric_tube_plans_around_the_ellipses_and_reports_the_metric() -> None:
     # a small noise so that the metric tube of the unicycle fits the gap
     cfg = parsed("scenario=unicycle_gap", "noise.variance=1e-7", "sim.n_trajectories=3",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pyarrow.parquet as pq
+import pytest
 
 from pipeline import config
 from pipeline.compose import compose_raw
@@ -20,6 +21,7 @@ def parsed(*overrides: str) -> config.RunConfig:
     return config.parse(compose_raw("scenario=unicycle_gap", *overrides))
 
 
+@pytest.mark.slow
 def test_small_monte_carlo_is_identical_with_one_and_two_workers(tmp_path):
     common = ("sim.n_trajectories=4", "T=8", "mpc.horizon=8")
     one = run_closed_loop(parsed(*common, "sim.workers=1"), {})
@@ -45,6 +47,7 @@ def test_stabiliser_alone_is_measurably_unsafe():
     assert row["coverage_position_rate"] > 0.99
 
 
+@pytest.mark.slow
 def test_monte_carlo_of_the_mpc_is_safe_and_reports_its_confidence():
     result = run_closed_loop(parsed("sim.n_trajectories=6", "sim.workers=2"), {})
     row = result.runs.iloc[0]

@@ -164,6 +164,7 @@ def quad_run():
     return cfg, run_closed_loop(cfg, flatten(raw))
 
 
+@pytest.mark.slow
 def test_quadrotor_reference_problem_is_dpp():
     cfg, result = quad_run()
     controller = SetErosionMPC(assemble.build_system(cfg.system), cfg.scenario, result.tube.radii,

@@ -12,6 +12,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from pipeline.provenance import code_version
 from pipeline.tasks import jobstore
 from pipeline.tasks.gather import sweep_status
 
@@ -34,6 +35,7 @@ def gathered(out_dir: Path) -> pd.DataFrame:
     return pd.read_parquet(out_dir / "feasibility.parquet")
 
 
+@pytest.mark.slow
 def test_a_sweep_with_one_invalid_value_finishes_the_others_and_reports_it(tmp_path):
     done = run(sweep_command(tmp_path / "sweep", tmp_path, "0.1,1.5,0.01"))
     assert done.returncode == 0, done.stderr[-2000:]
@@ -46,6 +48,7 @@ def test_a_sweep_with_one_invalid_value_finishes_the_others_and_reports_it(tmp_p
     assert "job 1: invalid_config: delta = 1.5" in done.stdout
 
 
+@pytest.mark.slow
 def test_a_killed_sweep_resumes_to_exactly_one_complete_row_per_job(tmp_path):
     sweep, deltas = tmp_path / "sweep", "0.1,0.05,0.02,0.01,0.005"
     command = sweep_command(sweep, tmp_path, deltas)
@@ -71,6 +74,7 @@ def test_a_killed_sweep_resumes_to_exactly_one_complete_row_per_job(tmp_path):
                                    "incomplete": []}
 
 
+@pytest.mark.slow
 def test_tampered_or_truncated_results_are_recomputed_not_trusted(tmp_path):
     sweep = tmp_path / "sweep"
     command = sweep_command(sweep, tmp_path, "0.1,0.01,0.001")
@@ -100,6 +104,7 @@ def _launcher_sweep(tmp_path: Path, launcher: str) -> pd.DataFrame:
     return gathered(tmp_path)
 
 
+@pytest.mark.slow
 def test_a_sweep_runs_through_submitits_local_executor(tmp_path):
     rows = _launcher_sweep(tmp_path, "local")
     assert rows["status"].tolist() == ["ok", "ok"] and rows["feasible_every_step"].all()
@@ -121,9 +126,10 @@ def test_the_job_key_changes_with_the_config_and_the_code_not_with_force():
     assert jobstore.config_hash({**raw, "force": True}, code="a") == key
     assert jobstore.config_hash({**raw, "seed": 1}, code="a") != key
     assert jobstore.config_hash(raw, code="b") != key
-    assert len(jobstore.code_version()) == 16
+    assert len(code_version()) == 16
 
 
+@pytest.mark.slow
 def test_a_job_whose_solver_raises_is_recorded_and_retried_while_the_others_finish(tmp_path):
     command = sweep_command(tmp_path / "sweep", tmp_path, "0.1")
     # a non-boolean Clarabel setting makes the solver set-up raise inside that job only

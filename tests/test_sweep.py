@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import pyarrow.parquet as pq
+import pytest
 
 from pipeline.sinks.parquet import RUNS_SCHEMA
 from pipeline.sinks.rerun import recorded_entity_paths
@@ -16,6 +17,7 @@ from pipeline.tasks.gather import gather, required_width
 REPO = Path(__file__).resolve().parent.parent
 
 
+@pytest.mark.slow
 def test_feasibility_multirun_is_gathered(tmp_path):
     sweep_dir, out_dir = tmp_path / "sweep", tmp_path / "results"
     env = {**os.environ, "PYTHONPATH": str(REPO)}

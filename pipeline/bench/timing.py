@@ -15,6 +15,7 @@ speed-ups are ratios of runs made one after the other in this process.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import os
 import platform
@@ -150,11 +151,8 @@ def machine() -> dict:
 
 
 def _has_casadi() -> bool:
-    try:
-        import casadi  # noqa: F401
-    except ImportError:
-        return False
-    return True
+    # find_spec, not import: the NMPC module is the only one that imports casadi
+    return importlib.util.find_spec("casadi") is not None
 
 
 def run(quad_steps: int, mc_n: int, mc_reference_n: int, workers: int) -> dict:
