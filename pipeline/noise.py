@@ -54,6 +54,7 @@ class GaussianNoise(NoiseModel):
 
     @property
     def sigma(self) -> float:
+        """sqrt of the largest eigenvalue of the covariance (a Gaussian is σ-sub-Gaussian)."""
         return float(np.sqrt(np.linalg.eigvalsh(self.cov).max()))
 
     def sample(self, rng: np.random.Generator, size: int | tuple[int, ...]) -> np.ndarray:
@@ -79,6 +80,7 @@ class UniformNoise(NoiseModel):
 
     @property
     def sigma(self) -> float:
+        """The largest half-width a (by Hoeffding, U[-a, a] is a-sub-Gaussian)."""
         return float(self.half_width.max())
 
     def sample(self, rng: np.random.Generator, size: int | tuple[int, ...]) -> np.ndarray:

@@ -30,3 +30,19 @@ def test_tube_coverage_counts():
     inside_all, per_t = tube_coverage(norms, np.array([0.0, 1.0, 1.0]))
     assert inside_all == 1
     np.testing.assert_array_equal(per_t, [3, 2, 2])
+
+
+def test_clopper_pearson_is_scipys_exact_interval_and_the_beta_quantiles():
+    from scipy.stats import beta, binomtest
+
+    for trials in (1, 2, 7, 40, 1000):
+        for successes in sorted({0, 1, trials // 2, trials - 1, trials}):
+            low, high = clopper_pearson(successes, trials)
+            exact = binomtest(successes, trials).proportion_ci(method="exact")
+            assert (low, high) == (exact.low, exact.high)
+            # the textbook definition by beta quantiles (our earlier implementation)
+            by_beta = (0.0 if successes == 0 else beta.ppf(0.025, successes,
+                                                           trials - successes + 1),
+                       1.0 if successes == trials else beta.ppf(0.975, successes + 1,
+                                                                trials - successes))
+            np.testing.assert_allclose((low, high), by_beta, rtol=0, atol=1e-9)

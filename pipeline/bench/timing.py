@@ -250,6 +250,7 @@ def _write(out: Path, name: str, results: dict, text: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
+    """``python -m pipeline.bench [--out DIR] [--scaling] ...``: measure and write the tables."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("results/bench"))
     parser.add_argument("--quad-steps", type=int, default=200,

@@ -338,6 +338,7 @@ def _visited_cell(runs: pd.DataFrame) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
+    """``python -m pipeline.report.claims RUNS_DIR ... --out FILE``: write the claims table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", type=Path, nargs="+", help="directories searched for runs")
     parser.add_argument("--out", type=Path, default=Path("results/paper/claims.md"))

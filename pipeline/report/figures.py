@@ -141,6 +141,7 @@ def _save(fig, path: str | Path) -> Path:
 
 
 def main(argv: list[str] | None = None) -> None:
+    """``python -m pipeline.report.figures --mpc DIR --stabiliser DIR ...``: draw the figures."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--mpc", type=Path, required=True, help="run dir of the MPC")
     parser.add_argument("--stabiliser", type=Path, required=True,
