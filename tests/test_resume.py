@@ -115,7 +115,7 @@ def test_a_sweep_runs_through_ray_on_a_local_instance(tmp_path):
 
 
     if importlib.util.find_spec("hydra_plugins.hydra_ray_launcher") is None:
-        pytest.skip("hydra-ray-launcher is not installed (README: Past one machine)")
+        pytest.skip("hydra-ray-launcher is not installed (docs/mpc.md: past one machine)")
     rows = _launcher_sweep(tmp_path, "ray_local")
     assert rows["status"].tolist() == ["ok", "ok"] and rows["feasible_every_step"].all()
 

@@ -27,6 +27,7 @@ import pandas as pd
 
 from pipeline.geometry import from_config
 from pipeline.sinks.parquet import read_table
+from pipeline.systems import SYSTEMS
 
 __all__ = ["plot_costs", "plot_stabiliser_comparison", "plot_trajectories"]
 
@@ -52,7 +53,9 @@ def _draw_obstacles(ax, run: pd.Series, inflation: float | None = None) -> None:
 
 
 def _axes_labels(ax, run: pd.Series) -> None:
-    names = ("p_x", "p_z") if run["system"] == "quadrotor" else ("p_x", "p_y")
+    # the plane's coordinates are the first two states of the run's system (a system whose
+    # state names depend on its parameters, such as linear, is drawn as (p_x, p_y))
+    names = getattr(SYSTEMS.get(run["system"]), "state_names", ("p_x", "p_y"))[:2]
     ax.set_xlabel(names[0])
     ax.set_ylabel(names[1])
     ax.set_aspect("equal", adjustable="datalim")
