@@ -17,7 +17,7 @@ from pipeline import bounds, tubes
 from pipeline.config import NoiseConfig, RunConfig, SystemConfig
 from pipeline.erosion import Erosion, erosion_of
 from pipeline.metric import Metric
-from pipeline.mpc import Controller, SetErosionMPC, StabiliserOnly
+from pipeline.mpc import SCHEMES, Controller, StabiliserOnly
 from pipeline.noise import NoiseModel
 from pipeline.noise import build as build_noise_model
 from pipeline.sinks.metric_cache import NpzMetricCache
@@ -105,7 +105,8 @@ ControllerFactory = Callable[[], Controller]
 
 def build_controller_factory(cfg: RunConfig, model: Model,
                              erosion: Erosion | None = None) -> ControllerFactory:
-    """A factory of ``cfg``'s controller: the set-erosion MPC or the stabiliser alone.
+    """A factory of ``cfg``'s controller: the set-erosion MPC (its ``mpc.scheme``) or the
+    stabiliser alone.
 
     The MPC's solver runs single-threaded: the Monte Carlo's processes are the parallelism,
     and the same setting everywhere keeps results independent of the number of workers.
@@ -113,8 +114,8 @@ def build_controller_factory(cfg: RunConfig, model: Model,
     if cfg.controller == "stabiliser":
         return _Factory(StabiliserOnly, (model.system,))
     erosion = model.erosion if erosion is None else erosion
-    return _Factory(SetErosionMPC, (model.system, cfg.scenario, erosion,
-                                    cfg.mpc.single_threaded()))
+    return _Factory(SCHEMES[cfg.mpc.scheme], (model.system, cfg.scenario, erosion,
+                                              cfg.mpc.single_threaded()))
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,7 @@ import numpy as np
 
 from pipeline import bounds, tubes
 from pipeline.errors import ParameterError, check_range, check_vector
-from pipeline.mpc import BACKENDS, CostSpec, MPCSettings
+from pipeline.mpc import BACKENDS, SCHEMES, CostSpec, MPCSettings
 from pipeline.scenarios import Scenario, parse_scenario
 from pipeline.systems import SYSTEMS
 from pipeline.systems import build as build_system_model
@@ -158,6 +158,12 @@ def _get(mapping: Mapping[str, Any], key: str, prefix: str) -> Any:
 
 def _vector(name: str, value: Any, length: int | None = None) -> tuple[float, ...]:
     return tuple(check_vector(name, value, length).tolist())
+
+
+def _boolean(name: str, value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise ParameterError(name, value, "true or false")
+    return value
 
 
 def _optional(value: Any, check) -> Any:
@@ -339,6 +345,10 @@ def _parse_mpc(raw: Mapping[str, Any], n: int, T: int) -> MPCSettings:
     if solver not in cvxpy.installed_solvers():
         raise ParameterError("mpc.solver", solver,
                              f"an installed CVXPY solver: {', '.join(cvxpy.installed_solvers())}")
+    default = MPCSettings()
+    scheme = raw.get("scheme", default.scheme)
+    if scheme not in SCHEMES:
+        raise ParameterError("mpc.scheme", scheme, f"one of {', '.join(SCHEMES)}")
     backend = raw.get("backend", "direct")
     if backend not in BACKENDS:
         raise ParameterError("mpc.backend", backend, f"one of {', '.join(BACKENDS)}")
@@ -365,6 +375,16 @@ def _parse_mpc(raw: Mapping[str, Any], n: int, T: int) -> MPCSettings:
         trust_radius=number("trust_radius", **positive),
         trust_shrink=number("trust_shrink", low=0.0, high=1.0, low_open=True),
         backend=backend,
+        scheme=scheme,
+        rti_backoff=check_range("mpc.rti_backoff", raw.get("rti_backoff", default.rti_backoff),
+                                low=0.0),
+        rti_retry_shrink=check_range("mpc.rti_retry_shrink",
+                                     raw.get("rti_retry_shrink", default.rti_retry_shrink),
+                                     low=0.0, high=1.0, low_open=True),
+        rti_retries=check_range("mpc.rti_retries", raw.get("rti_retries", default.rti_retries),
+                                low=0, integer=True),
+        reuse_first_step=_boolean("mpc.reuse_first_step",
+                                  raw.get("reuse_first_step", default.reuse_first_step)),
         solver=solver,
         solver_options=solver_options,
     )

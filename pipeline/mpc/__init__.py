@@ -3,7 +3,9 @@
 - :mod:`~pipeline.mpc.base`: the :class:`Controller` and :class:`Restriction` protocols,
   statuses, and the named data passed across them;
 - :mod:`~pipeline.mpc.settings`: :class:`MPCSettings` and :class:`CostSpec`;
-- :mod:`~pipeline.mpc.scp`: :class:`SetErosionMPC`, SCP over the convex restriction;
+- :mod:`~pipeline.mpc.scp`: :class:`SetErosionMPC`, SCP over the convex restriction
+  (``mpc.scheme=scp``), and :mod:`~pipeline.mpc.rti`: :class:`RealTimeMPC`, one verified
+  subproblem per step (``mpc.scheme=rti``);
 - :mod:`~pipeline.mpc.stabiliser`: :class:`StabiliserOnly`, the u = 0 comparison;
 - :mod:`~pipeline.mpc.cvxpy_restriction` (DPP reference) and :mod:`~pipeline.mpc.direct`
   with :mod:`~pipeline.mpc.conic` (Clarabel, laid out by hand): the two backends;
@@ -20,10 +22,14 @@ from pipeline.mpc.base import (
     StepStatus,
     SubproblemData,
 )
+from pipeline.mpc.rti import RealTimeMPC
 from pipeline.mpc.scp import BACKENDS, SetErosionMPC
 from pipeline.mpc.settings import CostSpec, MPCSettings
 from pipeline.mpc.stabiliser import StabiliserOnly
 
-__all__ = ["BACKENDS", "Controller", "CostSpec", "MPCSettings", "Restriction",
-           "RestrictionSpec", "SetErosionMPC", "Solution", "SolverStatus", "StabiliserOnly",
-           "StepResult", "StepStatus", "SubproblemData"]
+#: The MPC's schemes by the name ``mpc.scheme`` gives.
+SCHEMES: dict[str, type[SetErosionMPC]] = {"scp": SetErosionMPC, "rti": RealTimeMPC}
+
+__all__ = ["BACKENDS", "SCHEMES", "Controller", "CostSpec", "MPCSettings", "RealTimeMPC",
+           "Restriction", "RestrictionSpec", "SetErosionMPC", "Solution", "SolverStatus",
+           "StabiliserOnly", "StepResult", "StepStatus", "SubproblemData"]

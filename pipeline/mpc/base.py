@@ -193,6 +193,9 @@ class SubproblemData:
         The terminal set's reference witness (hover point), if it has one.
     inflation : float
         The erosion the terminal set must respect (the tube's largest reach).
+    terminal_margin : float
+        How far the terminal set is backed off inside this subproblem
+        (:mod:`pipeline.mpc.terminal_forms`); 0: the true set.
     """
 
     z0: np.ndarray
@@ -205,6 +208,7 @@ class SubproblemData:
     trust: float
     witness: np.ndarray | None = None
     inflation: float = 0.0
+    terminal_margin: float = 0.0
 
 
 @dataclass(frozen=True)

@@ -119,7 +119,7 @@ class ConvexRestriction:
 
     def set(self, data: SubproblemData) -> None:
         """Load one SCP iteration's data into the Parameters."""
-        self.terminal.load(data.witness, data.inflation)
+        self.terminal.load(data.witness, data.inflation, data.terminal_margin)
         m, n, p = self.m, self.n, self.p
         self.z0.value, self.x0.value = data.z0, data.x0
         for lin, (pa, pb, pc) in ((data.lin_z, (self.A_z, self.B_z, self.c_z)),

@@ -138,7 +138,7 @@ class DirectRestriction:
             prog.set(self._normal_x, -data.normals[..., 0])
             prog.set(self._normal_y, -data.normals[..., 1])
             b[self._obstacle_rows.ravel()] = -np.ravel(data.offsets)
-        self.terminal.load(prog, data.witness, data.inflation)
+        self.terminal.load(prog, data.witness, data.inflation, data.terminal_margin)
 
     def reset(self) -> None:
         """Forget solver state (start of a trajectory; see :class:`ClarabelSession`)."""

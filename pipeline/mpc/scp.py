@@ -19,6 +19,7 @@ the nominal because x_{t+1} = f(x_t, u_t) exactly). Every status and fallback is
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -41,7 +42,7 @@ from pipeline.mpc.settings import MPCSettings
 from pipeline.scenarios import Scenario
 from pipeline.systems import System
 
-__all__ = ["BACKENDS", "Phase1Result", "SetErosionMPC", "Verification"]
+__all__ = ["BACKENDS", "Improvement", "Phase1Result", "SetErosionMPC", "Verification"]
 
 
 #: Convex-restriction backends by the name ``mpc.backend`` gives.
@@ -60,6 +61,40 @@ class Verification:
     ok: bool
     #: Worst clearance to the inflated obstacles.
     clearance: float
+
+
+@dataclass(frozen=True)
+class Improvement:
+    """What one step's search found: the best verified plan (if any) and what it cost."""
+
+    #: The verified plan's inputs (m, p); None if no iterate passed verification.
+    plan_u: np.ndarray | None = None
+    objective: float = float("nan")
+    witness: np.ndarray | None = None
+    #: Both predictions rolled out on the true dynamics, (m + 1, 2, n).
+    rollouts: np.ndarray | None = None
+    clearance: float = float("nan")
+    #: The last solve's status.
+    solver_status: SolverStatus = SolverStatus.NOT_RUN
+    #: Subproblems solved and seconds inside the solver.
+    iterations: int = 0
+    solve_time: float = 0.0
+
+    def counting(self, status: SolverStatus, seconds: float) -> Improvement:
+        """This search after one more solve."""
+        return dataclasses.replace(self, solver_status=status, iterations=self.iterations + 1,
+                                   solve_time=self.solve_time + seconds)
+
+    def verified(self, plan_u: np.ndarray, objective: float, witness: np.ndarray | None,
+                 rollouts: np.ndarray, clearance: float) -> Improvement:
+        """This search with a new verified plan."""
+        return dataclasses.replace(self, plan_u=plan_u, objective=objective, witness=witness,
+                                   rollouts=rollouts, clearance=clearance)
+
+    def after(self, iterations: int, seconds: float) -> Improvement:
+        """This search preceded by ``iterations`` solves taking ``seconds`` (phase 1)."""
+        return dataclasses.replace(self, iterations=self.iterations + iterations,
+                                   solve_time=self.solve_time + seconds)
 
 
 @dataclass(frozen=True)
@@ -106,6 +141,9 @@ class SetErosionMPC:
         self._problems: dict[tuple[int, bool], Restriction] = {}
         self._plan_u: np.ndarray | None = None
         self._plan_witness: np.ndarray | None = None
+        #: The t = 0 step, keyed by (X_0, x_0): a Monte Carlo starts every trajectory there,
+        #: and a freshly reset controller computes the same step each time (tested).
+        self._first: tuple[bytes, StepResult] | None = None
 
     # --- problems, built once per horizon ----------------------------------------------------
 
@@ -171,11 +209,12 @@ class SetErosionMPC:
 
     def _load(self, problem: Restriction, X_t: np.ndarray,
               x_t: np.ndarray, t: int, guess: np.ndarray, trust: float, rollouts: np.ndarray,
-              witness: np.ndarray | None) -> None:
+              witness: np.ndarray | None, backoff: float = 0.0) -> None:
         """Linearise both predictions about the rollouts of ``guess`` and load the problem.
 
         ``rollouts`` is ``system.rollout([x_t, X_t], guess)``, shape (m + 1, 2, n): both
-        predictions rolled out together, which halves the Python-level steps.
+        predictions rolled out together, which halves the Python-level steps. ``backoff``
+        inflates the obstacles further and shrinks the terminal set, in the subproblem only.
         """
         m = guess.shape[0]
         plan_x = rollouts[:, 0]
@@ -185,9 +224,12 @@ class SetErosionMPC:
                                                        plan_x[1:, list(self.position)],
                                                        np.arange(t + 1, t + 1 + m))
         lin_x, lin_z = self._linearise(rollouts, guess)
+        if backoff and offsets is not None:
+            offsets = offsets + backoff  # unit normals: the obstacle grows by `backoff`
         problem.set(SubproblemData(z0=X_t, x0=x_t, lin_z=lin_z, lin_x=lin_x, normals=normals,
                                    offsets=offsets, u_ref=guess, trust=trust, witness=witness,
-                                   inflation=self.terminal_inflation))
+                                   inflation=self.terminal_inflation + backoff,
+                                   terminal_margin=backoff))
 
     def _phase1(self, X_t: np.ndarray, x_t: np.ndarray, t: int, guess: np.ndarray,
                 witness: np.ndarray | None) -> Phase1Result:
@@ -209,31 +251,22 @@ class SetErosionMPC:
             witness = solution.witness
         return Phase1Result(guess, witness, self.settings.phase1_max_iter, seconds)
 
-    def step(self, X_t: np.ndarray, x_t: np.ndarray, t: int) -> StepResult:
-        """Compute the input at time t from the measured and the nominal state."""
-        start = time.perf_counter()
-        m = min(self.settings.horizon, self.T - t)
-        if m < 1:
-            raise ValueError(f"no MPC step at t = {t} >= T = {self.T}")
+    def _scp(self, X_t: np.ndarray, x_t: np.ndarray, t: int, guess: np.ndarray,
+             witness: np.ndarray | None) -> Improvement:
+        """SCP from ``guess``: shrinking trust regions until the inputs or the objective settle.
+
+        Keeps the last verified iterate (the plan the step applies, if any).
+        """
         cfg = self.settings
-        X_t, x_t = np.asarray(X_t, dtype=float), np.asarray(x_t, dtype=float)
-        guess = self._guess(m)
-        witness = self._plan_witness
-        solve_time, iterations = 0.0, 0
-        if self._plan_u is None:  # no verified plan to start from: find one first
-            found = self._phase1(X_t, x_t, t, guess, self.terminal.initial_witness(x_t))
-            guess, witness = found.guess, found.witness
-            iterations, solve_time = found.iterations, found.solve_time
-        problem = self.problem(m)
-        status, candidate, objective = SolverStatus.NOT_RUN, None, float("nan")
-        candidate_witness = None
+        problem = self.problem(guess.shape[0])
+        best = Improvement()
+        objective = float("nan")
         rollouts = self.system.rollout(np.stack([x_t, X_t]), guess)
         for k in range(cfg.max_iter):
             self._load(problem, X_t, x_t, t, guess, cfg.trust_radius * cfg.trust_shrink**k,
                        rollouts, witness)
             status = problem.solve()
-            solve_time += problem.solve_time
-            iterations += 1
+            best = best.counting(status, problem.solve_time)
             if status != SolverStatus.OPTIMAL:  # optimal_inaccurate counts as a failure
                 break
             solution = problem.solution()
@@ -244,29 +277,68 @@ class SetErosionMPC:
             check = self.verified(rollouts[:, 0], t, witness)
             if check.ok:
                 previous = objective
-                candidate, objective = new, solution.objective
-                candidate_witness, candidate_rollouts = witness, rollouts
-                candidate_clearance = check.clearance
+                objective = solution.objective
+                best = best.verified(new, objective, witness, rollouts, check.clearance)
                 if abs(objective - previous) <= cfg.objective_tol * max(1.0, abs(objective)):
                     break
             if change < cfg.tol:
                 break
-        if candidate is not None:  # its rollouts and clearance are known from the loop
-            result_status, plan_u, plan_witness = StepStatus.SOLVED, candidate, candidate_witness
-            plans, clearance = candidate_rollouts, candidate_clearance
+        return best
+
+    def _improve(self, X_t: np.ndarray, x_t: np.ndarray, t: int, guess: np.ndarray,
+                 witness: np.ndarray | None) -> Improvement:
+        """This scheme's search for a better verified plan from ``guess`` (here: the SCP)."""
+        return self._scp(X_t, x_t, t, guess, witness)
+
+    def step(self, X_t: np.ndarray, x_t: np.ndarray, t: int) -> StepResult:
+        """Compute the input at time t from the measured and the nominal state."""
+        start = time.perf_counter()
+        X_t, x_t = np.asarray(X_t, dtype=float), np.asarray(x_t, dtype=float)
+        if t == 0 and self.settings.reuse_first_step:
+            key = X_t.tobytes() + x_t.tobytes()
+            if self._first is not None and self._first[0] == key:
+                first = self._first[1]
+                if first.status != StepStatus.NO_PLAN:  # the verified plan the next step shifts
+                    self._plan_u, self._plan_witness = first.plan_u, first.witness
+                # the work was done once: this trajectory spends only the look-up
+                return dataclasses.replace(first, solve_time=0.0,
+                                           wall_time=time.perf_counter() - start)
+            result = self._step(X_t, x_t, t, start)
+            self._first = (key, result)
+            # the next step then meets fresh solvers, as after a re-used first step: Clarabel's
+            # answers differ in the last digits after data updates, and must not depend on it
+            for problem in self._problems.values():
+                problem.reset()
+            return result
+        return self._step(X_t, x_t, t, start)
+
+    def _step(self, X_t: np.ndarray, x_t: np.ndarray, t: int, start: float) -> StepResult:
+        m = min(self.settings.horizon, self.T - t)
+        if m < 1:
+            raise ValueError(f"no MPC step at t = {t} >= T = {self.T}")
+        guess = self._guess(m)
+        witness = self._plan_witness
+        if self._plan_u is None:  # no verified plan to start from: find one, then the SCP
+            found = self._phase1(X_t, x_t, t, guess, self.terminal.initial_witness(x_t))
+            result = self._scp(X_t, x_t, t, found.guess, found.witness)
+            result = result.after(found.iterations, found.solve_time)
         else:
+            result = self._improve(X_t, x_t, t, guess, witness)
+        if result.plan_u is not None:  # its rollouts and clearance are known from the search
+            status, plan_u, plan_witness = StepStatus.SOLVED, result.plan_u, result.witness
+            plans, clearance, objective = result.rollouts, result.clearance, result.objective
+        else:  # Thm 1a: the previous verified plan, shifted, stays feasible for the nominal
             plan_u, plan_witness = self._guess(m), self._plan_witness
             objective = float("nan")
-            result_status = (StepStatus.FALLBACK if self._plan_u is not None
-                             else StepStatus.NO_PLAN)
+            status = StepStatus.FALLBACK if self._plan_u is not None else StepStatus.NO_PLAN
             plans = self.system.rollout(np.stack([x_t, X_t]), plan_u)
             clearance = self.verified(plans[:, 0], t, plan_witness).clearance
-        if result_status != StepStatus.NO_PLAN:
+        if status != StepStatus.NO_PLAN:
             # the verified plan the next step shifts (its witness keeps X_f invariant)
             self._plan_u, self._plan_witness = plan_u, plan_witness
         return StepResult(
-            u=plan_u[0].copy(), status=result_status, solver_status=status,
-            iterations=iterations, solve_time=solve_time,
+            u=plan_u[0].copy(), status=status, solver_status=result.solver_status,
+            iterations=result.iterations, solve_time=result.solve_time,
             wall_time=time.perf_counter() - start, horizon=m, plan_u=plan_u,
             plan_x=plans[:, 0], plan_z=plans[:, 1], plan_clearance=clearance,
             objective=objective, witness=plan_witness)

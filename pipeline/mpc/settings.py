@@ -81,6 +81,18 @@ class MPCSettings:
     phase1_max_iter: int = 30
     #: Options passed to the solver (e.g. ``max_threads``).
     solver_options: dict = field(default_factory=dict)
+    #: Compute the t = 0 step once and re-use it while X_0 and x_0 are the same (every
+    #: trajectory of a Monte Carlo starts there); its solve time is then counted once.
+    reuse_first_step: bool = False
+    #: How each step searches for a plan: "scp" (SCP to convergence, the reference) or "rti"
+    #: (one verified subproblem per step, :mod:`pipeline.mpc.rti`).
+    scheme: str = "scp"
+    #: ``rti``: obstacles inflated and terminal set shrunk by this in the subproblem only.
+    rti_backoff: float = 0.03
+    #: ``rti``: factor on the trust region for each retry after a plan fails verification.
+    rti_retry_shrink: float = 0.5
+    #: ``rti``: retries after a plan fails verification (then the shifted plan is applied).
+    rti_retries: int = 2
 
     def single_threaded(self) -> MPCSettings:
         """These settings with one solver thread (Clarabel): the processes are the parallelism."""

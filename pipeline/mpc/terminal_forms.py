@@ -11,6 +11,10 @@ A new terminal kind adds one function to each (registered with ``functools.singl
 For the hover set the hover point h is a decision variable; the non-convex requirement that
 h keeps ``inflation + ρ_E`` from every obstacle is restricted to tangent half-spaces at the
 reference h, reloaded every solve.
+
+Every form takes a per-solve ``margin`` >= 0 that backs the set off inside the subproblem only
+(plans are always verified on the true set): the ball's radius shrinks by ``margin``; the
+hover ellipsoid's ``sqrt(c)`` shrinks by the fraction ``margin``.
 """
 
 from __future__ import annotations
@@ -34,8 +38,8 @@ class TerminalForm:
     """A terminal set's part of one CVXPY problem."""
 
     constraints: list
-    #: ``load(witness_ref, inflation)``: set the Parameters before a solve.
-    load: Callable[[np.ndarray | None, float], None]
+    #: ``load(witness_ref, inflation, margin)``: set the Parameters before a solve.
+    load: Callable[[np.ndarray | None, float, float], None]
     #: ``witness()``: the solution's witness (hover point), or None.
     witness: Callable[[], np.ndarray | None]
 
@@ -44,8 +48,8 @@ class TerminalForm:
 class ConicTerminalForm:
     """A terminal set's rows of a :class:`~pipeline.mpc.conic.ConicProgram`."""
 
-    #: ``load(program, witness_ref, inflation)``: write the per-solve values.
-    load: Callable[[ConicProgram, np.ndarray | None, float], None]
+    #: ``load(program, witness_ref, inflation, margin)``: write the per-solve values.
+    load: Callable[[ConicProgram, np.ndarray | None, float, float], None]
     #: ``witness(x)``: the witness (hover point) in the solution vector x, or None.
     witness: Callable[[np.ndarray], np.ndarray | None]
 
@@ -68,8 +72,13 @@ def conic_form(terminal: TerminalSet, template: ConicTemplate, x_last: np.ndarra
 def _(terminal: BallTerminal, x_last: cp.Expression,
       slack: cp.Expression | float) -> TerminalForm:
     i, j = terminal.position
-    constraint = cp.norm(x_last[i:j + 1] - terminal.center, 2) <= terminal.radius + slack
-    return TerminalForm([constraint], load=lambda witness, inflation: None, witness=lambda: None)
+    radius = cp.Parameter(nonneg=True, name="terminal_radius", value=terminal.radius)
+    constraint = cp.norm(x_last[i:j + 1] - terminal.center, 2) <= radius + slack
+
+    def load(witness: np.ndarray | None, inflation: float, margin: float) -> None:
+        radius.value = max(terminal.radius - margin, 0.0)
+
+    return TerminalForm([constraint], load=load, witness=lambda: None)
 
 
 @conic_form.register
@@ -81,8 +90,12 @@ def _(terminal: BallTerminal, template: ConicTemplate, x_last: np.ndarray,
         template.coefficients(rows[0], slack, -1.0)
     template.coefficients(rows[1:], x_last[list(terminal.position)], -1.0)
     template.rhs(rows[1:], -terminal.center)
-    return ConicTerminalForm(load=lambda program, witness, inflation: None,
-                             witness=lambda x: None)
+
+    def load(program: ConicProgram, witness: np.ndarray | None, inflation: float,
+             margin: float) -> None:
+        program.b[rows[0]] = max(terminal.radius - margin, 0.0)
+
+    return ConicTerminalForm(load=load, witness=lambda x: None)
 
 
 def _hover_halfspaces(terminal: HoverTerminal, witness: np.ndarray | None,
@@ -98,8 +111,9 @@ def _(terminal: HoverTerminal, x_last: cp.Expression,
       slack: cp.Expression | float) -> TerminalForm:
     h = cp.Variable(2, name="hover_point")
     hover = terminal.embed @ h
+    size = cp.Parameter(nonneg=True, name="terminal_size", value=np.sqrt(terminal.level))
     constraints = [
-        cp.norm(terminal.sqrt_P @ (x_last - hover), 2) <= np.sqrt(terminal.level) + slack,
+        cp.norm(terminal.sqrt_P @ (x_last - hover), 2) <= size + slack,
         terminal.gain @ (hover - terminal.goal) >= terminal.u_low,
         terminal.gain @ (hover - terminal.goal) <= terminal.u_high,
     ]
@@ -110,7 +124,8 @@ def _(terminal: HoverTerminal, x_last: cp.Expression,
         offsets = cp.Parameter(J, name="hover_offsets")
         constraints.append(normals @ h >= offsets - slack)
 
-    def load(witness: np.ndarray | None, inflation: float) -> None:
+    def load(witness: np.ndarray | None, inflation: float, margin: float) -> None:
+        size.value = np.sqrt(terminal.level) * max(1.0 - margin, 0.0)
         if normals is not None:
             normals.value, offsets.value = _hover_halfspaces(terminal, witness, inflation)
 
@@ -144,7 +159,9 @@ def _(terminal: HoverTerminal, template: ConicTemplate, x_last: np.ndarray,
         for r in slacks:
             template.coefficients(r, slack, -1.0)
 
-    def load(program: ConicProgram, witness: np.ndarray | None, inflation: float) -> None:
+    def load(program: ConicProgram, witness: np.ndarray | None, inflation: float,
+             margin: float) -> None:
+        program.b[rows[0]] = np.sqrt(terminal.level) * max(1.0 - margin, 0.0)
         if block is not None:
             normals, offsets = _hover_halfspaces(terminal, witness, inflation)
             program.set(block, -normals)

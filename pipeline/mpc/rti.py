@@ -1,0 +1,52 @@
+"""Real-time iteration: one verified convex subproblem per step (``mpc.scheme=rti``).
+
+Once a verified plan exists, each step linearises about that plan shifted by one step (the
+candidate of Thm 1a) and solves **one** convex restriction, with its sets backed off a little
+(obstacles inflated and the terminal set shrunk by ``rti_backoff``, in the subproblem only) so
+that the linearisation error rarely pushes the true rollout out of the true sets. The plan is
+verified on the nonlinear nominal rollout against the true sets; if it fails, the subproblem is
+solved again with the trust region shrunk by ``rti_retry_shrink``, at most ``rti_retries``
+times. If every attempt fails, the step applies the shifted verified plan (a counted fallback).
+
+Thm 1 is untouched (THEORY section 12): only plans verified on the nonlinear nominal rollout
+are applied, and the shifted verified plan is always available. Until the first verified plan
+exists (t = 0), the step runs the full search of :class:`~pipeline.mpc.scp.SetErosionMPC`
+(phase 1 and the SCP).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pipeline.mpc.base import SolverStatus
+from pipeline.mpc.scp import Improvement, SetErosionMPC
+
+__all__ = ["RealTimeMPC"]
+
+
+class RealTimeMPC(SetErosionMPC):
+    """:class:`~pipeline.mpc.scp.SetErosionMPC` with one subproblem per step (module doc)."""
+
+    def _improve(self, X_t: np.ndarray, x_t: np.ndarray, t: int, guess: np.ndarray,
+                 witness: np.ndarray | None) -> Improvement:
+        """One backed-off subproblem about the shifted plan, retried smaller if it fails."""
+        cfg = self.settings
+        problem = self.problem(guess.shape[0])
+        rollouts = self.system.rollout(np.stack([x_t, X_t]), guess)
+        result = Improvement()
+        trust = cfg.trust_radius
+        for _ in range(1 + cfg.rti_retries):
+            self._load(problem, X_t, x_t, t, guess, trust, rollouts, witness,
+                       backoff=cfg.rti_backoff)
+            status = problem.solve()
+            result = result.counting(status, problem.solve_time)
+            if status == SolverStatus.OPTIMAL:
+                solution = problem.solution()
+                new = np.clip(solution.u, self.system.u_low, self.system.u_high)
+                planned = self.system.rollout(np.stack([x_t, X_t]), new)
+                check = self.verified(planned[:, 0], t, solution.witness)
+                if check.ok:
+                    return result.verified(new, solution.objective, solution.witness, planned,
+                                           check.clearance)
+            trust *= cfg.rti_retry_shrink
+        return result
