@@ -9,7 +9,7 @@ from pipeline.bench import timing as bench
 
 def test_timing_of_a_short_closed_loop_is_consistent():
     cfg, model, radii = bench.load("scenario=unicycle_gap")
-    r = bench.time_controller("direct", cfg, model, radii, steps=3)
+    r = bench.time_controller("rti", cfg, model, radii, steps=3)
     assert r["steps"] == 3 and r["solved_steps"] == 3
     assert 0 < r["solver_share"] <= 1
     assert r["step_ms_p90"] >= r["step_ms_median"] > 0
@@ -22,13 +22,13 @@ def test_markdown_has_one_line_per_controller_and_the_speed_up():
             "closed_loop_s": 0.6, "min_clearance": 0.15}
     results = {"machine": bench.machine(),
                "steps": {"unicycle": {"cvxpy": {**step, "step_ms_median": 80.0},
-                                      "direct": step}},
-               "monte_carlo": [{"n": 10, "workers": 2, "backend": "direct", "wall_s": 3.0,
+                                      "scp": step, "rti": {**step, "step_ms_median": 2.0}}},
+               "monte_carlo": [{"n": 10, "workers": 2, "backend": "rti", "wall_s": 3.0,
                                 "per_trajectory_s": 0.6, "safe": 10, "peak_worker_mib": 170}]}
     text = bench.markdown(results)
     assert "| unicycle | cvxpy | 30 | 80.00 |" in text
-    assert "speed-up direct vs cvxpy | | 4.0x" in text
-    assert "| unicycle | direct | 10 | 2 | 3.0 | 0.600 | 10/10 | 170 |" in text
+    assert "speed-up scp vs cvxpy | | 4.0x" in text and "speed-up rti vs scp | | 10.0x" in text
+    assert "| unicycle | rti | 10 | 2 | 3.0 | 0.600 | 10/10 | 170 |" in text
 
 
 def test_casadi_baseline_refuses_non_circular_obstacles():

@@ -30,7 +30,7 @@ from pipeline import compose
 from pipeline.assemble import build_controller_factory, build_model
 from pipeline.erosion import as_erosion
 from pipeline.errors import ParameterError
-from pipeline.mpc import SetErosionMPC, StepStatus
+from pipeline.mpc import SCHEMES, StepStatus
 from pipeline.provenance import git_commit, package_versions
 from pipeline.sim.montecarlo import TrajectoryJudge, run_trajectories
 from pipeline.sim.rollout import closed_loop
@@ -58,8 +58,18 @@ def load(*overrides: str):
     return cfg, model, tube.radii
 
 
+#: The benched MPC variants: (mpc.backend, mpc.scheme) of each; "casadi" is the NMPC baseline.
+KINDS = {"cvxpy": ("cvxpy", "scp"), "scp": ("direct", "scp"), "rti": ("direct", "rti")}
+
+
+def _settings(kind: str, settings):
+    backend, scheme = KINDS[kind]
+    return replace(settings, backend=backend, scheme=scheme)
+
+
 def make(kind: str, cfg, model, radii):
-    """Controller ``kind``: "cvxpy", "direct" or "casadi"."""
+    """Controller ``kind``: "cvxpy" (the CVXPY reference, SCP), "scp" or "rti" (the direct
+    Clarabel path with either scheme) or "casadi" (the NMPC baseline)."""
     settings = cfg.mpc.single_threaded()  # as in the Monte Carlo workers
     if kind == "casadi":
         from pipeline.bench.casadi_nmpc import CasadiNMPC
@@ -68,7 +78,8 @@ def make(kind: str, cfg, model, radii):
         # goal; a user would cap it. Failures are counted in the table.
         return CasadiNMPC(model.system, cfg.scenario, radii, cfg.mpc,
                           ipopt={"max_iter": 200})
-    return SetErosionMPC(model.system, cfg.scenario, radii, replace(settings, backend=kind))
+    settings = _settings(kind, settings)
+    return SCHEMES[settings.scheme](model.system, cfg.scenario, radii, settings)
 
 
 def time_controller(kind: str, cfg, model, radii, steps: int) -> dict:
@@ -98,7 +109,7 @@ def time_controller(kind: str, cfg, model, radii, steps: int) -> dict:
     }
 
 
-def monte_carlo(cfg, radii, count: int, workers: int, kind: str = "direct") -> dict:
+def monte_carlo(cfg, radii, count: int, workers: int, kind: str = "rti") -> dict:
     """Wall time and peak worker memory of a ``count``-trajectory Monte Carlo.
 
     Run from a fresh child process, so that the peak resident size of its workers
@@ -117,7 +128,7 @@ def monte_carlo(cfg, radii, count: int, workers: int, kind: str = "direct") -> d
 
 
 def _monte_carlo_child(queue, cfg, radii, count: int, workers: int, kind: str) -> None:
-    cfg = replace(cfg, mpc=replace(cfg.mpc, backend=kind))
+    cfg = replace(cfg, mpc=_settings(kind, cfg.mpc))
     model = build_model(cfg)
     erosion = as_erosion(radii)
     judge = TrajectoryJudge(model.system, cfg.scenario, cfg.mpc.cost, erosion, model.L)
@@ -157,7 +168,7 @@ def _has_casadi() -> bool:
 
 def run(quad_steps: int, mc_n: int, mc_reference_n: int, workers: int) -> dict:
     """The side-by-side measurements (see the module doc)."""
-    kinds = ["cvxpy", "direct"] + (["casadi"] if _has_casadi() else [])
+    kinds = [*KINDS, *(["casadi"] if _has_casadi() else [])]
     results: dict = {"machine": machine(), "steps": {}, "monte_carlo": []}
     for name, (overrides, capped) in SYSTEMS.items():
         cfg, model, radii = load(*overrides)
@@ -167,7 +178,8 @@ def run(quad_steps: int, mc_n: int, mc_reference_n: int, workers: int) -> dict:
         print(name, {k: round(v["step_ms_median"], 2)
                      for k, v in results["steps"][name].items()}, flush=True)
     cfg, model, radii = load(*SYSTEMS["unicycle"][0])
-    results["monte_carlo"].append(monte_carlo(cfg, radii, mc_n, workers))
+    results["monte_carlo"].append(monte_carlo(cfg, radii, mc_n, workers, "rti"))
+    results["monte_carlo"].append(monte_carlo(cfg, radii, mc_n, workers, "scp"))
     results["monte_carlo"].append(monte_carlo(cfg, radii, mc_reference_n, workers, "cvxpy"))
     qcfg, _, qradii = load(*SYSTEMS["quadrotor"][0])
     results["monte_carlo"].append({**monte_carlo(qcfg, qradii, workers, workers),
@@ -180,9 +192,9 @@ def run_scaling(workers: int, sizes: list[int]) -> dict:
     results: dict = {"machine": machine(), "horizon": {}, "obstacles": {}, "monte_carlo": []}
     for m in (10, 20, 40):  # T = 60 so that every horizon fits
         results["horizon"][m] = time_controller(
-            "direct", *load(*SYSTEMS["unicycle"][0], "T=60", f"mpc.horizon={m}"), steps=30)
+            "rti", *load(*SYSTEMS["unicycle"][0], "T=60", f"mpc.horizon={m}"), steps=30)
     for per_side in (1, 4, 16):  # smaller circles so that 32 of them still leave the gap
-        results["obstacles"][2 * per_side] = time_controller("direct", *load(
+        results["obstacles"][2 * per_side] = time_controller("rti", *load(
             *SYSTEMS["unicycle"][0], f"scenario.layout.per_side={per_side}",
             "scenario.layout.radius=0.12"), steps=30)
     cfg, _, radii = load(*SYSTEMS["unicycle"][0])
@@ -196,9 +208,11 @@ def markdown(results: dict) -> str:
     lines = [f"# Benchmark ({m['date']})", "",
              f"Machine: {m['cpu']}, {m['cores']} cores, Python {m['python']}; commit "
              f"`{m['commit'][:12]}`. Medians over the steps of one noise-free closed loop per "
-             "controller, run one after the other in one process.", "",
+             "controller, run one after the other in one process. cvxpy: the CVXPY reference "
+             "(SCP); scp, rti: the direct Clarabel path with each scheme; casadi: IPOPT NMPC.",
+             "",
              "| system | controller | steps | step ms (median) | step ms (p90) | solver ms | "
-             "solver share | SCP/IPOPT iters | solved steps | closed loop s | min clearance |",
+             "solver share | solves/IPOPT iters | solved steps | closed loop s | min clearance |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for system, per_kind in results["steps"].items():
         for kind, r in per_kind.items():
@@ -208,11 +222,12 @@ def markdown(results: dict) -> str:
                 f"{r['solver_share']:.0%} | {r['iterations_median']:.0f} | "
                 f"{r['solved_steps']}/{r['steps']} | {r['closed_loop_s']:.2f} | "
                 f"{r['min_clearance']:.3f} |")
-        ref, fast = per_kind["cvxpy"], per_kind["direct"]
-        lines.append(f"| {system} | speed-up direct vs cvxpy | | "
-                     f"{ref['step_ms_median'] / fast['step_ms_median']:.1f}x | | | | | | | |")
+        for faster, slower in (("scp", "cvxpy"), ("rti", "scp")):
+            ratio = per_kind[slower]["step_ms_median"] / per_kind[faster]["step_ms_median"]
+            lines.append(f"| {system} | speed-up {faster} vs {slower} | | {ratio:.1f}x "
+                         "| | | | | | | |")
     lines += ["", "Monte Carlo (noisy closed loops, parallel worker processes):", "",
-              "| system | backend | N | workers | wall s | s per trajectory (per worker) | "
+              "| system | controller | N | workers | wall s | s per trajectory (per worker) | "
               "safe | peak MiB per worker |", "|---|---|---|---|---|---|---|---|"]
     lines += _monte_carlo_lines(results["monte_carlo"])
     return "\n".join(lines) + "\n"
@@ -230,8 +245,8 @@ def scaling_markdown(results: dict) -> str:
     lines = [f"# Scaling of the fast path ({m['date']})", "",
              f"Machine: {m['cpu']}, {m['cores']} cores; commit `{m['commit'][:12]}`. Unicycle "
              "gap scenario, noise-free closed loop of 30 steps, medians over steps.", "",
-             "| varied | value | step ms (median) | SCP iterations (median) | "
-             "solver ms per SCP iteration | solved steps |", "|---|---|---|---|---|---|"]
+             "| varied | value | step ms (median) | solves per step (median) | "
+             "solver ms per solve | solved steps |", "|---|---|---|---|---|---|"]
     for varied in ("horizon", "obstacles"):
         for value, r in results[varied].items():
             lines.append(f"| {varied} | {value} | {r['step_ms_median']:.1f} | "

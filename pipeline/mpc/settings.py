@@ -83,10 +83,10 @@ class MPCSettings:
     solver_options: dict = field(default_factory=dict)
     #: Compute the t = 0 step once and re-use it while X_0 and x_0 are the same (every
     #: trajectory of a Monte Carlo starts there); its solve time is then counted once.
-    reuse_first_step: bool = False
+    reuse_first_step: bool = True
     #: How each step searches for a plan: "scp" (SCP to convergence, the reference) or "rti"
     #: (one verified subproblem per step, :mod:`pipeline.mpc.rti`).
-    scheme: str = "scp"
+    scheme: str = "rti"
     #: ``rti``: obstacles inflated and terminal set shrunk by this in the subproblem only.
     rti_backoff: float = 0.03
     #: ``rti``: factor on the trust region for each retry after a plan fails verification.

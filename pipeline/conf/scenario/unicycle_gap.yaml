@@ -24,6 +24,16 @@ mpc:
   tol: 1.0e-3
   trust_radius: 1.0
   trust_shrink: 0.5
+  # rti: one verified subproblem per step about the shifted plan (real-time iteration);
+  # scp: SCP to convergence every step (the reference). Both apply only verified plans.
+  scheme: rti
+  # rti: obstacles inflated and X_f shrunk by this inside the subproblem only (plans are
+  # verified on the true sets), and retries at a trust region shrunk by rti_retry_shrink
+  rti_backoff: 0.03
+  rti_retries: 2
+  rti_retry_shrink: 0.5
+  # the t = 0 step (X_0 = x_0 in every trajectory) computed once per worker
+  reuse_first_step: true
   # direct: our Clarabel layout (fast); cvxpy: the CVXPY DPP reference (any solver)
   backend: direct
   solver: CLARABEL
