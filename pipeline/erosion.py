@@ -27,7 +27,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pipeline.geometry import Circle, Ellipse, Obstacle, halfspaces, stack_halfspaces
+from pipeline.geometry import (
+    Circle,
+    Ellipse,
+    Obstacle,
+    halfspaces,
+    min_clearance,
+    stack_halfspaces,
+)
 
 __all__ = ["Erosion", "as_erosion", "erosion_of"]
 
@@ -153,7 +160,7 @@ class Erosion:
             return np.full(points.shape[0], np.inf)
         radii = self.radii[np.asarray(times)]
         if self._unit_shadow is None:
-            return np.min([o.clearance(points, radii) for o in obstacles], axis=0)
+            return min_clearance(obstacles, points, radii)
         return np.min([self._nearest(o, points, radii)[0] for o in obstacles], axis=0)
 
     def inflated_boundary(self, obstacle: Obstacle, radius: float, num: int = 128) -> np.ndarray:

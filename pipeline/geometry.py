@@ -20,12 +20,13 @@ from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+import numba
 import numpy as np
 
 from pipeline.errors import ParameterError, check_range, check_vector
 
 __all__ = ["Circle", "Ellipse", "Obstacle", "Polygon", "from_config", "halfspaces",
-           "stack_halfspaces"]
+           "min_clearance", "stack_halfspaces"]
 
 
 def _points(points: np.ndarray) -> np.ndarray:
@@ -309,6 +310,64 @@ def from_config(spec: Mapping[str, Any], field: str = "obstacle") -> Obstacle:
     raise ParameterError(f"{field}.vertices", None, "vertices, or half-spaces A and b")
 
 
+@numba.njit(cache=True)
+def _circle_halfspaces(centers: np.ndarray, sizes: np.ndarray, points: np.ndarray,
+                       radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:meth:`Circle.tangent_halfspace` of J circles at K points, compiled: (K, J, 2), (K, J)."""
+    K, J = points.shape[0], centers.shape[0]
+    normals = np.empty((K, J, 2))
+    offsets = np.empty((K, J))
+    for k in range(K):
+        for j in range(J):
+            vx, vy = points[k, 0] - centers[j, 0], points[k, 1] - centers[j, 1]
+            norm = np.sqrt(vx * vx + vy * vy)
+            if norm > 1e-12:
+                nx, ny = vx / max(norm, 1e-300), vy / max(norm, 1e-300)
+            else:
+                nx, ny = 1.0, 0.0
+            qx, qy = centers[j, 0] + sizes[j] * nx, centers[j, 1] + sizes[j] * ny
+            normals[k, j, 0], normals[k, j, 1] = nx, ny
+            offsets[k, j] = nx * qx + ny * qy + radii[k]
+    return normals, offsets
+
+
+@numba.njit(cache=True)
+def _circle_clearance(centers: np.ndarray, sizes: np.ndarray, points: np.ndarray,
+                      radii: np.ndarray) -> np.ndarray:
+    """Smallest :meth:`Circle.clearance` over J circles at K points, compiled: (K,)."""
+    K, J = points.shape[0], centers.shape[0]
+    out = np.full(K, np.inf)
+    for k in range(K):
+        for j in range(J):
+            vx, vy = points[k, 0] - centers[j, 0], points[k, 1] - centers[j, 1]
+            out[k] = min(out[k], np.sqrt(vx * vx + vy * vy) - sizes[j] - radii[k])
+    return out
+
+
+def _as_circles(obstacles: Sequence[Obstacle]) -> tuple[np.ndarray, np.ndarray] | None:
+    """Centres (J, 2) and radii (J,) if every obstacle is a circle (the compiled path)."""
+    if not obstacles or not all(type(o) is Circle for o in obstacles):
+        return None
+    return (np.array([o.center for o in obstacles]), np.array([o.radius for o in obstacles]))
+
+
+def min_clearance(obstacles: Sequence[Obstacle], points: np.ndarray,
+                  radii: np.ndarray | float = 0.0) -> np.ndarray:
+    """Smallest signed distance of each point to the obstacles inflated by ``radii``; (K,).
+
+    ``inf`` without obstacles. Circles go through a compiled kernel (tested equal).
+    """
+    points = _points(points)
+    if not obstacles:
+        return np.full(points.shape[0], np.inf)
+    radii = np.broadcast_to(np.asarray(radii, dtype=float), (points.shape[0],))
+    circles = _as_circles(obstacles)
+    if circles is not None:
+        return _circle_clearance(*circles, np.ascontiguousarray(points),
+                                 np.ascontiguousarray(radii))
+    return np.min([o.clearance(points, radii) for o in obstacles], axis=0)
+
+
 def halfspaces(obstacles: Sequence[Obstacle], points: np.ndarray,
                radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Tangent half-spaces of every obstacle at every reference point.
@@ -326,8 +385,13 @@ def halfspaces(obstacles: Sequence[Obstacle], points: np.ndarray,
     normals : (K, J, 2) array
     offsets : (K, J) array
         Constraint ``normals[k, j]·p_k >= offsets[k, j]`` keeps ``p_k`` outside obstacle j
-        inflated by ``radii[k]``.
+        inflated by ``radii[k]``. Circles go through a compiled kernel (tested equal).
     """
+    circles = _as_circles(obstacles)
+    if circles is not None:
+        points = np.ascontiguousarray(_points(points))
+        radii = np.broadcast_to(np.asarray(radii, dtype=float), (points.shape[0],))
+        return _circle_halfspaces(*circles, points, np.ascontiguousarray(radii))
     return stack_halfspaces([o.tangent_halfspace(points, radii) for o in obstacles])
 
 

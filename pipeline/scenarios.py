@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from pipeline.errors import ParameterError, check_range, check_vector
-from pipeline.geometry import Circle, Obstacle, from_config
+from pipeline.geometry import Circle, Obstacle, from_config, min_clearance
 from pipeline.systems import System
 from pipeline.terminal import BallTerminal, HoverTerminal, TerminalSet
 
@@ -36,10 +36,7 @@ class Scenario:
 
     def min_clearance(self, positions: np.ndarray, radii: np.ndarray | float = 0.0) -> np.ndarray:
         """Smallest signed distance of each position to the obstacles inflated by ``radii``."""
-        positions = np.atleast_2d(positions)
-        if not self.obstacles:
-            return np.full(positions.shape[0], np.inf)
-        return np.min([o.clearance(positions, radii) for o in self.obstacles], axis=0)
+        return min_clearance(self.obstacles, np.atleast_2d(positions), radii)
 
     def obstacle_configs(self) -> list[dict[str, Any]]:
         """The obstacles as plain data (for tables and recordings)."""

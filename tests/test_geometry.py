@@ -106,3 +106,21 @@ def test_polygon_orientation_is_normalised():
     points = np.array([[2.0, 0.5], [0.5, 0.5]])
     np.testing.assert_allclose(cw.signed_distance(points), ccw.signed_distance(points))
     np.testing.assert_allclose(cw.signed_distance(points), [1.0, -0.5])
+
+
+def test_compiled_circle_kernels_equal_the_per_obstacle_numpy_code():
+    from pipeline.geometry import min_clearance, stack_halfspaces
+
+    rng = np.random.default_rng(3)
+    circles = [Circle(rng.uniform(-2, 2, 2), rng.uniform(0.1, 1.0)) for _ in range(6)]
+    points = rng.uniform(-3, 3, (80, 2))
+    points[0] = circles[0].center  # the fallback normal
+    radii = rng.uniform(0.0, 0.5, 80)
+    normals, offsets = halfspaces(circles, points, radii)
+    ref_normals, ref_offsets = stack_halfspaces([c.tangent_halfspace(points, radii)
+                                                 for c in circles])
+    np.testing.assert_allclose(normals, ref_normals, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(offsets, ref_offsets, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(min_clearance(circles, points, radii),
+                               np.min([c.clearance(points, radii) for c in circles], axis=0),
+                               rtol=0, atol=1e-12)

@@ -205,3 +205,19 @@ def test_fast_rollout_equals_the_generic_one(name):
     u = rng.uniform(system.u_low, system.u_high, size=(25, system.p))  # headings wrap
     np.testing.assert_allclose(system.rollout(x0, u), System.rollout(system, x0, u),
                                rtol=0, atol=1e-12)
+
+
+def test_compiled_unicycle_linearisation_equals_the_numpy_jacobians():
+    from pipeline.systems.base import System
+
+    system = Unicycle()
+    rng = np.random.default_rng(7)
+    for trial in range(50):
+        x0 = rng.uniform([-3, -3, -4], [3, 3, 4], (2, 3))
+        if trial == 0:
+            x0[0, :2] = 0.0  # at the goal, where the gradients are defined as zero
+        u = rng.uniform(-2, 2, (15, 2))
+        rollouts = system.rollout(x0, u)
+        for kernel, reference in zip(system.linearise(rollouts, u),
+                                     System.linearise(system, rollouts, u), strict=True):
+            np.testing.assert_allclose(kernel, reference, rtol=0, atol=1e-12)

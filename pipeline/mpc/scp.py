@@ -174,12 +174,8 @@ class SetErosionMPC:
 
     def _linearise(self, rollouts: np.ndarray, u: np.ndarray) -> list[Linearisation]:
         """The dynamics of each rollout in ``(m + 1, B, n)`` about itself, in one batch."""
-        states, after = rollouts[:-1], rollouts[1:]
-        inputs = np.broadcast_to(u[:, None], (*states.shape[:2], u.shape[1]))
-        A = self.system.jac_x(states, inputs)
-        B = self.system.jac_u(states, inputs)
-        c = after - np.einsum("kbij,kbj->kbi", A, states) - np.einsum("kbij,kbj->kbi", B, inputs)
-        return [Linearisation(A[:, b], B[:, b], c[:, b]) for b in range(states.shape[1])]
+        A, B, c = self.system.linearise(rollouts, u)
+        return [Linearisation(A[:, b], B[:, b], c[:, b]) for b in range(rollouts.shape[1])]
 
     def clearance(self, states: np.ndarray, t: int) -> float:
         """Worst clearance of states ``x_{t+1..t+m}`` to the obstacles inflated by r."""

@@ -80,6 +80,21 @@ class System(ABC):
             states[k + 1] = states[k] + self.difference(self.step(states[k], u[k]), states[k])
         return states
 
+    def linearise(self, rollouts: np.ndarray, u: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``A, B, c`` of ``x_{k+1} ≈ A_k x_k + B_k u_k + c_k`` about each rollout.
+
+        ``rollouts`` (m + 1, B, n) from :meth:`rollout` under the inputs ``u`` (m, p); returns
+        A (m, B, n, n), B (m, B, n, p) and c (m, B, n) with ``c = x_{k+1} - A x_k - B u_k``.
+        Subclasses may override this with a compiled kernel of the same maths.
+        """
+        states, after = rollouts[:-1], rollouts[1:]
+        inputs = np.broadcast_to(u[:, None], (*states.shape[:2], u.shape[1]))
+        A = self.jac_x(states, inputs)
+        B = self.jac_u(states, inputs)
+        c = after - np.einsum("kbij,kbj->kbi", A, states) - np.einsum("kbij,kbj->kbi", B, inputs)
+        return A, B, c
+
     def input_vertices(self) -> np.ndarray:
         """The ``2**p`` vertices of the input box, shape ``(2**p, p)``."""
         return np.array(list(itertools.product(*zip(self.u_low, self.u_high, strict=True))))

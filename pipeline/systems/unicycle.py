@@ -2,24 +2,18 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from pipeline.errors import check_range
+from pipeline.systems import unicycle_kernels
 from pipeline.systems.base import System, wrap_angle
 
 __all__ = ["Unicycle"]
 
 # Below this distance from the goal the polar angle is undefined: the stabiliser stops driving.
-_AT_GOAL = 1e-9
+_AT_GOAL = unicycle_kernels.AT_GOAL
 # Below this |α| use the Taylor series of sin(2α)/(2α) and its derivative.
-_SMALL_ALPHA = 1e-4
-
-
-def _wrap(angle: float) -> float:
-    """Scalar :func:`wrap_angle`: into (-π, π]."""
-    return angle if -math.pi < angle <= math.pi else math.pi - (math.pi - angle) % (2 * math.pi)
+_SMALL_ALPHA = unicycle_kernels.SMALL_ALPHA
 
 
 class Unicycle(System):
@@ -117,33 +111,26 @@ class Unicycle(System):
         )
         return self.wrap(out)
 
-    def rollout(self, x0: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """:meth:`System.rollout` as a scalar loop of :meth:`step`'s maths.
+    def _parameters(self) -> tuple[float, ...]:
+        return (self.eta, self.gamma, self.k, self.h, float(self.goal[0]), float(self.goal[1]))
 
-        The MPC rolls out two states over m steps a few times per SCP iteration; numpy's
-        per-call overhead on 3-vectors made that most of a step's time. Equal to the generic
-        rollout up to rounding (tested).
+    def rollout(self, x0: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """:meth:`System.rollout` as a compiled loop of :meth:`step`'s maths.
+
+        The MPC rolls out two states over m steps a few times per step; numpy's per-call
+        overhead on 3-vectors made that most of a step's time. Equal to the generic rollout
+        up to rounding (tested).
         """
         x0 = np.atleast_2d(np.asarray(x0, dtype=float))
-        m = u.shape[0]
-        out = np.empty((m + 1, *x0.shape))
-        out[0] = x0
-        eta, gamma, k_gain, h = self.eta, self.gamma, self.k, self.h
-        gx, gy = float(self.goal[0]), float(self.goal[1])
-        inputs = np.asarray(u, dtype=float).tolist()
-        for b, (px, py, theta) in enumerate(x0.tolist()):
-            for k, (u_v, u_w) in enumerate(inputs):
-                dx, dy = px - gx, py - gy
-                e = math.hypot(dx, dy)
-                phi = 0.0 if e < _AT_GOAL else math.atan2(-dy, -dx)
-                alpha = _wrap(phi - theta)
-                c = math.sin(2.0 * alpha) / (2.0 * alpha) if alpha != 0.0 else 1.0
-                speed = gamma * math.cos(alpha) * e + u_v
-                omega = k_gain * alpha + gamma * c * (alpha + h * phi)
-                px, py = px + eta * speed * math.cos(theta), py + eta * speed * math.sin(theta)
-                theta = theta + _wrap(eta * (omega + u_w))  # continuous chart
-                out[k + 1, b] = (px, py, theta)
-        return out
+        u = np.ascontiguousarray(u, dtype=float)
+        return unicycle_kernels.rollout(x0, u, *self._parameters())
+
+    def linearise(self, rollouts: np.ndarray, u: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`System.linearise` as a compiled kernel of :meth:`jac_x` and :meth:`jac_u`."""
+        return unicycle_kernels.linearise(np.ascontiguousarray(rollouts, dtype=float),
+                                          np.ascontiguousarray(u, dtype=float),
+                                          *self._parameters())
 
     def jac_x(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         x, u = self._batch(x, u)
