@@ -150,7 +150,7 @@ class DirectRestriction:
 
     @property
     def solve_time(self) -> float:
-        """Seconds inside Clarabel in the last solve."""
+        """Wall-clock seconds of the last solve (data update and Clarabel, retry included)."""
         return self.session.solve_time
 
     def solution(self) -> Solution:

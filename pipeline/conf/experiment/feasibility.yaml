@@ -8,6 +8,11 @@
 defaults:
   - override /scenario: unicycle_gap
   - override /hydra/launcher: joblib
+mpc:
+  # the sweep asks whether a plan exists: SCP to convergence searches harder per step than
+  # one real-time iteration, whose rejected plans fall back (a solver miss, not
+  # infeasibility, but the sweep reads "feasible" as "no fallback at any step")
+  scheme: scp
 sim:
   noise: false
   n_trajectories: 1
