@@ -195,12 +195,9 @@ class ClarabelSession:
     counts the repeats.
 
     A data update keeps the equilibration (scaling) computed when the solver was built, so
-    a solve's last digits depend on the data the solver was built with. Each solver is
-    therefore built once, from the program's template values (a fixed reference: the values
-    the template was compiled with, not whichever data came first), and every solve goes
-    through the data update. A solve's answer is then a function of its own data alone: the
-    solvers are kept across steps and trajectories (no rebuild per trajectory) and the results
-    do not depend on a worker's history (tested).
+    a solve's last digits depend on the program the solver was built with. :meth:`reset`
+    drops the solvers; the MPC resets at the start of every trajectory, so a trajectory's
+    results depend on its own history only, not on which trajectories a worker ran before.
     """
 
     def __init__(self, program: ConicProgram, options: dict | None = None) -> None:
@@ -208,21 +205,15 @@ class ClarabelSession:
         self._options = dict(options or {})
         self.settings = self._settings(self._options)
         self._solver = self._careful = None
-        #: the template's values, which every solver is built from (see the class notes)
-        self._reference = (program.A.copy(), program.b.copy(), program.q.copy())
         self.solution = None
         self.retries = 0
-        #: wall-clock seconds of the last solve: the data update and Clarabel's solve, retry
-        #: included (Clarabel's own solve_time also counts set-up since the solver was built)
+        #: wall-clock seconds of the last solve: set-up or data update and Clarabel's solve,
+        #: retry included (Clarabel's own solve_time also counts set-up since it was built)
         self.solve_time = 0.0
 
     def reset(self) -> None:
-        """Nothing to forget: every solve's answer depends on its own data only."""
-
-    def _build(self, settings: clarabel.DefaultSettings) -> clarabel.DefaultSolver:
-        A, b, q = self._reference
-        return clarabel.DefaultSolver(self.program.P, q, A, b, self.program.clarabel_cones(),
-                                      settings)
+        """Build the solvers afresh at the next solve."""
+        self._solver = self._careful = None
 
     @staticmethod
     def _settings(options: dict, **overrides) -> clarabel.DefaultSettings:
@@ -244,16 +235,23 @@ class ClarabelSession:
 
     def solve(self) -> SolverStatus:
         """Solve with the program's current values; returns the status in CVXPY's words."""
-        if self._solver is None:
-            self._solver = self._build(self.settings)
+        p = self.program
         start = time.perf_counter()
-        self.solution = self._solve_with(self._solver)
+        if self._solver is None:
+            self._solver = clarabel.DefaultSolver(p.P, p.q, p.A, p.b, p.clarabel_cones(),
+                                                  self.settings)
+            self.solution = self._solver.solve()
+        else:
+            self.solution = self._solve_with(self._solver)
         if (str(self.solution.status) != "Solved"
                 and not self.settings.iterative_refinement_enable):
             if self._careful is None:
-                self._careful = self._build(
-                    self._settings(self._options, iterative_refinement_enable=True))
-            self.solution = self._solve_with(self._careful)
+                careful = self._settings(self._options, iterative_refinement_enable=True)
+                self._careful = clarabel.DefaultSolver(p.P, p.q, p.A, p.b, p.clarabel_cones(),
+                                                       careful)
+                self.solution = self._careful.solve()
+            else:
+                self.solution = self._solve_with(self._careful)
             self.retries += 1
         self.solve_time = time.perf_counter() - start
         return STATUS.get(str(self.solution.status), SolverStatus.SOLVER_ERROR)

@@ -142,8 +142,7 @@ class SetErosionMPC:
         self._plan_u: np.ndarray | None = None
         self._plan_witness: np.ndarray | None = None
         #: The t = 0 step, keyed by (X_0, x_0): a Monte Carlo starts every trajectory there,
-        #: and the step is a function of (X_0, x_0) alone (the solvers keep no history that
-        #: changes an answer; tested).
+        #: and a freshly reset controller computes the same step each time (tested).
         self._first: tuple[bytes, StepResult] | None = None
 
     # --- problems, built once per horizon ----------------------------------------------------
@@ -302,6 +301,10 @@ class SetErosionMPC:
                                            wall_time=time.perf_counter() - start)
             result = self._step(X_t, x_t, t, start)
             self._first = (key, result)
+            # the next step then meets fresh solvers, as after a re-used first step: Clarabel's
+            # answers differ in the last digits after data updates, and must not depend on it
+            for problem in self._problems.values():
+                problem.reset()
             return result
         return self._step(X_t, x_t, t, start)
 

@@ -13,6 +13,8 @@ mpc:
   # one real-time iteration, whose rejected plans fall back (a solver miss, not
   # infeasibility, but the sweep reads "feasible" as "no fallback at any step")
   scheme: scp
+  # one trajectory per job: nothing to re-use
+  reuse_first_step: false
 sim:
   noise: false
   n_trajectories: 1
