@@ -35,16 +35,17 @@ lock:
 	$(VENV)/bin/pip-compile --quiet --all-extras --strip-extras --no-emit-index-url \
 	  --no-emit-find-links --output-file $(LOCK) pyproject.toml
 
-# The main job (about 15 min on 2 cores; `make reproduce-full` for everything at paper scale).
-# Every run is keyed by its config and code (pipeline/jobstore.py): an interrupted reproduce
+# The main job (docs/reproduce.md says how long it took; `make reproduce-full` for everything
+# at paper scale). Every run is keyed by its config and code (pipeline/tasks/jobstore.py): an interrupted reproduce
 # resumes, and one on unchanged code reuses complete results (add force=true to a run to redo it).
 # the tube comparison and the Lipschitz table for both systems, closed-loop Monte Carlo of the
 # MPC and of the stabiliser alone with the paper's figures, the feasibility sweep of
 # Fig. 1(d), and the claims table under both noise readings and both Lipschitz choices.
-# The unicycle runs at the paper's 1000 trajectories; the quadrotor (2000 steps each) and the
-# claims' other readings with fewer, as the claims table states.
-UNICYCLE_MPC_N ?= 1000
-QUADROTOR_MPC_N ?= 4
+# The unicycle runs at 3000 trajectories (zero failures in 3000 confirm 1 - δ = 0.999 at 95%,
+# THEORY section 10), the quadrotor at 100 of 2000 steps, the claims' other readings with
+# fewer, as the claims table states.
+UNICYCLE_MPC_N ?= 3000
+QUADROTOR_MPC_N ?= 100
 QUADROTOR_STABILISER_N ?= 100
 CLAIMS_UNICYCLE_N ?= 40
 CLAIMS_QUADROTOR_N ?= 2
