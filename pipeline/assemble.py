@@ -24,8 +24,8 @@ from pipeline.sinks.metric_cache import NpzMetricCache
 from pipeline.systems import System
 from pipeline.systems import build as build_system_model
 
-__all__ = ["Model", "build_controller_factory", "build_model", "build_noise", "build_system",
-           "build_tube", "resolve_bound"]
+__all__ = ["ControllerFactory", "Model", "at_delta", "build_controller_factory", "build_model",
+           "build_noise", "build_system", "build_tube", "resolve_bound"]
 
 
 def build_system(cfg: SystemConfig) -> System:
