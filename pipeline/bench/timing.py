@@ -244,7 +244,8 @@ def scaling_markdown(results: dict) -> str:
     m = results["machine"]
     lines = [f"# Scaling of the fast path ({m['date']})", "",
              f"Machine: {m['cpu']}, {m['cores']} cores; commit `{m['commit'][:12]}`. Unicycle "
-             "gap scenario, noise-free closed loop of 30 steps, medians over steps.", "",
+             "gap scenario, real-time iteration, noise-free closed loop of 30 steps, medians "
+             "over steps.", "",
              "| varied | value | step ms (median) | solves per step (median) | "
              "solver ms per solve | solved steps |", "|---|---|---|---|---|---|"]
     for varied in ("horizon", "obstacles"):
@@ -252,7 +253,7 @@ def scaling_markdown(results: dict) -> str:
             lines.append(f"| {varied} | {value} | {r['step_ms_median']:.1f} | "
                          f"{r['iterations_median']:.0f} | {r['solve_ms_per_iteration']:.2f} | "
                          f"{r['solved_steps']}/{r['steps']} |")
-    lines += ["", "| system | backend | N | workers | wall s | s per trajectory (per worker) | "
+    lines += ["", "| system | controller | N | workers | wall s | s per trajectory (per worker) | "
               "safe | peak MiB per worker |", "|---|---|---|---|---|---|---|---|"]
     lines += _monte_carlo_lines(results["monte_carlo"])
     return "\n".join(lines) + "\n"
