@@ -9,6 +9,7 @@ reports call these functions; nothing below this layer reads a ``RunConfig``.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -20,12 +21,12 @@ from pipeline.metric import Metric
 from pipeline.mpc import SCHEMES, Controller, StabiliserOnly
 from pipeline.noise import NoiseModel
 from pipeline.noise import build as build_noise_model
-from pipeline.sinks.metric_cache import NpzMetricCache
+from pipeline.sinks.metric_cache import metric_cache
 from pipeline.systems import System
 from pipeline.systems import build as build_system_model
 
 __all__ = ["ControllerFactory", "Model", "at_delta", "build_controller_factory", "build_model",
-           "build_noise", "build_system", "build_tube", "resolve_bound"]
+           "build_noise", "build_system", "resolve_bound"]
 
 
 def build_system(cfg: SystemConfig) -> System:
@@ -61,17 +62,17 @@ class Model:
     #: The contraction metric whose norm the tube is measured in (None: Euclidean).
     metric: Metric | None = None
 
-    @property
+    @functools.cached_property
     def erosion(self) -> Erosion:
-        """How deep the tube erodes the safe set (its radii in its own norm)."""
+        """How deep the tube erodes the safe set (its radii in its own norm); one object per
+        model (an Erosion compares by identity)."""
         return erosion_of(self.tube)
 
 
 def resolve_bound(cfg: RunConfig, system: System, sigma: float) -> bounds.ResolvedBound:
     """Resolve ``cfg``'s bound for ``system`` at ``cfg``'s δ and T."""
     metric_settings = cfg.bound.options.get("metric")
-    cache = (NpzMetricCache(metric_settings.cache)
-             if metric_settings is not None and metric_settings.cache is not None else None)
+    cache = metric_cache(metric_settings) if metric_settings is not None else None
     request = bounds.BoundRequest(
         system=system, sigma=sigma, T=cfg.T, delta=cfg.delta, lipschitz=cfg.lipschitz,
         region=(cfg.system.lipschitz_low, cfg.system.lipschitz_high), seed=cfg.seed,
@@ -87,11 +88,6 @@ def build_model(cfg: RunConfig) -> Model:
     return Model(system=system, noise=noise, noise_source=noise_source, L=resolved.L,
                  lipschitz_source=resolved.lipschitz_source, tube=resolved.tube,
                  metric=resolved.metric)
-
-
-def build_tube(cfg: RunConfig, model: Model) -> tubes.Tube:
-    """The tube of ``cfg``'s bound at its δ and T for ``model`` (resolved with the model)."""
-    return model.tube
 
 
 def at_delta(cfg: RunConfig, delta: float) -> RunConfig:

@@ -322,7 +322,7 @@ def _circle_halfspaces(centers: np.ndarray, sizes: np.ndarray, points: np.ndarra
             vx, vy = points[k, 0] - centers[j, 0], points[k, 1] - centers[j, 1]
             norm = np.sqrt(vx * vx + vy * vy)
             if norm > 1e-12:
-                nx, ny = vx / max(norm, 1e-300), vy / max(norm, 1e-300)
+                nx, ny = vx / norm, vy / norm
             else:
                 nx, ny = 1.0, 0.0
             qx, qy = centers[j, 0] + sizes[j] * nx, centers[j, 1] + sizes[j] * ny

@@ -11,7 +11,7 @@ from scipy import sparse
 from test_mpc import quad_raw, raw_config
 
 from pipeline import config
-from pipeline.assemble import build_controller_factory, build_model, build_tube
+from pipeline.assemble import build_controller_factory, build_model
 from pipeline.erosion import as_erosion
 from pipeline.mpc import SetErosionMPC, SolverStatus
 from pipeline.mpc.conic import ClarabelSession, ConicTemplate
@@ -84,7 +84,7 @@ def test_session_rejects_unknown_settings():
 def _controllers(raw: dict):
     cfg = config.parse(raw)
     model = build_model(cfg)
-    tube = build_tube(cfg, model)
+    tube = model.tube
     reference = SetErosionMPC(model.system, cfg.scenario, tube.radii,
                               replace(cfg.mpc, backend="cvxpy"))
     fast = SetErosionMPC(model.system, cfg.scenario, tube.radii, cfg.mpc)
@@ -132,7 +132,7 @@ def test_monte_carlo_gives_the_same_safety_statistics_with_both_paths():
     raw = raw_config("sim.n_trajectories=6", "scenario.d_min=0.8")
     cfg = config.parse(raw)
     model = build_model(cfg)
-    tube = build_tube(cfg, model)
+    tube = model.tube
     erosion = as_erosion(tube.radii)
     judge = TrajectoryJudge(model.system, cfg.scenario, cfg.mpc.cost, erosion, model.L)
 

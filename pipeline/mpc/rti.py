@@ -16,6 +16,8 @@ exists (t = 0), the step runs the full search of :class:`~pipeline.mpc.scp.SetEr
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from pipeline.mpc.base import SolverStatus
@@ -33,11 +35,14 @@ class RealTimeMPC(SetErosionMPC):
         cfg = self.settings
         problem = self.problem(guess.shape[0])
         rollouts = self.system.rollout(np.stack([x_t, X_t]), guess)
+        # the linearisation and the half-spaces are the same for every attempt: only the
+        # trust region shrinks
+        data = self._subproblem(X_t, x_t, t, guess, cfg.trust_radius, rollouts, witness,
+                                backoff=cfg.rti_backoff)
         result = Improvement()
-        trust = cfg.trust_radius
-        for _ in range(1 + cfg.rti_retries):
-            self._load(problem, X_t, x_t, t, guess, trust, rollouts, witness,
-                       backoff=cfg.rti_backoff)
+        for attempt in range(1 + cfg.rti_retries):
+            trust = cfg.trust_radius * cfg.rti_retry_shrink**attempt
+            problem.set(dataclasses.replace(data, trust=trust))
             status = problem.solve()
             result = result.counting(status, problem.solve_time)
             if status == SolverStatus.OPTIMAL:
@@ -48,5 +53,4 @@ class RealTimeMPC(SetErosionMPC):
                 if check.ok:
                     return result.verified(new, solution.objective, solution.witness, planned,
                                            check.clearance)
-            trust *= cfg.rti_retry_shrink
         return result

@@ -205,8 +205,14 @@ class SetErosionMPC:
 
     def _load(self, problem: Restriction, X_t: np.ndarray,
               x_t: np.ndarray, t: int, guess: np.ndarray, trust: float, rollouts: np.ndarray,
-              witness: np.ndarray | None, backoff: float = 0.0) -> None:
-        """Linearise both predictions about the rollouts of ``guess`` and load the problem.
+              witness: np.ndarray | None) -> None:
+        """Load the subproblem about the rollouts of ``guess`` (:meth:`_subproblem`)."""
+        problem.set(self._subproblem(X_t, x_t, t, guess, trust, rollouts, witness))
+
+    def _subproblem(self, X_t: np.ndarray, x_t: np.ndarray, t: int, guess: np.ndarray,
+                    trust: float, rollouts: np.ndarray, witness: np.ndarray | None,
+                    backoff: float = 0.0) -> SubproblemData:
+        """Linearise both predictions about the rollouts of ``guess``: one subproblem's data.
 
         ``rollouts`` is ``system.rollout([x_t, X_t], guess)``, shape (m + 1, 2, n): both
         predictions rolled out together, which halves the Python-level steps. ``backoff``
@@ -222,10 +228,10 @@ class SetErosionMPC:
         lin_x, lin_z = self._linearise(rollouts, guess)
         if backoff and offsets is not None:
             offsets = offsets + backoff  # unit normals: the obstacle grows by `backoff`
-        problem.set(SubproblemData(z0=X_t, x0=x_t, lin_z=lin_z, lin_x=lin_x, normals=normals,
-                                   offsets=offsets, u_ref=guess, trust=trust, witness=witness,
-                                   inflation=self.terminal_inflation + backoff,
-                                   terminal_margin=backoff))
+        return SubproblemData(z0=X_t, x0=x_t, lin_z=lin_z, lin_x=lin_x, normals=normals,
+                              offsets=offsets, u_ref=guess, trust=trust, witness=witness,
+                              inflation=self.terminal_inflation + backoff,
+                              terminal_margin=backoff)
 
     def _phase1(self, X_t: np.ndarray, x_t: np.ndarray, t: int, guess: np.ndarray,
                 witness: np.ndarray | None) -> Phase1Result:

@@ -23,7 +23,7 @@ from pipeline.config import parse_system
 from pipeline.erosion import erosion_of
 from pipeline.metric import fit_metrics, metric_tube, select_metric
 from pipeline.sinks.atomic import write_text
-from pipeline.sinks.metric_cache import NpzMetricCache
+from pipeline.sinks.metric_cache import metric_cache
 
 __all__ = ["main", "metric_report", "report"]
 
@@ -64,7 +64,7 @@ def metric_report(systems: tuple[str, ...] = ("unicycle", "quadrotor"), seed: in
                   delta: float = 1e-3) -> str:
     """Markdown table of the contraction metrics ``bound=liu_metric`` fits for each system."""
     settings = parse_metric_settings(load_group("bound", "liu_metric")["metric"])
-    cache = NpzMetricCache(settings.cache) if settings.cache is not None else None
+    cache = metric_cache(settings)
     lines = [
         "| system | κ cap | L_M | cond(M) | Jacobians (fitted / checked in all) | Euclidean L "
         f"on them | 2 max reach at δ = {delta:g} | used |",

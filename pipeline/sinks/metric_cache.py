@@ -6,10 +6,15 @@ from pathlib import Path
 
 import numpy as np
 
-from pipeline.metric import METRIC_FIELDS, Metric
+from pipeline.metric import METRIC_FIELDS, Metric, MetricSettings
 from pipeline.sinks.atomic import replace_atomically
 
-__all__ = ["NpzMetricCache"]
+__all__ = ["NpzMetricCache", "metric_cache"]
+
+
+def metric_cache(settings: MetricSettings) -> NpzMetricCache | None:
+    """The cache ``settings.cache`` names, or None when it is null."""
+    return NpzMetricCache(settings.cache) if settings.cache is not None else None
 
 
 class NpzMetricCache:
