@@ -95,9 +95,14 @@ soundness-runs: $(STAMP)
 	$(RUN) $(FREE_QUADROTOR) bound=liu lipschitz=estimated hydra.run.dir=$(SOUNDNESS_DIR)/free/quadrotor_estimated
 	$(RUN) $(FREE_QUADROTOR) bound=liu_metric hydra.run.dir=$(SOUNDNESS_DIR)/free/quadrotor_metric
 
-# The paper's numbers at the paper's sizes (hours: the quadrotor is 1000 x 2000 MPC steps).
+# The paper's numbers at the paper's sizes: the quadrotor MPC and the stabiliser alone at
+# 1000 x 2000 steps, every unicycle cell at 1000 (the main one at 3000), and the quadrotor
+# cell under the literal noise reading with the paper's L. The quadrotor cells of the other
+# Lipschitz choices find no plan at any step (their tubes are far too wide), so every step
+# runs phase 1 (about 2.5 min per trajectory): they stay at N = 2 (and 4 in the coverage
+# table), where 0 safe trajectories already decide their claim. docs/reproduce.md: times.
 reproduce-full:
-	$(MAKE) reproduce QUADROTOR_MPC_N=1000 QUADROTOR_STABILISER_N=1000 CLAIMS_UNICYCLE_N=1000 CLAIMS_QUADROTOR_N=1000 "CLAIMS_QUADROTOR_COMBOS=$(CLAIMS_COMBOS)" SOUNDNESS_UNICYCLE_N=1000 SOUNDNESS_QUADROTOR_N=1000
+	$(MAKE) reproduce QUADROTOR_MPC_N=1000 QUADROTOR_STABILISER_N=1000 CLAIMS_UNICYCLE_N=1000 "CLAIMS_QUADROTOR_COMBOS=$(CLAIMS_COMBOS)" SOUNDNESS_UNICYCLE_N=1000
 
 # The claims' runs for the readings the main runs do not cover (the main runs are
 # eta_squared noise with the paper's L): the Monte Carlo, the feasibility of both bounds at

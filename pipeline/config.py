@@ -353,10 +353,13 @@ def _parse_mpc(raw: Mapping[str, Any], n: int, T: int) -> MPCSettings:
     if backend not in BACKENDS:
         raise ParameterError("mpc.backend", backend, f"one of {', '.join(BACKENDS)}")
     solver_options = dict(raw.get("solver_options") or {})
-    if backend == "direct":
+    if backend == "daqp" and cost.kind != "quadratic":
+        raise ParameterError("mpc.backend", backend, "direct or cvxpy for an L1 cost (daqp "
+                             "solves the condensed QP of a quadratic cost)")
+    if backend in ("direct", "daqp"):
         if solver != "CLARABEL":
             raise ParameterError("mpc.solver", solver,
-                                 "CLARABEL with mpc.backend=direct (other solvers: "
+                                 f"CLARABEL with mpc.backend={backend} (other solvers: "
                                  "mpc.backend=cvxpy)")
         import clarabel
 

@@ -30,11 +30,17 @@ def test_controllers_and_backends_satisfy_their_protocols(load_config):
     mpc = build_controller_factory(cfg, model)()
     assert isinstance(mpc, SetErosionMPC) and isinstance(mpc, Controller)
     assert isinstance(StabiliserOnly(model.system), Controller)
+    quadrotor = load_config("scenario=quadrotor_obstacle")  # daqp needs a quadratic cost
+    quad_model = build_model(quadrotor)
     for backend in BACKENDS:
-        problem = SetErosionMPC(model.system, cfg.scenario, model.erosion,
-                                replace(cfg.mpc, backend=backend)
-                                ).problem(5)
-        assert isinstance(problem, Restriction), backend
+        for case, built in ((cfg, model), (quadrotor, quad_model)):
+            if backend == "daqp" and case.mpc.cost.kind != "quadratic":
+                continue
+            for soft in (False, True):
+                problem = SetErosionMPC(built.system, case.scenario, built.erosion,
+                                        replace(case.mpc, backend=backend)
+                                        ).problem(5, soft)
+                assert isinstance(problem, Restriction), backend
 
 
 def test_statuses_are_str_enums_and_the_tables_hold_plain_strings(load_config):

@@ -207,6 +207,20 @@ def test_fast_rollout_equals_the_generic_one(name):
                                rtol=0, atol=1e-12)
 
 
+def test_compiled_quadrotor_linearisation_equals_the_numpy_jacobians():
+    from pipeline.systems.base import System
+
+    system = build("quadrotor")
+    rng = np.random.default_rng(8)
+    for _ in range(30):
+        x0 = rng.uniform(-2.0, 2.0, (2, 6))
+        u = rng.uniform(system.u_low, system.u_high, (15, 2))
+        rollouts = system.rollout(x0, u)
+        for kernel, reference in zip(system.linearise(rollouts, u),
+                                     System.linearise(system, rollouts, u), strict=True):
+            np.testing.assert_allclose(kernel, reference, rtol=0, atol=1e-12)
+
+
 def test_compiled_unicycle_linearisation_equals_the_numpy_jacobians():
     from pipeline.systems.base import System
 

@@ -37,6 +37,7 @@ from pipeline.mpc.base import (
     SubproblemData,
 )
 from pipeline.mpc.cvxpy_restriction import ConvexRestriction
+from pipeline.mpc.dense import DenseQPRestriction
 from pipeline.mpc.direct import DirectRestriction
 from pipeline.mpc.settings import MPCSettings
 from pipeline.scenarios import Scenario
@@ -50,6 +51,9 @@ BACKENDS: dict[str, Callable[[RestrictionSpec, MPCSettings], Restriction]] = {
     "direct": lambda spec, settings: DirectRestriction(spec, settings.solver_options),
     "cvxpy": lambda spec, settings: ConvexRestriction(spec, settings.solver,
                                                       settings.solver_options),
+    # the condensed QP (quadratic costs); phase 1's penalised problem stays on Clarabel
+    "daqp": lambda spec, settings: (DenseQPRestriction(spec) if spec.soft is None
+                                    else DirectRestriction(spec, settings.solver_options)),
 }
 
 
@@ -154,14 +158,18 @@ class SetErosionMPC:
         """
         key = (m, soft)
         if key not in self._problems:
-            s, cfg = self.scenario, self.settings
-            spec = RestrictionSpec(
-                n=self.system.n, p=self.system.p, m=m, n_obstacles=len(s.obstacles),
-                position=self.position, u_low=self.system.u_low, u_high=self.system.u_high,
-                goal=s.goal, terminal=s.terminal, cost=cfg.cost,
-                soft=cfg.phase1_penalty if soft else None)
-            self._problems[key] = BACKENDS[cfg.backend](spec, cfg)
+            self._problems[key] = BACKENDS[self.settings.backend](self.spec(m, soft),
+                                                                  self.settings)
         return self._problems[key]
+
+    def spec(self, m: int, soft: bool = False) -> RestrictionSpec:
+        """The structure of the convex restriction for horizon m (phase 1 if ``soft``)."""
+        s, cfg = self.scenario, self.settings
+        return RestrictionSpec(
+            n=self.system.n, p=self.system.p, m=m, n_obstacles=len(s.obstacles),
+            position=self.position, u_low=self.system.u_low, u_high=self.system.u_high,
+            goal=s.goal, terminal=s.terminal, cost=cfg.cost,
+            soft=cfg.phase1_penalty if soft else None)
 
     def reset(self) -> None:
         """Forget the previous plan and the solvers' state (start of a new trajectory)."""

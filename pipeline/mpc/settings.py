@@ -68,8 +68,10 @@ class MPCSettings:
     #: L1 subproblem otherwise jumps between vertices).
     trust_shrink: float = 0.5
     #: How the convex restriction is solved: "direct" (laid out once and handed to Clarabel
-    #: through its data update, :mod:`pipeline.mpc.direct`) or "cvxpy" (the DPP reference
-    #: model, any installed CVXPY solver). The tests hold both to the same answers.
+    #: through its data update, :mod:`pipeline.mpc.direct`), "daqp" (quadratic costs: the
+    #: condensed dense QP, :mod:`pipeline.mpc.dense`; phase 1 on Clarabel) or "cvxpy" (the
+    #: DPP reference model, any installed CVXPY solver). The tests hold them to the same
+    #: answers.
     backend: str = "direct"
     #: CVXPY solver name (the "cvxpy" backend; "direct" is Clarabel).
     solver: str = "CLARABEL"

@@ -5,7 +5,9 @@ this module says how each kind is *written* into the two convex-restriction back
 
 - :func:`cvxpy_form` adds ``x_last ∈ X_f`` to a CVXPY problem (:class:`TerminalForm`);
 - :func:`conic_form` lays the same rows into a :class:`~pipeline.mpc.conic.ConicTemplate`
-  (:class:`ConicTerminalForm`).
+  (:class:`ConicTerminalForm`);
+- :func:`dense_form` gives the same set as one cone ``‖M y + v‖ <= ρ`` and linear rows on
+  the witness, for the condensed QP of :mod:`pipeline.mpc.dense` (:class:`DenseTerminalForm`).
 
 A new terminal kind adds one function to each (registered with ``functools.singledispatch``).
 For the hover set the hover point h is a decision variable; the non-convex requirement that
@@ -30,7 +32,8 @@ from pipeline.geometry import halfspaces
 from pipeline.mpc.conic import ConicProgram, ConicTemplate
 from pipeline.terminal import BallTerminal, HoverTerminal, TerminalSet
 
-__all__ = ["ConicTerminalForm", "TerminalForm", "conic_form", "cvxpy_form"]
+__all__ = ["ConicTerminalForm", "DenseTerminalForm", "TerminalForm", "conic_form", "cvxpy_form",
+           "dense_form"]
 
 
 @dataclass
@@ -54,6 +57,27 @@ class ConicTerminalForm:
     witness: Callable[[np.ndarray], np.ndarray | None]
 
 
+@dataclass
+class DenseTerminalForm:
+    """A terminal set as ``‖M y + v‖ <= ρ`` plus linear rows on the witness (dense QP).
+
+    ``y = (u, witness)`` is the condensed QP's decision vector and ``x_m = G u + d`` the
+    nominal prediction's last state.
+    """
+
+    #: Decision variables of the witness (hover point: 2; ball: 0).
+    n_witness: int
+    #: ``cone(G, d) -> (M, v)``: the cone's affine map of y, given ``x_m = G u + d``.
+    cone: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
+    #: ``radius(margin) -> ρ``: the cone's radius, backed off by ``margin``.
+    radius: Callable[[float], float]
+    #: ``rows(witness_ref, inflation) -> (A, low, high)``: linear rows ``low <= A w <= high``
+    #: on the witness w (A is (k, n_witness)).
+    rows: Callable[[np.ndarray | None, float], tuple[np.ndarray, np.ndarray, np.ndarray]]
+    #: ``witness(w)``: the witness from its variables, or None.
+    witness: Callable[[np.ndarray], np.ndarray | None]
+
+
 @functools.singledispatch
 def cvxpy_form(terminal: TerminalSet, x_last: cp.Expression,
                slack: cp.Expression | float) -> TerminalForm:
@@ -66,6 +90,15 @@ def conic_form(terminal: TerminalSet, template: ConicTemplate, x_last: np.ndarra
                slack: int | None) -> ConicTerminalForm:
     """The same constraints on the columns ``x_last`` of a conic template."""
     raise TypeError(f"no conic formulation of the terminal set {type(terminal).__name__}")
+
+
+@functools.singledispatch
+def dense_form(terminal: TerminalSet, n: int, position: tuple[int, int]) -> DenseTerminalForm:
+    """The same set for the condensed QP (states of dimension n)."""
+    raise TypeError(f"no dense formulation of the terminal set {type(terminal).__name__}")
+
+
+_NO_ROWS = (np.zeros((0, 0)), np.zeros(0), np.zeros(0))
 
 
 @cvxpy_form.register
@@ -96,6 +129,17 @@ def _(terminal: BallTerminal, template: ConicTemplate, x_last: np.ndarray,
         program.b[rows[0]] = max(terminal.radius - margin, 0.0)
 
     return ConicTerminalForm(load=load, witness=lambda x: None)
+
+
+@dense_form.register
+def _(terminal: BallTerminal, n: int, position: tuple[int, int]) -> DenseTerminalForm:
+    select = list(terminal.position)
+    return DenseTerminalForm(
+        n_witness=0,
+        cone=lambda G, d: (G[select], d[select] - terminal.center),
+        radius=lambda margin: max(terminal.radius - margin, 0.0),
+        rows=lambda witness, inflation: _NO_ROWS,
+        witness=lambda w: None)
 
 
 def _hover_halfspaces(terminal: HoverTerminal, witness: np.ndarray | None,
@@ -168,3 +212,26 @@ def _(terminal: HoverTerminal, template: ConicTemplate, x_last: np.ndarray,
             program.b[halfspace_rows] = -offsets
 
     return ConicTerminalForm(load=load, witness=lambda x: np.array(x[h]))
+
+
+@dense_form.register
+def _(terminal: HoverTerminal, n: int, position: tuple[int, int]) -> DenseTerminalForm:
+    S, SE = terminal.sqrt_P, terminal.sqrt_P @ terminal.embed
+    # u_f = K (ĥ - goal) in the input box
+    G, offset = terminal.gain @ terminal.embed, terminal.gain @ terminal.goal
+    box = (G, terminal.u_low + offset, terminal.u_high + offset)
+
+    def rows(witness: np.ndarray | None, inflation: float
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if not terminal.obstacles:
+            return box
+        normals, offsets = _hover_halfspaces(terminal, witness, inflation)  # normals · h >= offsets
+        return (np.vstack([G, normals]), np.concatenate([box[1], offsets]),
+                np.concatenate([box[2], np.full(offsets.shape, 1e30)]))
+
+    return DenseTerminalForm(
+        n_witness=2,
+        cone=lambda G_m, d_m: (np.hstack([S @ G_m, -SE]), S @ d_m),  # S (x_m - ĥ)
+        radius=lambda margin: float(np.sqrt(terminal.level)) * max(1.0 - margin, 0.0),
+        rows=rows,
+        witness=lambda w: np.array(w))

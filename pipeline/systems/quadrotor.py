@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
 from scipy.linalg import solve_discrete_are
 
 from pipeline.errors import ParameterError, check_range
+from pipeline.systems import quadrotor_kernels
 from pipeline.systems.base import System
 
 __all__ = ["PlanarQuadrotor"]
@@ -112,33 +112,19 @@ class PlanarQuadrotor(System):
         return x + self.eta * rate
 
     def rollout(self, x0: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """:meth:`System.rollout` as a scalar loop of :meth:`step`'s maths (see Unicycle)."""
+        """:meth:`System.rollout` as a compiled loop of :meth:`step`'s maths (tested equal)."""
         x0 = np.atleast_2d(np.asarray(x0, dtype=float))
-        m = u.shape[0]
-        out = np.empty((m + 1, *x0.shape))
-        out[0] = x0
-        eta, g, mass, spin = self.eta, self.g, self.mass, self.arm / self.inertia
-        (k00, k01, k02, k03, k04, k05), (k10, k11, k12, k13, k14, k15) = self.gain.tolist()
-        goal = self.goal.tolist()
-        inputs = np.asarray(u, dtype=float).tolist()
-        for b, state in enumerate(x0.tolist()):
-            px, pz, th, vx, vz, om = state
-            for k, (u0, u1) in enumerate(inputs):
-                d0, d1, d2, d3, d4, d5 = (a - c for a, c in zip(
-                    (px, pz, th, vx, vz, om), goal, strict=True))
-                thrust = u0 - (k00 * d0 + k01 * d1 + k02 * d2 + k03 * d3 + k04 * d4 + k05 * d5)
-                torque = u1 - (k10 * d0 + k11 * d1 + k12 * d2 + k13 * d3 + k14 * d4 + k15 * d5)
-                c, s = math.cos(th), math.sin(th)
-                px, pz, th, vx, vz, om = (
-                    px + eta * (vx * c - vz * s),
-                    pz + eta * (vx * s + vz * c),
-                    th + eta * om,
-                    vx + eta * (vz * om - g * s),
-                    vz + eta * (-vx * om - g * c + g + thrust / mass),
-                    om + eta * spin * torque,
-                )
-                out[k + 1, b] = (px, pz, th, vx, vz, om)
-        return out
+        return quadrotor_kernels.rollout(np.ascontiguousarray(x0),
+                                         np.ascontiguousarray(u, dtype=float), self.gain,
+                                         self.goal, self.eta, self.g, self.mass,
+                                         self.arm / self.inertia)
+
+    def linearise(self, rollouts: np.ndarray, u: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`System.linearise` as a compiled kernel of :meth:`jac_x` and :meth:`jac_u`."""
+        return quadrotor_kernels.linearise(np.ascontiguousarray(rollouts, dtype=float),
+                                           np.ascontiguousarray(u, dtype=float), self.gain,
+                                           self._B, self.eta, self.g)
 
     def jac_x(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         x, u = self._batch(x, u)

@@ -35,8 +35,10 @@ mpc:
   rti_retry_shrink: 0.5
   # the t = 0 step (X_0 = x_0 in every trajectory) computed once per worker
   reuse_first_step: true
-  # direct: our Clarabel layout (fast); cvxpy: the CVXPY DPP reference (any solver)
-  backend: direct
+  # daqp: the condensed dense QP (the quadratic cost makes it one; the terminal ellipsoid
+  # exactly, through its multiplier; phase 1 on Clarabel); direct: our sparse Clarabel
+  # layout; cvxpy: the CVXPY DPP reference (any solver)
+  backend: daqp
   solver: CLARABEL
   solver_options: {}
 sim:

@@ -1,0 +1,134 @@
+"""The condensed dense QP (``mpc.backend=daqp``) solves the sparse program's subproblems."""
+
+from __future__ import annotations
+
+import copy
+import functools
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from test_mpc import raw_config
+
+from pipeline import compose, config
+from pipeline.assemble import build_model
+from pipeline.errors import ParameterError
+from pipeline.mpc import SetErosionMPC, SolverStatus
+from pipeline.mpc.condense import predictions, predictions_reference
+from pipeline.mpc.dense import DenseQPRestriction
+from pipeline.mpc.direct import DirectRestriction
+from pipeline.sim.rollout import closed_loop
+from pipeline.terminal import BallTerminal
+
+
+def test_compiled_condensing_equals_the_numpy_recursion():
+    rng = np.random.default_rng(0)
+    for m, n, p in ((1, 3, 2), (7, 6, 2), (20, 6, 2)):
+        A = rng.normal(size=(m, n, n)) / np.sqrt(n)
+        B, c, x0 = rng.normal(size=(m, n, p)), rng.normal(size=(m, n)), rng.normal(size=n)
+        for kernel, reference in zip(predictions(A, B, c, x0),
+                                     predictions_reference(A, B, c, x0), strict=True):
+            np.testing.assert_allclose(kernel, reference, rtol=0, atol=1e-12)
+        # and the map is the rollout of the affine dynamics
+        G, d = predictions(A, B, c, x0)
+        u = rng.normal(size=(m, p))
+        x = x0
+        for k in range(m):
+            x = A[k] @ x + B[k] @ u[k] + c[k]
+        np.testing.assert_allclose(G[m] @ u.ravel() + d[m], x, atol=1e-10)
+
+
+@functools.cache
+def recorded_quadrotor_subproblems() -> tuple:
+    """The hard subproblems of 400 noisy closed-loop steps of the paper's quadrotor scenario
+    (Clarabel path), with the controller that posed them."""
+    cfg = compose.load("scenario=quadrotor_obstacle", "mpc.backend=direct", "T=400")
+    model = build_model(cfg)
+    controller = SetErosionMPC(model.system, cfg.scenario, model.erosion, cfg.mpc)
+    recorded = []
+    original = DirectRestriction.set
+
+    def record(self, data):
+        if self.soft is None:
+            recorded.append((self.m, copy.deepcopy(data)))
+        return original(self, data)
+
+    DirectRestriction.set = record
+    try:
+        closed_loop(model.system, controller, model.noise, cfg.scenario.start, cfg.T,
+                    np.random.default_rng(3))
+    finally:
+        DirectRestriction.set = original
+    return controller, tuple(recorded[::4])
+
+
+def _compare(spec_of, recorded) -> tuple[int, int]:
+    """Solve every recorded subproblem both ways; returns (compared, cone active)."""
+    problems: dict[int, tuple] = {}
+    compared = active = 0
+    for m, data in recorded:
+        if m not in problems:
+            spec = spec_of(m)
+            problems[m] = DirectRestriction(spec, {"max_threads": 1}), DenseQPRestriction(spec)
+        sparse, dense = problems[m]
+        sparse.set(data)
+        dense.set(data)
+        status = sparse.solve()
+        assert dense.solve() == status
+        if status != SolverStatus.OPTIMAL:
+            continue
+        a, b = sparse.solution(), dense.solution()
+        assert abs(a.objective - b.objective) <= 1e-6 * max(1.0, abs(a.objective)), m
+        np.testing.assert_allclose(b.u, a.u, atol=1e-3)
+        compared += 1
+        active += dense._multiplier > 0
+    return compared, active
+
+
+@pytest.mark.slow
+def test_dense_qp_agrees_with_clarabel_on_recorded_quadrotor_subproblems():
+    controller, recorded = recorded_quadrotor_subproblems()
+    compared, active = _compare(lambda m: controller.spec(m), recorded)
+    assert compared >= 90
+    assert active >= 20, "the terminal ellipsoid was never active: the multiplier is untested"
+
+
+@pytest.mark.slow
+def test_dense_qp_agrees_with_clarabel_with_a_terminal_ball():
+    controller, recorded = recorded_quadrotor_subproblems()
+    # a ball the early plans end in and the later ones cannot reach: the subproblems are
+    # optimal with the ball inactive or active, or infeasible (statuses compared too)
+    ball = BallTerminal(np.array([-1.45, 0.9]), 0.1, 2)
+    compared, active = _compare(lambda m: replace(controller.spec(m), terminal=ball),
+                                recorded)
+    assert 100 <= compared < len(recorded) and active >= 5
+
+
+def test_dense_qp_reports_an_infeasible_subproblem_as_clarabel_does():
+    controller, recorded = recorded_quadrotor_subproblems()
+    m, data = recorded[10]
+    spec = controller.spec(m)
+    # the obstacle's half-space pushed 100 further than any input can reach
+    data = replace(data, offsets=data.offsets + 100.0)
+    sparse, dense = DirectRestriction(spec), DenseQPRestriction(spec)
+    sparse.set(data)
+    dense.set(data)
+    assert sparse.solve() == SolverStatus.INFEASIBLE
+    assert dense.solve() == SolverStatus.INFEASIBLE
+
+
+def test_daqp_backend_needs_a_quadratic_cost():
+    with pytest.raises(ParameterError, match=r"mpc\.backend"):
+        config.parse(raw_config("mpc.backend=daqp"))
+    spec = replace(recorded_quadrotor_subproblems()[0].spec(5),
+                   cost=config.parse(raw_config()).mpc.cost)
+    with pytest.raises(ValueError, match="quadratic"):
+        DenseQPRestriction(spec)
+
+
+def test_daqp_backend_keeps_phase_one_on_clarabel():
+    controller = recorded_quadrotor_subproblems()[0]
+    mpc = SetErosionMPC(controller.system, controller.scenario, controller.erosion,
+                        replace(controller.settings, backend="daqp"))
+    assert isinstance(mpc.problem(20), DenseQPRestriction)
+    assert isinstance(mpc.problem(20, soft=True), DirectRestriction)
