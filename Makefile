@@ -9,7 +9,7 @@ OUT    := results/reproduce
 # dev extra) to the versions the committed results were made with; `make lock` refreshes it.
 LOCK := requirements.lock
 
-.PHONY: test test-fast lint lock reproduce reproduce-full claims-runs soundness-runs bench bench-scaling view clean
+.PHONY: test test-fast test-slurm lint lock reproduce reproduce-full claims-runs soundness-runs bench bench-scaling view clean
 
 $(STAMP): pyproject.toml $(LOCK)
 	$(PYTHON) -m venv $(VENV)
@@ -24,11 +24,21 @@ lint: $(STAMP)
 	$(VENV)/bin/lint-imports
 
 test: lint
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -m "not slurm"
 
 # The edit-test loop: everything but the tests marked slow (under a minute on 2 cores).
 test-fast: $(STAMP)
 	$(PY) -m pytest -q -m "not slow"
+
+# The Slurm launcher against a real Slurm: a one-node cluster on this machine (Debian packages,
+# installed here if missing; tests/slurm/cluster.sh starts and stops it by PID), a sharded
+# Monte Carlo and a small sweep through it, a cancelled task, then resubmission.
+SLURM_PACKAGES := slurm-wlm munge slurmdbd mariadb-server libpmix-dev
+test-slurm: $(STAMP)
+	@command -v slurmd >/dev/null || DEBIAN_FRONTEND=noninteractive apt-get install -y -q $(SLURM_PACKAGES)
+	tests/slurm/cluster.sh start
+	SLURM_CONF=$${SLURM_TEST_DIR:-/tmp/erosion-slurm}/etc/slurm.conf $(PY) -m pytest -q -m slurm tests/test_slurm.py; \
+	  status=$$?; tests/slurm/cluster.sh stop; exit $$status
 
 lock:
 	$(PY) -m pip install --quiet pip-tools
@@ -54,6 +64,9 @@ CLAIMS_QUADROTOR_N ?= 2
 # 2000-step trajectory, measured. make reproduce leaves that cell to reproduce-full.
 CLAIMS_QUADROTOR_COMBOS ?= literal:estimated eta_squared:estimated
 CLAIMS_DIR := $(OUT)/claims
+# the claims table: make reproduce's, or make reproduce-full's (both committed)
+CLAIMS_TABLE ?= results/paper/claims.md
+CLAIMS_COMMAND ?= make reproduce
 RUN := $(PY) -m pipeline.run
 FEASIBILITY_GRID := delta=1e-1,2e-2,1e-2,1e-3,1e-5,1e-8 scenario.d_min=0.6,0.8,1.04,1.5,2.0
 reproduce: $(STAMP)
@@ -70,7 +83,7 @@ reproduce: $(STAMP)
 	$(MAKE) --no-print-directory claims-runs CLAIMS_UNICYCLE_N=$(CLAIMS_UNICYCLE_N) CLAIMS_QUADROTOR_N=$(CLAIMS_QUADROTOR_N) "CLAIMS_QUADROTOR_COMBOS=$(CLAIMS_QUADROTOR_COMBOS)"
 	$(MAKE) --no-print-directory soundness-runs SOUNDNESS_UNICYCLE_N=$(SOUNDNESS_UNICYCLE_N) SOUNDNESS_QUADROTOR_N=$(SOUNDNESS_QUADROTOR_N)
 	$(PY) -m pipeline.report.soundness $(OUT)/sweeps/feasibility $(SOUNDNESS_DIR)/sweeps --out $(OUT)/figures
-	$(PY) -m pipeline.report.claims $(OUT)/unicycle_mpc $(OUT)/unicycle_stabiliser $(OUT)/quadrotor_mpc $(OUT)/quadrotor_stabiliser $(OUT)/sweeps/feasibility $(CLAIMS_DIR) $(SOUNDNESS_DIR) --out results/paper/claims.md
+	$(PY) -m pipeline.report.claims $(OUT)/unicycle_mpc $(OUT)/unicycle_stabiliser $(OUT)/quadrotor_mpc $(OUT)/quadrotor_stabiliser $(OUT)/sweeps/feasibility $(CLAIMS_DIR) $(SOUNDNESS_DIR) --out $(CLAIMS_TABLE) --command "$(CLAIMS_COMMAND)"
 
 # Issue 7: the paper's L (unsound), the estimated Euclidean L and the contraction-metric tube
 # (bound=liu_metric) side by side, eta_squared noise. The feasibility sweeps of the other two
@@ -102,7 +115,7 @@ soundness-runs: $(STAMP)
 # runs phase 1 (about 2.5 min per trajectory): they stay at N = 2 (and 4 in the coverage
 # table), where 0 safe trajectories already decide their claim. docs/reproduce.md: times.
 reproduce-full:
-	$(MAKE) reproduce QUADROTOR_MPC_N=1000 QUADROTOR_STABILISER_N=1000 CLAIMS_UNICYCLE_N=1000 "CLAIMS_QUADROTOR_COMBOS=$(CLAIMS_COMBOS)" SOUNDNESS_UNICYCLE_N=1000
+	$(MAKE) reproduce QUADROTOR_MPC_N=1000 QUADROTOR_STABILISER_N=1000 CLAIMS_UNICYCLE_N=1000 "CLAIMS_QUADROTOR_COMBOS=$(CLAIMS_COMBOS)" SOUNDNESS_UNICYCLE_N=1000 CLAIMS_TABLE=results/paper/claims_full.md "CLAIMS_COMMAND=make reproduce-full"
 
 # The claims' runs for the readings the main runs do not cover (the main runs are
 # eta_squared noise with the paper's L): the Monte Carlo, the feasibility of both bounds at

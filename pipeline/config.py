@@ -30,6 +30,7 @@ __all__ = [
     "RunConfig",
     "SystemConfig",
     "TubesConfig",
+    "flatten",
     "parse",
     "parse_system",
 ]
@@ -146,6 +147,16 @@ class RunConfig:
     #: Record an unsatisfiable set-up (Assumption 3.1 fails for this tube) as an infeasible
     #: run instead of stopping with an error (for feasibility sweeps).
     record_setup_errors: bool = False
+    #: The Monte Carlo split into this many shards (jobs of a multirun, merged at its end).
+    shards: int = 1
+    #: Which shard this job runs (0 .. shards - 1).
+    shard: int = 0
+
+    @property
+    def shard_indices(self) -> range:
+        """The trajectories of this job's shard (contiguous blocks; all of them if unsplit)."""
+        n, k = self.n_trajectories, self.shards
+        return range(self.shard * n // k, (self.shard + 1) * n // k)
 
 
 def _get(mapping: Mapping[str, Any], key: str, prefix: str) -> Any:
@@ -308,6 +319,10 @@ def parse(raw: Mapping[str, Any]) -> RunConfig:
                                                integer=True),
             "record_setup_errors": sim.get("record_setup_errors", False),
         }
+        extra["shards"] = check_range("sim.shards", sim.get("shards", 1), low=1,
+                                      high=extra["n_trajectories"], integer=True)
+        extra["shard"] = check_range("sim.shard", sim.get("shard", 0), low=0,
+                                     high=extra["shards"] - 1, integer=True)
         if not isinstance(extra["record_setup_errors"], bool):
             raise ParameterError("sim.record_setup_errors", extra["record_setup_errors"],
                                  "true or false")
@@ -391,3 +406,14 @@ def _parse_mpc(raw: Mapping[str, Any], n: int, T: int) -> MPCSettings:
         solver=solver,
         solver_options=solver_options,
     )
+
+
+def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """A nested mapping as one level of dotted keys (``{"a": {"b": 1}}`` -> ``{"a.b": 1}``)."""
+    flat: dict[str, Any] = {}
+    for key, value in tree.items():
+        if isinstance(value, Mapping) and value:
+            flat.update(flatten(value, f"{prefix}{key}."))
+        else:
+            flat[f"{prefix}{key}"] = value
+    return flat

@@ -25,23 +25,22 @@ from omegaconf import DictConfig, OmegaConf
 
 from pipeline import config
 from pipeline.compose import CONF_DIR, check_group_choices
+from pipeline.config import flatten
 from pipeline.errors import ParameterError
 from pipeline.report.plots import plot_tube_comparison
 from pipeline.sinks.parquet import (
-    STEPS_SCHEMA,
     SUMMARY_SCHEMA,
-    TRAJECTORIES_SCHEMA,
     TUBE_SCHEMA,
     WIDTH_SCHEMA,
     runs_schema,
     write_table,
 )
-from pipeline.sinks.rerun import log_closed_loop
-from pipeline.tasks import jobstore
-from pipeline.tasks.closed_loop import RunSummary, run_closed_loop
+from pipeline.tasks import jobstore, shards
+from pipeline.tasks.closed_loop import run_closed_loop
+from pipeline.tasks.outputs import write_mpc_run
 from pipeline.tasks.tube_comparison import compare
 
-__all__ = ["cli", "flatten", "main", "print_summary", "run_mpc", "run_tubes"]
+__all__ = ["cli", "flatten", "main", "run_mpc", "run_tubes"]
 
 
 def _fail(message: str) -> None:
@@ -80,86 +79,21 @@ def run_tubes(cfg: config.RunConfig, out_dir: Path) -> list[Path]:
     return written
 
 
-def flatten(tree: dict, prefix: str = "") -> dict:
-    """A nested mapping as one level of dotted keys (``{"a": {"b": 1}}`` -> ``{"a.b": 1}``)."""
-    flat = {}
-    for key, value in tree.items():
-        if isinstance(value, dict) and value:
-            flat.update(flatten(value, f"{prefix}{key}."))
-        else:
-            flat[f"{prefix}{key}"] = value
-    return flat
-
-
-
 def run_mpc(cfg: config.RunConfig, raw: dict, out_dir: Path,
             job: dict[str, str] | None = None) -> list[Path]:
-    """One closed-loop MPC run: runs.parquet, steps.parquet, recording.rrd and a summary."""
+    """One closed-loop MPC run: runs.parquet, steps.parquet, recording.rrd and a summary.
+
+    A shard of a split Monte Carlo (``sim.shards > 1``) writes its trajectories' outcomes
+    instead; the multirun merges them at its end (:mod:`pipeline.tasks.shards`).
+    """
+    if cfg.shards > 1:
+        written = shards.run_shard(cfg, raw, out_dir, job or {})
+        print(f"shard {cfg.shard} of {cfg.shards} (trajectories {cfg.shard_indices.start}.."
+              f"{cfg.shard_indices.stop - 1}): wrote {written[-1]}; the multirun merges the "
+              "shards at its end (or: python -m pipeline.sweep --merge-shards SWEEP_DIR)")
+        return written
     result = run_closed_loop(cfg, flatten(raw), progress=True)
-    summary = result.summary.with_job(job or {})  # config hash and overrides of the job
-    runs = pd.DataFrame([summary.row()])
-    if result.loop is None:  # recorded set-up failure (feasibility sweeps)
-        path = write_table(runs, out_dir / "runs.parquet", runs_schema(runs), allow_missing=True)
-        print(f"infeasible: {summary.identity.setup_error}")
-        print(f"wrote {path}")
-        return [path]
-    written = [
-        write_table(runs, out_dir / "runs.parquet", runs_schema(runs)),
-        write_table(result.steps, out_dir / "steps.parquet", STEPS_SCHEMA),
-        write_table(result.trajectories, out_dir / "trajectories.parquet",
-                    TRAJECTORIES_SCHEMA),
-    ]
-    steps = result.steps
-    written.append(log_closed_loop(
-        out_dir / "recording.rrd", scenario=cfg.scenario, radii=result.tube.radii,
-        weight=result.tube.weight,
-        X=result.loop.X, x=result.loop.x, steps=result.loop.steps,
-        stage_cost=steps["stage_cost"].to_numpy(),
-        clearance_actual=steps["clearance_actual"].to_numpy(),
-        clearance_nominal=steps["clearance_nominal_inflated"].to_numpy(),
-        stabiliser_nominal=result.stabiliser_nominal, samples=result.samples[1:],
-        name=f"{cfg.scenario.name} {cfg.bound.name} δ={cfg.delta:g} seed={cfg.seed}"))
-    print_summary(summary)
-    for path in written:
-        print(f"wrote {path}")
-    print(f"view it: rerun {written[-1]}")
-    return written
-
-
-def print_summary(summary: RunSummary) -> None:
-    """The console summary of a closed-loop run (from its typed summary)."""
-    run, m = summary.identity, summary.measured
-    print(f"{run.scenario} ({run.system}, {run.controller}), bound {run.bound} at "
-          f"δ = {run.delta:g}: max r_t = {run.max_radius:.4g} (reach in the plane "
-          f"{run.max_reach:.4g}), L = {run.L:.4g} "
-          f"[{run.lipschitz_source}], noise {run.noise}")
-    if m.n_trajectories > 1:
-        print(f"  {m.n_trajectories} trajectories: safe {m.safety_rate:.4f} "
-              f"(95% CI {m.safety_ci_low:.4f}-{m.safety_ci_high:.4f}; target 1 - δ = "
-              f"{m.target_safety:.4g}; this N confirms δ >= {m.confirmable_delta:.2g} "
-              f"at best), tube held {m.coverage_rate:.4f} (95% CI "
-              f"{m.coverage_ci_low:.4f}-{m.coverage_ci_high:.4f}; in position "
-              f"{m.coverage_position_rate:.4f})")
-        print(f"  mean cost {m.total_cost:.4g}, noise-free closed loop "
-              f"{m.deterministic_cost:.4g}, gap J(X,u) - J̃(x,u) = {m.cost_gap:.4g} "
-              f"(Thm 2 bound {m.thm2_bound:.4g})")
-    if m.lipschitz_checked_steps:
-        verdict = ("the tube's assumption does not hold on the visited region"
-                   if m.lipschitz_exceeded_fraction > 0 else "within L everywhere visited")
-        print(f"  Lipschitz check: the one-step ratio ‖f(X,u) - f(x,u)‖/‖X - x‖ exceeded "
-              f"L = {run.L:.4g} at {m.lipschitz_exceeded_fraction:.1%} of "
-              f"{m.lipschitz_checked_steps} visited steps (max "
-              f"{m.lipschitz_max_visited_ratio:.3g}): {verdict}")
-    print(f"  feasible at every step: {m.feasible_every_step}  "
-          f"(fallbacks {m.fallback_count}, steps without a plan {m.no_plan_count})")
-    print(f"  min clearance: actual X to obstacles {m.min_clearance_actual:.4f}, "
-          f"nominal x to inflated obstacles {m.min_clearance_nominal_inflated:.4f} "
-          f"(stabiliser alone: {m.stabiliser_min_clearance_inflated:.4f})")
-    print(f"  terminal set reached: {m.terminal_reached}, total cost "
-          f"{m.total_cost:.4g} (nominal {m.nominal_total_cost:.4g})")
-    print(f"  solver time per step: median {1e3 * m.solve_time_median:.1f} ms, p90 "
-          f"{1e3 * m.solve_time_p90:.1f} ms; whole step median "
-          f"{1e3 * m.step_time_median:.1f} ms")
+    return write_mpc_run(cfg, result, job or {}, out_dir)
 
 
 def _failure_row(out_dir: Path, raw: dict, job: dict[str, str], status: str,

@@ -7,6 +7,12 @@ Used as a Hydra callback at the end of a multirun (``hydra.callbacks.gather``, s
 
 writes ``results/<name>.parquet`` (one row per job) and ``results/<name>.rrd``. The gathering
 itself is :mod:`pipeline.tasks.gather`; this entry module only wires it to Hydra and the sinks.
+
+The shards of a split Monte Carlo (``sim.shards``) are merged the same way, by
+:class:`ShardMergeCallback` (``hydra.callbacks.shards``, always on: it does nothing in a
+sweep without shards) or by hand::
+
+    python -m pipeline.sweep --merge-shards results/sweeps/2026-12-16_10-00-00
 """
 
 from __future__ import annotations
@@ -22,8 +28,9 @@ from pipeline.report.plots import plot_feasibility
 from pipeline.sinks.parquet import sweep_schema, write_table
 from pipeline.sinks.rerun import log_sweep
 from pipeline.tasks.gather import gather, required_width, summary, sweep_status
+from pipeline.tasks.shards import merge_sweep
 
-__all__ = ["GatherCallback", "main", "write_sweep"]
+__all__ = ["GatherCallback", "ShardMergeCallback", "main", "merge_shards", "write_sweep"]
 
 
 def write_sweep(rows: pd.DataFrame, name: str, out_dir: str | Path = "results") -> list[Path]:
@@ -69,13 +76,39 @@ class GatherCallback(Callback):
         print(summary(status))
 
 
+def merge_shards(sweep_dir: str | Path) -> int:
+    """Merge the complete shard groups of a sweep and say what was done; returns how many
+    runs still miss shards."""
+    waiting = 0
+    for group, outcome in merge_sweep(sweep_dir):
+        if isinstance(outcome, str):
+            waiting += "missing" in outcome
+            print(f"shards of {group.name}: {outcome}")
+        else:
+            print(f"merged {group.shards} shards of {group.name} into {outcome[0].parent}")
+    return waiting
+
+
+class ShardMergeCallback(Callback):
+    """Hydra callback: merge the shards of every split Monte Carlo when the multirun ends."""
+
+    def on_multirun_end(self, config: Any, **kwargs: Any) -> None:
+        """Merge what is complete; runs missing shards are listed (re-run to finish)."""
+        merge_shards(Path(config.hydra.sweep.dir))
+
+
 def main(argv: list[str] | None = None) -> None:
-    """``python -m pipeline.sweep SWEEP_DIR [--name NAME] [--out-dir DIR]``."""
+    """``python -m pipeline.sweep SWEEP_DIR [--name NAME] [--out-dir DIR] [--merge-shards]``."""
     parser = argparse.ArgumentParser(description="Gather a sweep directory's runs.")
     parser.add_argument("sweep_dir", type=Path)
     parser.add_argument("--name", help="table name (default: the sweep directory's name)")
     parser.add_argument("--out-dir", default="results")
+    parser.add_argument("--merge-shards", action="store_true",
+                        help="merge the shards of split Monte Carlo runs instead (exit 1 if "
+                             "some run still misses shards)")
     args = parser.parse_args(argv)
+    if args.merge_shards:
+        raise SystemExit(1 if merge_shards(args.sweep_dir) else 0)
     status = sweep_status(args.sweep_dir)
     rows = gather(args.sweep_dir, status)
     for path in write_sweep(rows, args.name or args.sweep_dir.name, args.out_dir):

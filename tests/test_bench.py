@@ -40,3 +40,13 @@ def test_casadi_baseline_refuses_non_circular_obstacles():
         "scenario.obstacles=[{kind:polygon,vertices:[[1,2],[1.5,2],[1,2.5]]}]")
     with pytest.raises(ValueError, match="circular"):
         CasadiNMPC(model.system, cfg.scenario, radii, cfg.mpc)
+
+
+def test_the_dense_qp_is_benched_only_where_the_cost_is_quadratic():
+    unicycle, quadrotor = (bench.load(f"scenario={s}")[0]
+                           for s in ("unicycle_gap", "quadrotor_obstacle"))
+    assert not any("daqp" in k for k in bench.kinds_for(unicycle))
+    assert {"rti-daqp", "scp-daqp", "rti", "scp", "cvxpy"} <= set(bench.kinds_for(quadrotor))
+    cfg, model, radii = bench.load("scenario=quadrotor_obstacle")
+    r = bench.time_controller("rti-daqp", cfg, model, radii, steps=5)
+    assert r["solved_steps"] == 5 and r["min_clearance"] > 0

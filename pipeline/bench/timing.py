@@ -59,7 +59,15 @@ def load(*overrides: str):
 
 
 #: The benched MPC variants: (mpc.backend, mpc.scheme) of each; "casadi" is the NMPC baseline.
-KINDS = {"cvxpy": ("cvxpy", "scp"), "scp": ("direct", "scp"), "rti": ("direct", "rti")}
+#: The daqp ones (the condensed dense QP) need a quadratic cost: the quadrotor only.
+KINDS = {"cvxpy": ("cvxpy", "scp"), "scp": ("direct", "scp"), "rti": ("direct", "rti"),
+         "scp-daqp": ("daqp", "scp"), "rti-daqp": ("daqp", "rti")}
+
+
+def kinds_for(cfg) -> list[str]:
+    """The variants that apply to a scenario's cost (and CasADi if installed)."""
+    kinds = [k for k in KINDS if KINDS[k][0] != "daqp" or cfg.mpc.cost.kind == "quadratic"]
+    return kinds + (["casadi"] if _has_casadi() else [])
 
 
 def _settings(kind: str, settings):
@@ -69,7 +77,8 @@ def _settings(kind: str, settings):
 
 def make(kind: str, cfg, model, radii):
     """Controller ``kind``: "cvxpy" (the CVXPY reference, SCP), "scp" or "rti" (the direct
-    Clarabel path with either scheme) or "casadi" (the NMPC baseline)."""
+    Clarabel path with either scheme), "scp-daqp" or "rti-daqp" (the condensed dense QP) or
+    "casadi" (the NMPC baseline)."""
     settings = cfg.mpc.single_threaded()  # as in the Monte Carlo workers
     if kind == "casadi":
         from pipeline.bench.casadi_nmpc import CasadiNMPC
@@ -168,10 +177,10 @@ def _has_casadi() -> bool:
 
 def run(quad_steps: int, mc_n: int, mc_reference_n: int, workers: int) -> dict:
     """The side-by-side measurements (see the module doc)."""
-    kinds = [*KINDS, *(["casadi"] if _has_casadi() else [])]
     results: dict = {"machine": machine(), "steps": {}, "monte_carlo": []}
     for name, (overrides, capped) in SYSTEMS.items():
         cfg, model, radii = load(*overrides)
+        kinds = kinds_for(cfg)
         steps = min(cfg.T, quad_steps) if capped else cfg.T
         results["steps"][name] = {k: time_controller(k, cfg, model, radii, steps)
                                   for k in kinds}
@@ -182,8 +191,9 @@ def run(quad_steps: int, mc_n: int, mc_reference_n: int, workers: int) -> dict:
     results["monte_carlo"].append(monte_carlo(cfg, radii, mc_n, workers, "scp"))
     results["monte_carlo"].append(monte_carlo(cfg, radii, mc_reference_n, workers, "cvxpy"))
     qcfg, _, qradii = load(*SYSTEMS["quadrotor"][0])
-    results["monte_carlo"].append({**monte_carlo(qcfg, qradii, workers, workers),
-                                   "system": "quadrotor"})
+    for kind in ("rti-daqp", "rti"):  # one 2000-step trajectory per worker
+        results["monte_carlo"].append({**monte_carlo(qcfg, qradii, workers, workers, kind),
+                                       "system": "quadrotor"})
     return results
 
 
@@ -209,7 +219,8 @@ def markdown(results: dict) -> str:
              f"Machine: {m['cpu']}, {m['cores']} cores, Python {m['python']}; commit "
              f"`{m['commit'][:12]}`. Medians over the steps of one noise-free closed loop per "
              "controller, run one after the other in one process. cvxpy: the CVXPY reference "
-             "(SCP); scp, rti: the direct Clarabel path with each scheme; casadi: IPOPT NMPC.",
+             "(SCP); scp, rti: the direct Clarabel path with each scheme; scp-daqp, rti-daqp: "
+             "the condensed dense QP (DAQP; quadratic costs only); casadi: IPOPT NMPC.",
              "",
              "| system | controller | steps | step ms (median) | step ms (p90) | solver ms | "
              "solver share | solves/IPOPT iters | solved steps | closed loop s | min clearance |",
@@ -222,7 +233,10 @@ def markdown(results: dict) -> str:
                 f"{r['solver_share']:.0%} | {r['iterations_median']:.0f} | "
                 f"{r['solved_steps']}/{r['steps']} | {r['closed_loop_s']:.2f} | "
                 f"{r['min_clearance']:.3f} |")
-        for faster, slower in (("scp", "cvxpy"), ("rti", "scp")):
+        for faster, slower in (("scp", "cvxpy"), ("rti", "scp"), ("rti-daqp", "rti"),
+                               ("rti-daqp", "scp")):
+            if faster not in per_kind:
+                continue
             ratio = per_kind[slower]["step_ms_median"] / per_kind[faster]["step_ms_median"]
             lines.append(f"| {system} | speed-up {faster} vs {slower} | | {ratio:.1f}x "
                          "| | | | | | | |")

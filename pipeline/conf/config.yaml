@@ -7,9 +7,11 @@ defaults:
   # a scenario (e.g. scenario=unicycle_gap) makes the task the closed-loop MPC; without one
   # the task is the tube comparison
   - optional scenario: null
+  # this file's values: before the presets, so that a preset's own (e.g. its
+  # hydra.sweep.dir) wins over the defaults below
+  - _self_
   # presets that override all of the above (e.g. experiment=feasibility for a sweep)
   - optional experiment: null
-  - _self_
 
 # Seed of every random number in a run.
 seed: 0
@@ -45,3 +47,8 @@ hydra:
     subdir: ${hydra.job.num}
   job:
     chdir: false
+  callbacks:
+    # the shards of a split Monte Carlo (sim.shards) merged into one run at the multirun's
+    # end (pipeline/tasks/shards.py); nothing happens in a sweep without shards
+    shards:
+      _target_: pipeline.sweep.ShardMergeCallback

@@ -194,8 +194,10 @@ def _run_index(job: tuple[int, np.random.SeedSequence]) -> TrajectoryOutcome:
 def run_trajectories(system: System, noise: NoiseModel | None,
                      make_controller: Callable[[], Controller], start: np.ndarray, T: int,
                      judge: TrajectoryJudge, *, seed: int, count: int, workers: int = 1,
-                     keep: int = 1, progress: bool = True) -> list[TrajectoryOutcome]:
-    """Run ``count`` closed-loop trajectories and return their outcomes in index order.
+                     keep: int = 1, progress: bool = True,
+                     indices: range | None = None) -> list[TrajectoryOutcome]:
+    """Run ``count`` closed-loop trajectories (or those of ``indices``) and return their
+    outcomes in index order.
 
     Parameters
     ----------
@@ -219,12 +221,20 @@ def run_trajectories(system: System, noise: NoiseModel | None,
         Keep the full trajectories of the first ``keep`` indices.
     progress : bool
         Show a progress bar on stderr.
+    indices : range, optional
+        Run only these of the ``count`` trajectories (a shard of the Monte Carlo); each
+        keeps its own seed and index, so the shards of a split together give the outcomes of
+        the whole run.
     """
     global _WORKER
     inputs = (system, noise, make_controller, np.asarray(start, dtype=float), T, judge, keep)
-    jobs = list(enumerate(trajectory_seeds(seed, count)))
-    bar = tqdm(total=count, desc="trajectories", disable=not progress or count == 1,
-               unit="traj")
+    seeds = trajectory_seeds(seed, count)
+    indices = range(count) if indices is None else indices
+    if indices and (indices.start < 0 or indices.stop > count):
+        raise ValueError(f"indices {indices} are not among the {count} trajectories")
+    jobs = [(i, seeds[i]) for i in indices]
+    bar = tqdm(total=len(jobs), desc="trajectories",
+               disable=not progress or len(jobs) <= 1, unit="traj")
     outcomes: list[TrajectoryOutcome] = []
     if workers <= 1:
         previous = _WORKER
@@ -239,7 +249,7 @@ def run_trajectories(system: System, noise: NoiseModel | None,
         with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker,
                                  initargs=inputs) as pool:
             # small chunks keep the progress bar moving; a trajectory outweighs the IPC
-            chunks = max(1, min(4, count // (8 * workers)))
+            chunks = max(1, min(4, len(jobs) // (8 * workers)))
             for outcome in pool.map(_run_index, jobs, chunksize=chunks):
                 outcomes.append(outcome)
                 bar.update()

@@ -30,8 +30,19 @@ from pipeline.sim.statistics import clopper_pearson
 from pipeline.systems import System
 from pipeline.terminal import BallTerminal, HoverTerminal
 
-__all__ = ["MPCRun", "MonteCarloSummary", "RunIdentity", "RunSummary", "check_terminal_set",
-           "run_closed_loop", "thm2_bound"]
+__all__ = [
+    "MPCRun",
+    "MonteCarloSummary",
+    "RunIdentity",
+    "RunSetUp",
+    "RunSummary",
+    "check_terminal_set",
+    "run_closed_loop",
+    "set_up",
+    "simulate",
+    "tabulate",
+    "thm2_bound",
+]
 
 
 @dataclass(frozen=True)
@@ -253,27 +264,72 @@ def run_closed_loop(cfg: RunConfig, flat_config: Mapping[str, Any],
     progress : bool
         Show a progress bar for a Monte Carlo.
     """
+    if cfg.shards > 1:
+        raise ValueError("sim.shards > 1 splits the Monte Carlo into jobs: a shard runs with "
+                         "pipeline.tasks.shards.run_shard and the shards merge into the run")
+    setup = set_up(cfg, flat_config)
+    if isinstance(setup, MPCRun):
+        return setup
+    return tabulate(cfg, flat_config, simulate(cfg, setup, progress=progress), setup)
+
+
+@dataclass(frozen=True)
+class RunSetUp:
+    """A run's assembled parts (what simulating and tabulating both need)."""
+
+    model: Model
+    erosion: Erosion
+    identity: RunIdentity
+
+
+def set_up(cfg: RunConfig, flat_config: Mapping[str, Any]) -> RunSetUp | MPCRun:
+    """Assemble the run and check its terminal set; a recorded set-up failure is returned as
+    the finished :class:`MPCRun` (nothing to simulate)."""
     model = build_model(cfg)
-    system, tube, erosion = model.system, model.tube, model.erosion
-    scenario = cfg.scenario
+    erosion = model.erosion
     identity = _identity(cfg, model, erosion)
     try:
         if cfg.controller != "stabiliser":  # u = 0 alone needs no terminal set
             # an ellipsoidal tube's shadows lie in discs of radius reach_t (on the safe side)
-            check_terminal_set(system, scenario, erosion.reach, seed=cfg.seed)
+            check_terminal_set(model.system, cfg.scenario, erosion.reach, seed=cfg.seed)
     except ParameterError as error:
         if not cfg.record_setup_errors:
             raise
         # the eroded safe set leaves no room for X_f: no MPC of this tube can be set up
         summary = RunSummary(replace(identity, setup_error=str(error)), None, flat_config)
-        return MPCRun(loop=None, tube=tube, erosion=erosion, summary=summary, steps=None,
-                      trajectories=None, samples=[], stabiliser_nominal=None)
+        return MPCRun(loop=None, tube=model.tube, erosion=erosion, summary=summary,
+                      steps=None, trajectories=None, samples=[], stabiliser_nominal=None)
+    return RunSetUp(model, erosion, identity)
+
+
+def simulate(cfg: RunConfig, setup: RunSetUp, *,
+             progress: bool = False) -> list[TrajectoryOutcome]:
+    """The outcomes of this job's trajectories: all of them, or its shard's
+    (:attr:`RunConfig.shard_indices`)."""
+    model = setup.model
+    judge = TrajectoryJudge(model.system, cfg.scenario, cfg.mpc.cost, setup.erosion, model.L)
+    return run_trajectories(model.system, model.noise if cfg.noisy else None,
+                            build_controller_factory(cfg, model, setup.erosion),
+                            cfg.scenario.start, cfg.T, judge, seed=cfg.seed,
+                            count=cfg.n_trajectories, workers=cfg.workers,
+                            keep=cfg.record_trajectories, progress=progress,
+                            indices=cfg.shard_indices)
+
+
+def tabulate(cfg: RunConfig, flat_config: Mapping[str, Any],
+             outcomes: list[TrajectoryOutcome], setup: RunSetUp | None = None) -> MPCRun:
+    """The run of ``cfg`` from the outcomes of all its trajectories (in index order): its
+    summary and tables, as one process running them all would give."""
+    setup = setup if setup is not None else set_up(cfg, flat_config)
+    if isinstance(setup, MPCRun):
+        return setup
+    if [o.index for o in outcomes] != list(range(cfg.n_trajectories)):
+        raise ValueError(f"tabulate needs the outcomes of trajectories 0..{cfg.n_trajectories - 1}"
+                         f" in order, got {len(outcomes)}")
+    model, erosion, scenario = setup.model, setup.erosion, cfg.scenario
+    system = model.system
     make_controller = build_controller_factory(cfg, model, erosion)
     judge = TrajectoryJudge(system, scenario, cfg.mpc.cost, erosion, model.L)
-    outcomes = run_trajectories(system, model.noise if cfg.noisy else None, make_controller,
-                                scenario.start, cfg.T, judge, seed=cfg.seed,
-                                count=cfg.n_trajectories, workers=cfg.workers,
-                                keep=cfg.record_trajectories, progress=progress)
     deterministic = None
     if cfg.n_trajectories > 1 and cfg.noisy:  # the noise-free closed loop, for the costs
         free = closed_loop(system, make_controller(), None, scenario.start, cfg.T,
@@ -283,9 +339,9 @@ def run_closed_loop(cfg: RunConfig, flat_config: Mapping[str, Any],
     # the nominal under u = 0 is noise-free: the same closed loop, stabiliser alone
     stabiliser = closed_loop(system, StabiliserOnly(system), None, scenario.start, cfg.T,
                              np.random.default_rng(0)).x
-    summary = RunSummary(identity, _measured(cfg, model, erosion, outcomes, stabiliser,
-                                             deterministic), flat_config)
-    return MPCRun(loop=loop, tube=tube, erosion=erosion, summary=summary,
+    summary = RunSummary(setup.identity, _measured(cfg, model, erosion, outcomes, stabiliser,
+                                                   deterministic), flat_config)
+    return MPCRun(loop=loop, tube=model.tube, erosion=erosion, summary=summary,
                   steps=_steps_table(cfg, scenario, erosion, outcomes[0]),
                   trajectories=_trajectories_table(outcomes),
                   samples=[o.loop.X for o in outcomes if o.loop is not None],

@@ -48,6 +48,10 @@ sim:
   # closed-loop trajectories (Monte Carlo when > 1), each seeded from `seed`
   n_trajectories: 1
   workers: 1
+  # split the Monte Carlo into `shards` jobs of a multirun (sim.shard=range(0,K)), merged
+  # into one run at its end (docs/usage.md: past one machine)
+  shards: 1
+  shard: 0
   # trajectories drawn in recording.rrd
   record_trajectories: 20
   # true: a tube that leaves no room for X_f (Assumption 3.1) is recorded as an infeasible
