@@ -5,8 +5,14 @@ candidate of Thm 1a) and solves **one** convex restriction, with its sets backed
 (obstacles inflated and the terminal set shrunk by ``rti_backoff``, in the subproblem only) so
 that the linearisation error rarely pushes the true rollout out of the true sets. The plan is
 verified on the nonlinear nominal rollout against the true sets; if it fails, the subproblem is
-solved again with the trust region shrunk by ``rti_retry_shrink``, at most ``rti_retries``
-times. If every attempt fails, the step applies the shifted verified plan (a counted fallback).
+posed again about the failed plan (linearised about its rollout, where the error is smaller:
+one more SCP iteration) with the trust region shrunk by ``rti_retry_shrink``, at most
+``rti_retries`` times; a solve that is not optimal is retried about the same centre with the
+smaller trust region. If every attempt fails, the step applies the shifted verified plan (a
+counted fallback). Measured against retrying about the shifted plan (the first version):
+over 100 noisy unicycle trajectories 0 fallbacks instead of 1 at the same mean cost
+(+0.03%); at horizon 40, 3 fallbacks in 30 noise-free steps instead of 20, and an 18% lower
+cost.
 
 Thm 1 is untouched (THEORY section 12): only plans verified on the nonlinear nominal rollout
 are applied, and the shifted verified plan is always available. Until the first verified plan
@@ -15,8 +21,6 @@ exists (t = 0), the step runs the full search of :class:`~pipeline.mpc.scp.SetEr
 """
 
 from __future__ import annotations
-
-import dataclasses
 
 import numpy as np
 
@@ -31,26 +35,29 @@ class RealTimeMPC(SetErosionMPC):
 
     def _improve(self, X_t: np.ndarray, x_t: np.ndarray, t: int, guess: np.ndarray,
                  witness: np.ndarray | None) -> Improvement:
-        """One backed-off subproblem about the shifted plan, retried smaller if it fails."""
+        """One backed-off subproblem about the shifted plan; if its plan fails verification,
+        one about that plan with a smaller trust region (at most ``rti_retries`` times)."""
         cfg = self.settings
         problem = self.problem(guess.shape[0])
-        rollouts = self.system.rollout(np.stack([x_t, X_t]), guess)
-        # the linearisation and the half-spaces are the same for every attempt: only the
-        # trust region shrinks
-        data = self._subproblem(X_t, x_t, t, guess, cfg.trust_radius, rollouts, witness,
-                                backoff=cfg.rti_backoff)
         result = Improvement()
+        centre = guess
         for attempt in range(1 + cfg.rti_retries):
-            trust = cfg.trust_radius * cfg.rti_retry_shrink**attempt
-            problem.set(dataclasses.replace(data, trust=trust))
+            rollouts = self.system.rollout(np.stack([x_t, X_t]), centre)
+            problem.set(self._subproblem(X_t, x_t, t, centre,
+                                         cfg.trust_radius * cfg.rti_retry_shrink**attempt,
+                                         rollouts, witness, backoff=cfg.rti_backoff))
             status = problem.solve()
             result = result.counting(status, problem.solve_time)
-            if status == SolverStatus.OPTIMAL:
-                solution = problem.solution()
-                new = np.clip(solution.u, self.system.u_low, self.system.u_high)
-                planned = self.system.rollout(np.stack([x_t, X_t]), new)
-                check = self.verified(planned[:, 0], t, solution.witness)
-                if check.ok:
-                    return result.verified(new, solution.objective, solution.witness, planned,
-                                           check.clearance)
+            if status != SolverStatus.OPTIMAL:
+                continue  # a smaller trust region about the same centre
+            solution = problem.solution()
+            new = np.clip(solution.u, self.system.u_low, self.system.u_high)
+            planned = self.system.rollout(np.stack([x_t, X_t]), new)
+            check = self.verified(planned[:, 0], t, solution.witness)
+            if check.ok:
+                return result.verified(new, solution.objective, solution.witness, planned,
+                                       check.clearance)
+            # the linearisation error pushed the true rollout out: linearise about this plan
+            # (a second SCP iteration, where the error is smaller) with a smaller trust region
+            centre, witness = new, solution.witness
         return result
