@@ -9,7 +9,7 @@ OUT    := results/reproduce
 # dev extra) to the versions the committed results were made with; `make lock` refreshes it.
 LOCK := requirements.lock
 
-.PHONY: test test-fast test-slurm lint lock reproduce reproduce-full claims-runs soundness-runs bench bench-scaling view clean
+.PHONY: test test-fast test-slurm lint lock reproduce reproduce-full claims-runs soundness-runs bench bench-scaling bench-agreement view clean
 
 $(STAMP): pyproject.toml $(LOCK)
 	$(PYTHON) -m venv $(VENV)
@@ -147,6 +147,10 @@ bench: $(BENCH_STAMP)
 
 bench-scaling: $(BENCH_STAMP)
 	$(PY) -m pipeline.bench --out results/bench --scaling
+
+# rti against scp on 1000 paired unicycle seeds (results/bench/agreement.{json,md})
+bench-agreement: $(BENCH_STAMP)
+	$(PY) -m pipeline.bench --out results/bench --agreement 1000
 
 # Open the newest recording (of any run under results/) in the Rerun viewer.
 view: $(STAMP)

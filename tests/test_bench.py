@@ -28,7 +28,7 @@ def test_markdown_has_one_line_per_controller_and_the_speed_up():
     text = bench.markdown(results)
     assert "| unicycle | cvxpy | 30 | 80.00 |" in text
     assert "speed-up scp vs cvxpy | | 4.0x" in text and "speed-up rti vs scp | | 10.0x" in text
-    assert "| unicycle | rti | 10 | 2 | 3.0 | 0.600 | 10/10 | 170 |" in text
+    assert "| unicycle | rti | 10 | 2 | 3.0 | 0.600 | 10/10 | -/- | 170 |" in text
 
 
 def test_casadi_baseline_refuses_non_circular_obstacles():
@@ -50,3 +50,12 @@ def test_the_dense_qp_is_benched_only_where_the_cost_is_quadratic():
     cfg, model, radii = bench.load("scenario=quadrotor_obstacle")
     r = bench.time_controller("rti-daqp", cfg, model, radii, steps=5)
     assert r["solved_steps"] == 5 and r["min_clearance"] > 0
+
+
+def test_agreement_pairs_the_seeds_of_both_schemes():
+    cfg, _, radii = bench.load("scenario=unicycle_gap", "T=12", "mpc.horizon=8")
+    r = bench.agreement(cfg, radii, count=3, workers=1)
+    assert r["rti_steps"] == r["scp_steps"] == 36
+    assert 0 <= r["rti_safe"] <= 3 and abs(r["mean_cost_difference"]) < 1
+    text = bench.agreement_markdown({"machine": bench.machine(), **r})
+    assert "| rti | " in text and "| scp | " in text and "Mean cost of rti" in text

@@ -36,8 +36,8 @@ from pipeline.sim.montecarlo import TrajectoryJudge, run_trajectories
 from pipeline.sim.rollout import closed_loop
 from pipeline.sinks.atomic import write_text
 
-__all__ = ["SYSTEMS", "load", "main", "make", "markdown", "monte_carlo", "run", "run_scaling",
-           "time_controller"]
+__all__ = ["SYSTEMS", "agreement", "agreement_markdown", "kinds_for", "load", "main", "make",
+           "markdown", "monte_carlo", "run", "run_scaling", "time_controller"]
 
 #: The benched scenarios: their overrides, and whether ``--quad-steps`` caps their length
 #: (the quadrotor's 2000 steps are more than a timing needs).
@@ -151,7 +151,37 @@ def _monte_carlo_child(queue, cfg, radii, count: int, workers: int, kind: str) -
                               resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB -> MiB on Linux
     queue.put({"n": count, "workers": workers, "backend": kind, "wall_s": seconds,
                "per_trajectory_s": seconds * workers / count,
-               "safe": sum(o.safe for o in outcomes), "peak_worker_mib": peak})
+               "safe": sum(o.safe for o in outcomes), "peak_worker_mib": peak,
+               "fallbacks": int(sum(o.fallback_count for o in outcomes)),
+               "steps": int(sum(o.step_times.size for o in outcomes))})
+
+
+def agreement(cfg, radii, count: int, workers: int) -> dict:
+    """``rti`` against ``scp`` on the same ``count`` seeds (the same noise for both): safety,
+    fallbacks, the paired cost difference, clearance and wall time of each."""
+    erosion = as_erosion(radii)
+    runs = {}
+    for kind in ("rti", "scp"):
+        run_cfg = replace(cfg, mpc=_settings(kind, cfg.mpc))
+        model = build_model(run_cfg)
+        judge = TrajectoryJudge(model.system, run_cfg.scenario, run_cfg.mpc.cost, erosion, model.L)
+        begin = time.perf_counter()
+        outcomes = run_trajectories(model.system, model.noise,
+                                    build_controller_factory(run_cfg, model, erosion),
+                                    run_cfg.scenario.start, run_cfg.T, judge, seed=run_cfg.seed,
+                                    count=count, workers=workers, progress=False)
+        runs[kind] = (outcomes, time.perf_counter() - begin)
+    cost = {k: np.array([o.cost for o in outs]) for k, (outs, _) in runs.items()}
+    relative = (cost["rti"] - cost["scp"]) / cost["scp"]
+    return {"n": count, "workers": workers,
+            "mean_cost_difference": float(cost["rti"].mean() / cost["scp"].mean() - 1),
+            "median_paired_difference": float(np.median(relative)),
+            **{f"{k}_{name}": value for k, (outs, seconds) in runs.items() for name, value in (
+                ("safe", sum(o.safe for o in outs)),
+                ("fallbacks", int(sum(o.fallback_count for o in outs))),
+                ("steps", int(sum(o.step_times.size for o in outs))),
+                ("min_clearance", float(min(o.min_clearance for o in outs))),
+                ("wall_s", seconds))}}
 
 
 def machine() -> dict:
@@ -242,7 +272,7 @@ def markdown(results: dict) -> str:
                          "| | | | | | | |")
     lines += ["", "Monte Carlo (noisy closed loops, parallel worker processes):", "",
               "| system | controller | N | workers | wall s | s per trajectory (per worker) | "
-              "safe | peak MiB per worker |", "|---|---|---|---|---|---|---|---|"]
+              "safe | fallbacks/steps | peak MiB per worker |", "|---" * 9 + "|"]
     lines += _monte_carlo_lines(results["monte_carlo"])
     return "\n".join(lines) + "\n"
 
@@ -250,7 +280,8 @@ def markdown(results: dict) -> str:
 def _monte_carlo_lines(runs: list[dict]) -> list[str]:
     return [f"| {r.get('system', 'unicycle')} | {r['backend']} | {r['n']} | {r['workers']} | "
             f"{r['wall_s']:.1f} | {r['per_trajectory_s']:.3f} | {r['safe']}/{r['n']} | "
-            f"{r['peak_worker_mib']:.0f} |" for r in runs]
+            f"{r.get('fallbacks', '-')}/{r.get('steps', '-')} | {r['peak_worker_mib']:.0f} |"
+            for r in runs]
 
 
 def scaling_markdown(results: dict) -> str:
@@ -268,8 +299,25 @@ def scaling_markdown(results: dict) -> str:
                          f"{r['iterations_median']:.0f} | {r['solve_ms_per_iteration']:.2f} | "
                          f"{r['solved_steps']}/{r['steps']} |")
     lines += ["", "| system | controller | N | workers | wall s | s per trajectory (per worker) | "
-              "safe | peak MiB per worker |", "|---|---|---|---|---|---|---|---|"]
+              "safe | fallbacks/steps | peak MiB per worker |", "|---" * 9 + "|"]
     lines += _monte_carlo_lines(results["monte_carlo"])
+    return "\n".join(lines) + "\n"
+
+
+def agreement_markdown(results: dict) -> str:
+    """The table of agreement.md."""
+    m, r = results["machine"], results
+    lines = [f"# rti against scp on {r['n']} paired seeds ({m['date']})", "",
+             f"Machine: {m['cpu']}, {m['cores']} cores; commit `{m['commit'][:12]}`. Unicycle "
+             f"gap scenario, noisy closed loops, {r['workers']} workers; trajectory i has the "
+             "same noise under both schemes.", "",
+             "| scheme | safe | fallbacks/steps | min clearance | wall s |", "|---" * 5 + "|"]
+    for kind in ("rti", "scp"):
+        lines.append(f"| {kind} | {r[f'{kind}_safe']}/{r['n']} | {r[f'{kind}_fallbacks']}/"
+                     f"{r[f'{kind}_steps']} | {r[f'{kind}_min_clearance']:.3f} | "
+                     f"{r[f'{kind}_wall_s']:.1f} |")
+    lines += ["", f"Mean cost of rti relative to scp: {r['mean_cost_difference']:+.2%}; median "
+              f"paired difference {r['median_paired_difference']:+.2%}."]
     return "\n".join(lines) + "\n"
 
 
@@ -293,7 +341,15 @@ def main(argv: list[str] | None = None) -> None:
                         help="instead: step time vs horizon and obstacles, MC wall vs N "
                              "(scaling.json, scaling.md)")
     parser.add_argument("--scaling-n", type=int, nargs="+", default=[100, 1000])
+    parser.add_argument("--agreement", type=int, metavar="N",
+                        help="instead: rti against scp on N paired unicycle seeds "
+                             "(agreement.json, agreement.md)")
     args = parser.parse_args(argv)
+    if args.agreement:
+        cfg, _, radii = load(*SYSTEMS["unicycle"][0])
+        results = {"machine": machine(), **agreement(cfg, radii, args.agreement, args.workers)}
+        _write(args.out, "agreement", results, agreement_markdown(results))
+        return
     if args.scaling:
         results = run_scaling(args.workers, args.scaling_n)
         _write(args.out, "scaling", results, scaling_markdown(results))
