@@ -81,7 +81,9 @@ class ResumableSlurmLauncher(SlurmLauncher):
             return None
         return out_dir
 
-    def _skipped(self, overrides: Sequence[str], out_dir: Path) -> JobReturn:
+    def _without_value(self, overrides: Sequence[str], out_dir: Path) -> JobReturn:
+        """A job's return when it was not run here (complete already, or lost): no value, and
+        COMPLETED so that the sweep goes on to its end callbacks, which report the job."""
         ret = JobReturn(overrides=list(overrides), working_dir=str(out_dir),
                         task_name=str(self.config.hydra.job.name), status=JobStatus.COMPLETED)
         ret.return_value = None
@@ -110,15 +112,15 @@ class ResumableSlurmLauncher(SlurmLauncher):
         sweep_dir.mkdir(parents=True, exist_ok=True)
         returns: dict[int, JobReturn] = {}
         job_params = []
-        for offset, overrides in enumerate(job_overrides):
-            idx = initial_job_idx + offset
+        overrides_of = {initial_job_idx + k: list(o) for k, o in enumerate(job_overrides)}
+        for idx, overrides in overrides_of.items():
             done = self._finished(overrides, idx)
             if done is not None:
                 log.info(f"\t#{idx} : complete in {done}, not submitted")
-                returns[idx] = self._skipped(overrides, done)
+                returns[idx] = self._without_value(overrides, done)
                 continue
             log.info(f"\t#{idx} : {' '.join(filter_overrides(overrides))}")
-            job_params.append((list(overrides), "hydra.sweep.dir", idx, f"job_id_for_{idx}",
+            job_params.append((overrides, "hydra.sweep.dir", idx, f"job_id_for_{idx}",
                                Singleton.get_state()))
         print(f"slurm: {len(job_params)} jobs submitted, {len(returns)} already complete "
               f"(sweep {sweep_dir})", flush=True)
@@ -129,9 +131,8 @@ class ResumableSlurmLauncher(SlurmLauncher):
             for idx, why in sorted(lost.items()):
                 print(f"slurm: job #{idx} ended without a result ({why}); re-run the sweep "
                       "with the same hydra.sweep.dir to redo it", flush=True)
-                overrides = job_params[[p[2] for p in job_params].index(idx)][0]
-                returns[idx] = self._skipped(overrides, sweep_dir / str(idx))
-        return [returns[initial_job_idx + k] for k in range(len(job_overrides))]
+                returns[idx] = self._without_value(overrides_of[idx], sweep_dir / str(idx))
+        return [returns[idx] for idx in overrides_of]
 
     def _wait(self, jobs: dict, returns: dict[int, JobReturn]) -> dict[int, str]:
         """Collect results until every task ended or the limit passed; returns the lost ones

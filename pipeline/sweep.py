@@ -79,14 +79,13 @@ class GatherCallback(Callback):
 def merge_shards(sweep_dir: str | Path) -> int:
     """Merge the complete shard groups of a sweep and say what was done; returns how many
     runs still miss shards."""
-    waiting = 0
-    for group, outcome in merge_sweep(sweep_dir):
+    results = merge_sweep(sweep_dir)
+    for group, outcome in results:
         if isinstance(outcome, str):
-            waiting += "missing" in outcome
             print(f"shards of {group.name}: {outcome}")
         else:
             print(f"merged {group.shards} shards of {group.name} into {outcome[0].parent}")
-    return waiting
+    return sum(bool(group.missing) for group, _ in results)
 
 
 class ShardMergeCallback(Callback):

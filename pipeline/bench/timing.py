@@ -136,7 +136,9 @@ def monte_carlo(cfg, radii, count: int, workers: int, kind: str = "rti") -> dict
     return result
 
 
-def _monte_carlo_child(queue, cfg, radii, count: int, workers: int, kind: str) -> None:
+def _trajectories(cfg, radii, count: int, workers: int, kind: str) -> tuple[list, float]:
+    """The outcomes of a ``count``-trajectory Monte Carlo of controller ``kind``, and its
+    wall time in seconds."""
     cfg = replace(cfg, mpc=_settings(kind, cfg.mpc))
     model = build_model(cfg)
     erosion = as_erosion(radii)
@@ -146,7 +148,11 @@ def _monte_carlo_child(queue, cfg, radii, count: int, workers: int, kind: str) -
                                 build_controller_factory(cfg, model, erosion),
                                 cfg.scenario.start, cfg.T, judge, seed=cfg.seed, count=count,
                                 workers=workers, progress=False)
-    seconds = time.perf_counter() - begin
+    return outcomes, time.perf_counter() - begin
+
+
+def _monte_carlo_child(queue, cfg, radii, count: int, workers: int, kind: str) -> None:
+    outcomes, seconds = _trajectories(cfg, radii, count, workers, kind)
     peak = resource.getrusage(resource.RUSAGE_CHILDREN if workers > 1 else
                               resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB -> MiB on Linux
     queue.put({"n": count, "workers": workers, "backend": kind, "wall_s": seconds,
@@ -159,18 +165,7 @@ def _monte_carlo_child(queue, cfg, radii, count: int, workers: int, kind: str) -
 def agreement(cfg, radii, count: int, workers: int) -> dict:
     """``rti`` against ``scp`` on the same ``count`` seeds (the same noise for both): safety,
     fallbacks, the paired cost difference, clearance and wall time of each."""
-    erosion = as_erosion(radii)
-    runs = {}
-    for kind in ("rti", "scp"):
-        run_cfg = replace(cfg, mpc=_settings(kind, cfg.mpc))
-        model = build_model(run_cfg)
-        judge = TrajectoryJudge(model.system, run_cfg.scenario, run_cfg.mpc.cost, erosion, model.L)
-        begin = time.perf_counter()
-        outcomes = run_trajectories(model.system, model.noise,
-                                    build_controller_factory(run_cfg, model, erosion),
-                                    run_cfg.scenario.start, run_cfg.T, judge, seed=run_cfg.seed,
-                                    count=count, workers=workers, progress=False)
-        runs[kind] = (outcomes, time.perf_counter() - begin)
+    runs = {kind: _trajectories(cfg, radii, count, workers, kind) for kind in ("rti", "scp")}
     cost = {k: np.array([o.cost for o in outs]) for k, (outs, _) in runs.items()}
     relative = (cost["rti"] - cost["scp"]) / cost["scp"]
     return {"n": count, "workers": workers,

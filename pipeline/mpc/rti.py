@@ -22,6 +22,8 @@ exists (t = 0), the step runs the full search of :class:`~pipeline.mpc.scp.SetEr
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from pipeline.mpc.base import SolverStatus
@@ -40,19 +42,21 @@ class RealTimeMPC(SetErosionMPC):
         cfg = self.settings
         problem = self.problem(guess.shape[0])
         result = Improvement()
-        centre = guess
+        states = np.stack([x_t, X_t])
+        centre, rollouts = guess, self.system.rollout(states, guess)
+        # the linearisation and the half-spaces change only with the centre, not the trust
+        data = self._subproblem(X_t, x_t, t, centre, cfg.trust_radius, rollouts, witness,
+                                backoff=cfg.rti_backoff)
         for attempt in range(1 + cfg.rti_retries):
-            rollouts = self.system.rollout(np.stack([x_t, X_t]), centre)
-            problem.set(self._subproblem(X_t, x_t, t, centre,
-                                         cfg.trust_radius * cfg.rti_retry_shrink**attempt,
-                                         rollouts, witness, backoff=cfg.rti_backoff))
+            problem.set(dataclasses.replace(
+                data, trust=cfg.trust_radius * cfg.rti_retry_shrink**attempt))
             status = problem.solve()
             result = result.counting(status, problem.solve_time)
             if status != SolverStatus.OPTIMAL:
                 continue  # a smaller trust region about the same centre
             solution = problem.solution()
             new = np.clip(solution.u, self.system.u_low, self.system.u_high)
-            planned = self.system.rollout(np.stack([x_t, X_t]), new)
+            planned = self.system.rollout(states, new)
             check = self.verified(planned[:, 0], t, solution.witness)
             if check.ok:
                 return result.verified(new, solution.objective, solution.witness, planned,
@@ -60,4 +64,6 @@ class RealTimeMPC(SetErosionMPC):
             # the linearisation error pushed the true rollout out: linearise about this plan
             # (a second SCP iteration, where the error is smaller) with a smaller trust region
             centre, witness = new, solution.witness
+            data = self._subproblem(X_t, x_t, t, centre, cfg.trust_radius, planned, witness,
+                                    backoff=cfg.rti_backoff)
         return result

@@ -111,17 +111,13 @@ def merge_group(group: ShardGroup, out_dir: Path) -> list[Path]:
     if group.missing:
         raise ValueError(f"run {group.name}: shards {group.missing} of {group.shards} are "
                          "missing (re-run the sweep with the same hydra.sweep.dir)")
-    outcomes = []
-    whole = None
-    for shard in range(group.shards):
-        payload = pickle.loads((group.jobs[shard] / OUTCOMES).read_bytes())
-        whole = payload["raw"]
-        outcomes = None if payload["outcomes"] is None else (outcomes or []) + payload["outcomes"]
-        if outcomes is None:
-            break
+    payloads = [pickle.loads((group.jobs[shard] / OUTCOMES).read_bytes())
+                for shard in range(group.shards)]
+    whole = payloads[0]["raw"]
+    # a set-up failure (no outcomes) is the same in every shard: tabulate reports it
+    outcomes = [o for payload in payloads for o in payload["outcomes"] or []]
     cfg = config.parse(whole)
-    flat = config.flatten(whole)
-    result = tabulate(cfg, flat, outcomes or [])
+    result = tabulate(cfg, config.flatten(whole), outcomes)
     job = {"config_hash": group.run_key, "overrides": group.name}
     written = write_mpc_run(cfg, result, job, out_dir)
     jobstore.mark_complete(out_dir, group.run_key, written)
