@@ -32,7 +32,7 @@ from pipeline.metric import (
     metric_tube,
     select_metric,
 )
-from pipeline.systems import System
+from pipeline.systems import ErrorModel, System
 
 __all__ = ["Bound", "BoundRequest", "FormulaBound", "MetricBound", "ResolvedBound", "available",
            "get", "parse_metric_settings", "register"]
@@ -145,12 +145,35 @@ class FormulaBound:
         return _parse_formula_options(self.name, raw, T)
 
     def resolve(self, request: BoundRequest, options: Mapping[str, Any]) -> ResolvedBound:
-        """L from the ``lipschitz`` choice, then the formula's tube."""
+        """L from the ``lipschitz`` choice, then the formula's tube.
+
+        A system with exact error dynamics (:meth:`~pipeline.systems.System.error_model`)
+        brings its own L, noise and dimension: the formula bounds the centred part of its
+        tracked error and the drift of the noise's conditional mean is added.
+        """
+        model = request.system.error_model(request.sigma)
+        if model is not None:
+            return self._resolve_exact(request, options, model)
         L, source = lipschitz.resolve(request.lipschitz, request.system,
                                       request.estimate_lipschitz)
         tube = tubes.compute(self.name, L=L, sigma=request.sigma, n=request.system.n,
                              T=request.T, delta=request.delta, **options)
         return ResolvedBound(tube=tube, L=L, lipschitz_source=source)
+
+    def _resolve_exact(self, request: BoundRequest, options: Mapping[str, Any],
+                       model: ErrorModel) -> ResolvedBound:
+        if request.lipschitz != "paper":
+            raise ParameterError("lipschitz", request.lipschitz,
+                                 f"'paper' ({request.system.name}'s L is exact: "
+                                 f"{model.source})")
+        if tubes.needs_samples(self.name):
+            raise ParameterError("bound", self.name, f"an analytic bound for "
+                                 f"{request.system.name} (liu, kohler, kohler_union)")
+        centred = tubes.compute(self.name, L=model.L, sigma=model.sigma, n=model.n,
+                                T=request.T, delta=request.delta, **options)
+        tube = tubes.with_bias(centred, L=model.L, bias=model.bias,
+                               coordinates=model.coordinates, margin=model.margin)
+        return ResolvedBound(tube=tube, L=model.L, lipschitz_source=model.source)
 
 
 def parse_metric_settings(raw: Mapping[str, Any]) -> MetricSettings:
@@ -200,6 +223,9 @@ class MetricBound:
 
     def resolve(self, request: BoundRequest, options: Mapping[str, Any]) -> ResolvedBound:
         """Fit (or load) the metrics, keep the least-eroding one at δ; L is its L_M."""
+        if request.system.error_model(request.sigma) is not None:
+            raise ParameterError("bound", self.name, f"liu, kohler or kohler_union "
+                                 f"({request.system.name}'s error dynamics are exact)")
         liu_options = {k: v for k, v in options.items() if k != "metric"}
         settings = options.get("metric") or MetricSettings()
         low, high = request.region

@@ -343,9 +343,16 @@ def _parse_mpc(raw: Mapping[str, Any], n: int, T: int) -> MPCSettings:
     cost_raw = _get(raw, "cost", "mpc.")
     kind = _get(cost_raw, "kind", "mpc.cost.")
     if kind == "l1":
+        state_weights: tuple[float, ...] = ()
+        if cost_raw.get("state_weights") is not None:
+            state_weights = _vector("mpc.cost.state_weights", cost_raw["state_weights"], n)
+            if any(v < 0 for v in state_weights):
+                raise ParameterError("mpc.cost.state_weights", list(state_weights),
+                                     "non-negative weights, one per state coordinate")
         cost = CostSpec("l1", a=check_range("mpc.cost.a", _get(cost_raw, "a", "mpc.cost."),
                                             low=0.0),
-                        b=check_range("mpc.cost.b", _get(cost_raw, "b", "mpc.cost."), low=0.0))
+                        b=check_range("mpc.cost.b", _get(cost_raw, "b", "mpc.cost."), low=0.0),
+                        state_weights=tuple(state_weights))
     elif kind == "quadratic":
         weights = {}
         for key, length in (("q", n), ("r", None), ("q_terminal", n)):

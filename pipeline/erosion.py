@@ -57,11 +57,18 @@ class Erosion:
         W, symmetric positive definite; None for the Euclidean norm.
     position : tuple of two ints
         Indices of the planar position in the state.
+    coordinates : tuple of int or None
+        The state coordinates whose error the radii bound (None: all of them).
+    margin : float
+        Added to every radius where obstacles are inflated (a body at a fixed distance
+        from the tracked point); Euclidean tubes only.
     """
 
     radii: np.ndarray
     weight: np.ndarray | None = None
     position: tuple[int, int] = (0, 1)
+    coordinates: tuple[int, ...] | None = None
+    margin: float = 0.0
     #: P = (W⁻¹)_pp, the shape of the unit shadow (I for the Euclidean norm).
     shadow: np.ndarray = field(init=False, repr=False)
     #: The unit shadow E as an ellipse at the origin (None for the Euclidean norm).
@@ -70,6 +77,11 @@ class Erosion:
     def __post_init__(self) -> None:
         radii = np.asarray(self.radii, dtype=float)
         object.__setattr__(self, "radii", radii)
+        if self.margin and self.weight is not None:
+            raise ValueError("a margin is only defined for a Euclidean tube")
+        if self.coordinates is not None and not set(self.position) <= set(self.coordinates):
+            raise ValueError(f"the tube bounds coordinates {self.coordinates}, not the "
+                             f"position {self.position}")
         if self.weight is None:
             object.__setattr__(self, "shadow", np.eye(2))
             object.__setattr__(self, "_unit_shadow", None)
@@ -90,8 +102,10 @@ class Erosion:
     # --- norms ---------------------------------------------------------------------------
 
     def error_norm(self, errors: np.ndarray) -> np.ndarray:
-        """``‖e‖_W`` of state errors (..., n), the quantity the radii bound."""
+        """``‖e‖_W`` of state errors (..., n) (their tracked coordinates), what the radii bound."""
         e = np.asarray(errors, dtype=float)
+        if self.coordinates is not None:
+            e = e[..., list(self.coordinates)]
         if self.weight is None:
             return np.linalg.norm(e, axis=-1)
         return np.sqrt(np.maximum(np.einsum("...i,ij,...j->...", e, self.weight, e), 0.0))
@@ -110,8 +124,32 @@ class Erosion:
 
     @property
     def reach(self) -> np.ndarray:
-        """Radius of the smallest disc around the shadow at each time, ``r_t sqrt(λ_max(P))``."""
-        return self.radii * float(np.sqrt(np.linalg.eigvalsh(self.shadow).max()))
+        """Radius of the smallest disc around the shadow at each time, ``r_t sqrt(λ_max(P))``
+        (plus the margin)."""
+        return self.radii * float(np.sqrt(np.linalg.eigvalsh(self.shadow).max())) + self.margin
+
+    def row_support(self, rows: np.ndarray) -> np.ndarray:
+        """``max a·e`` over the unit tube for each row a of ``rows`` (R, n).
+
+        A constraint ``a·X <= b`` holds for every actual state in the tube of radius r when
+        the nominal keeps ``a·x <= b - r · row_support(a)``.
+
+        Raises
+        ------
+        ValueError
+            If a row weighs a coordinate the tube does not bound.
+        """
+        rows = np.atleast_2d(np.asarray(rows, dtype=float))
+        if self.coordinates is not None:
+            untracked = np.setdiff1d(np.arange(rows.shape[1]), self.coordinates)
+            if np.any(rows[:, untracked] != 0):
+                raise ValueError(f"a constraint weighs state coordinates {untracked.tolist()}, "
+                                 "which the tube does not bound")
+            rows = rows[:, list(self.coordinates)]
+        if self.weight is None:
+            return np.linalg.norm(rows, axis=1)
+        inverse = np.linalg.inv(self.weight)
+        return np.sqrt(np.einsum("ri,ij,rj->r", rows, inverse, rows))
 
     @property
     def max_reach(self) -> float:
@@ -122,6 +160,12 @@ class Erosion:
         """``h_E(n) = sqrt(nᵀ P n)`` of the unit shadow for directions (..., 2)."""
         d = np.asarray(directions, dtype=float)
         return np.sqrt(np.einsum("...i,ij,...j->...", d, self.shadow, d))
+
+    def tighten(self, rows: np.ndarray, bounds: np.ndarray) -> np.ndarray:
+        """``bounds - r_t · row_support(rows)`` at every t, (T + 1, R): what the nominal must
+        keep so that ``rows · X <= bounds`` holds for the actual state in the tube."""
+        support = self.row_support(rows)
+        return np.asarray(bounds, dtype=float)[None, :] - self.radii[:, None] * support[None, :]
 
     # --- the two operations of the MPC -------------------------------------------------------
 
@@ -143,7 +187,7 @@ class Erosion:
         offsets : (K, J) array
             ``normals[k, j]·p >= offsets[k, j]`` keeps p outside obstacle j ⊕ ``r_t E``.
         """
-        radii = self.radii[np.asarray(times)]
+        radii = self.radii[np.asarray(times)] + self.margin
         if self._unit_shadow is None:
             return halfspaces(obstacles, points, radii)
         points = np.atleast_2d(points)
@@ -158,15 +202,16 @@ class Erosion:
         points = np.atleast_2d(points)
         if not obstacles:
             return np.full(points.shape[0], np.inf)
-        radii = self.radii[np.asarray(times)]
+        radii = self.radii[np.asarray(times)] + self.margin
         if self._unit_shadow is None:
             return min_clearance(obstacles, points, radii)
         return np.min([self._nearest(o, points, radii)[0] for o in obstacles], axis=0)
 
     def inflated_boundary(self, obstacle: Obstacle, radius: float, num: int = 128) -> np.ndarray:
-        """Closed polyline of ``S ⊕ radius·E`` (support points add), (num + 1, 2), for plots."""
+        """Closed polyline of ``S ⊕ radius·E`` (support points add; the margin added to a
+        Euclidean radius), (num + 1, 2), for plots."""
         if self._unit_shadow is None:
-            return obstacle.boundary(radius, num)
+            return obstacle.boundary(radius + self.margin, num)
         return obstacle.support(_circle(num)) + radius * self.unit_shadow_outline(num)
 
     def unit_shadow_outline(self, num: int = 96) -> np.ndarray:
@@ -248,7 +293,7 @@ def _circle(num: int) -> np.ndarray:
 
 def erosion_of(tube) -> Erosion:
     """A :class:`~pipeline.tubes.Tube`'s erosion: its radii in its norm (Euclidean or M's)."""
-    return Erosion(tube.radii, tube.weight)
+    return Erosion(tube.radii, tube.weight, coordinates=tube.coordinates, margin=tube.margin)
 
 
 def as_erosion(value: Erosion | np.ndarray) -> Erosion:

@@ -147,7 +147,8 @@ def resolve(choice: str | float, system: System, estimate_fn=None) -> tuple[floa
 
 
 def visited_ratios(system, X: np.ndarray, x: np.ndarray, u: np.ndarray,
-                   weight: np.ndarray | None = None) -> np.ndarray:
+                   weight: np.ndarray | None = None,
+                   coordinates: tuple[int, ...] | None = None) -> np.ndarray:
     """One-step ratios ``‖f(X_t, u_t) - f(x_t, u_t)‖ / ‖X_t - x_t‖`` along a closed loop.
 
     The tube assumes ``‖f(X, u) - f(x, u)‖ <= L ‖X - x‖`` wherever the two trajectories go;
@@ -164,12 +165,16 @@ def visited_ratios(system, X: np.ndarray, x: np.ndarray, u: np.ndarray,
     weight : (n, n) array, optional
         Measure in ``‖e‖_W = sqrt(eᵀ W e)`` (a contraction metric's norm, whose L_M the
         tube uses); default Euclidean.
+    coordinates : tuple of int, optional
+        Measure only these coordinates (the tube of an exact error model bounds them).
 
     Returns
     -------
     (K,) array of the defined ratios, K <= T.
     """
     def norm(e: np.ndarray) -> np.ndarray:
+        if coordinates is not None:
+            e = e[..., list(coordinates)]
         if weight is None:
             return np.linalg.norm(e, axis=-1)
         return np.sqrt(np.maximum(np.einsum("...i,ij,...j->...", e, weight, e), 0.0))

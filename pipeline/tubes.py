@@ -13,6 +13,7 @@ Here σ is the sub-Gaussian parameter (``E exp(λ<l,w>) <= exp(λ²σ²/2)``), n
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 import math
 from collections.abc import Callable, Mapping
@@ -37,6 +38,7 @@ __all__ = [
     "liu_optimal_G",
     "needs_samples",
     "register",
+    "with_bias",
 ]
 
 
@@ -62,6 +64,11 @@ class Tube:
     weight : numpy.ndarray or None
         W of the norm ``sqrt(eᵀ W e)`` the radii bound (a contraction metric,
         :mod:`pipeline.metric`); None: the Euclidean norm.
+    coordinates : tuple of int or None
+        The state coordinates whose error the radii bound (None: the whole state).
+    margin : float
+        Added to the radii where obstacles are inflated (the body's distance from the
+        tracked point; :class:`~pipeline.systems.ErrorModel`).
     """
 
     name: str
@@ -71,6 +78,8 @@ class Tube:
     delta: float
     params: Mapping[str, Any] = field(default_factory=dict)
     weight: np.ndarray | None = None
+    coordinates: tuple[int, ...] | None = None
+    margin: float = 0.0
 
     @property
     def T(self) -> int:
@@ -163,6 +172,20 @@ def compute(
     T = check_range("T", T, low=1, integer=True)
     delta = check_range("delta", delta, low=0.0, high=1.0, low_open=True, high_open=True)
     return function(L=L, sigma=sigma, n=n, T=T, delta=delta, **options)
+
+
+def with_bias(tube: Tube, *, L: float, bias: float, coordinates: tuple[int, ...],
+              margin: float) -> Tube:
+    """``tube`` of the centred noise plus the drift of a bounded conditional mean.
+
+    With ``e⁺ = L e + ν̄ + μ``, ``‖μ‖ <= bias``, the error is the centred part (which ``tube``
+    bounds) plus ``Σ_s L^(t-1-s) μ_s``, of norm at most ``bias (1 - L^t)/(1 - L)``: adding it
+    keeps the guarantee (trajectory-level or per time, as ``tube``'s).
+    """
+    drift = bias * geometric_sum(L, np.arange(tube.radii.shape[0]))
+    params = {**tube.params, "bias_per_step": float(bias), "margin": float(margin)}
+    return dataclasses.replace(tube, radii=tube.radii + drift, params=params,
+                               coordinates=tuple(coordinates), margin=float(margin))
 
 
 # --- shared math -----------------------------------------------------------------------------

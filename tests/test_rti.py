@@ -29,7 +29,7 @@ def test_rti_applies_only_verified_plans_or_the_shifted_verified_plan(load_confi
         previous = None
         for t, step in enumerate(loop.steps):
             # every applied plan's nominal rollout is re-checked here on the true sets
-            check = controller.verified(step.plan_x, t, step.witness)
+            check = controller.verified(step.plan_x, t, step.witness, step.plan_u)
             assert check.ok, (t, step.status, check.clearance)
             if step.status == StepStatus.FALLBACK:  # Thm 1a: the previous plan, shifted
                 terminal = controller.terminal.terminal_input(previous.witness)

@@ -144,9 +144,12 @@ class RestrictionSpec:
         The terminal set ``x̃_m ∈ X_f``.
     cost : CostSpec
     soft : float or None
-        If given, the obstacle and terminal constraints get non-negative slacks penalised with
-        this weight: a phase-1 problem that is always feasible, used only to find a first
-        feasible plan (the applied plans always come from the hard problem).
+        If given, the obstacle, path and terminal constraints get non-negative slacks
+        penalised with this weight: a phase-1 problem that is always feasible, used only to
+        find a first feasible plan (the applied plans always come from the hard problem).
+    path_G, path_H : (R, n) and (R, p) arrays, or None
+        Rows of the path constraints ``G x̃_k + H u_k <= b_k``, k = 0..m-1, on the nominal
+        prediction (their right-hand sides, tightened by the tube, come with each solve).
     """
 
     n: int
@@ -160,6 +163,13 @@ class RestrictionSpec:
     terminal: TerminalSet
     cost: CostSpec
     soft: float | None = None
+    path_G: np.ndarray | None = None
+    path_H: np.ndarray | None = None
+
+    @property
+    def n_path(self) -> int:
+        """Path-constraint rows per step (0 without them)."""
+        return 0 if self.path_G is None else int(self.path_G.shape[0])
 
 
 @dataclass(frozen=True)
@@ -196,6 +206,8 @@ class SubproblemData:
     terminal_margin : float
         How far the terminal set is backed off inside this subproblem
         (:mod:`pipeline.mpc.terminal_forms`); 0: the true set.
+    path_b : (m, R) array or None
+        Right-hand sides of the path constraints at each step (tightened by the tube).
     """
 
     z0: np.ndarray
@@ -209,6 +221,7 @@ class SubproblemData:
     witness: np.ndarray | None = None
     inflation: float = 0.0
     terminal_margin: float = 0.0
+    path_b: np.ndarray | None = None
 
 
 @dataclass(frozen=True)

@@ -33,8 +33,10 @@ def cost_expression(cost: CostSpec, z: cp.Expression, u: cp.Expression,
     m = u.shape[0]
     dz = z - np.broadcast_to(goal, (m + 1, goal.size))
     if cost.kind == "l1":
-        return (cost.a * cp.sum(cp.abs(dz[:m])) + cost.b * cp.sum(cp.abs(u))
-                + cost.a * cp.norm(dz[m], 2))
+        w = cost.weights(goal.size)
+        weighted = cp.multiply(np.broadcast_to(w, (m + 1, goal.size)), dz)
+        return (cost.a * cp.sum(cp.abs(weighted[:m])) + cost.b * cp.sum(cp.abs(u))
+                + cost.a * cp.norm(weighted[m], 2))
     return (cp.sum(cp.multiply(np.broadcast_to(cost.q, (m, goal.size)), cp.square(dz[:m])))
             + cp.sum(cp.multiply(np.broadcast_to(cost.r, u.shape), cp.square(u)))
             + cp.sum(cp.multiply(np.asarray(cost.q_terminal), cp.square(dz[m]))))
@@ -104,6 +106,16 @@ class ConvexRestriction:
                 penalty += soft * cp.sum(slack)
             constraints.append(cp.multiply(self.normal_x, px) + cp.multiply(self.normal_y, py)
                                >= self.offset - slack)
+        self.n_path = spec.n_path
+        if self.n_path:
+            # Σ_j G[r, j] x[k, j] + Σ_j H[r, j] u[k, j] <= b[k, r], k = 0..m-1 (G, H constant)
+            self.path_b = cp.Parameter((m, self.n_path), name="path_b")
+            path_slack = 0.0
+            if soft is not None:
+                path_slack = cp.Variable((m, self.n_path), nonneg=True, name="path_slack")
+                penalty += soft * cp.sum(path_slack)
+            constraints.append(self.x[:-1] @ spec.path_G.T + self.u @ spec.path_H.T
+                               <= self.path_b + path_slack)
         terminal_slack = 0.0
         if soft is not None:
             terminal_slack = cp.Variable(nonneg=True, name="terminal_slack")
@@ -131,6 +143,8 @@ class ConvexRestriction:
             self.normal_x.value = data.normals[..., 0]
             self.normal_y.value = data.normals[..., 1]
             self.offset.value = data.offsets
+        if self.n_path:
+            self.path_b.value = data.path_b
         self.u_ref.value = data.u_ref
         self.trust.value = data.trust
 

@@ -78,6 +78,9 @@ class DenseQPRestriction:
         if spec.soft is not None:
             raise ValueError("the dense QP backend lays out only the hard problem; phase 1 "
                              "runs on 'direct'")
+        if spec.n_path:
+            raise ValueError("mpc.backend 'daqp' does not lay out path constraints; use "
+                             "'direct' for a system that has them")
         self.n, self.p, self.m = spec.n, spec.p, spec.m
         self.n_obstacles = spec.n_obstacles
         self.position = list(spec.position)

@@ -76,11 +76,22 @@ class DirectRestriction:
             self._obstacle_rows = rows
             self._normal_x = t.coefficients(rows, x[1:, i:i + 1])
             self._normal_y = t.coefficients(rows, x[1:, j:j + 1])
+        # --- path constraints: G x_k + H u_k <= b_k, k = 0..m-1
+        self.n_path = spec.n_path
+        if self.n_path:
+            rows = t.rows("nonneg", m * self.n_path).reshape(m, self.n_path)
+            self._path_rows = rows
+            t.coefficients(rows[:, :, None], x[:-1, None, :], spec.path_G[None])
+            t.coefficients(rows[:, :, None], u[:, None, :], spec.path_H[None])
         terminal_slack = None
         if soft is not None:
-            if n_obstacles:
-                slack = t.variable(m, n_obstacles)
-                t.coefficients(self._obstacle_rows, slack, -1.0)
+            blocks = [(n_obstacles, getattr(self, "_obstacle_rows", None)),
+                      (self.n_path, getattr(self, "_path_rows", None))]
+            for count, rows in blocks:
+                if not count:
+                    continue
+                slack = t.variable(m, count)
+                t.coefficients(rows, slack, -1.0)
                 t.coefficients(t.rows("nonneg", slack.size), slack.ravel(), -1.0)
                 t.linear_cost(slack, soft)
             terminal_slack = int(t.variable(1)[0])
@@ -96,7 +107,8 @@ class DirectRestriction:
         """Add the stage and terminal costs; returns the constant part of the objective."""
         m, n = u.shape[0], z.shape[1]
         if cost.kind == "l1":
-            for variable, centre, weight in ((z[:m], goal, cost.a), (u, 0.0, cost.b)):
+            w = cost.weights(n)
+            for variable, centre, weight in ((z[:m], goal, cost.a * w), (u, 0.0, cost.b)):
                 bound = t.variable(*variable.shape)  # s >= |variable - centre|
                 centre = np.broadcast_to(centre, variable.shape)
                 above, below = t.rows("nonneg", variable.size), t.rows("nonneg", variable.size)
@@ -106,12 +118,12 @@ class DirectRestriction:
                 t.coefficients(below, variable.ravel(), -1.0)
                 t.coefficients(below, bound.ravel(), -1.0)
                 t.rhs(below, -centre.ravel())
-                t.linear_cost(bound, weight)
-            epigraph = int(t.variable(1)[0])  # (s, z_m - goal) in the second-order cone
+                t.linear_cost(bound, np.broadcast_to(weight, variable.shape))
+            epigraph = int(t.variable(1)[0])  # (s, w ∘ (z_m - goal)) in the second-order cone
             rows = t.rows("soc", n + 1)
             t.coefficients(rows[0], epigraph, -1.0)
-            t.coefficients(rows[1:], z[m], -1.0)
-            t.rhs(rows[1:], -goal)
+            t.coefficients(rows[1:], z[m], -w)
+            t.rhs(rows[1:], -w * goal)
             t.linear_cost(epigraph, cost.a)
             return 0.0
         q, r, q_f = (np.asarray(w, dtype=float) for w in (cost.q, cost.r, cost.q_terminal))
@@ -138,6 +150,8 @@ class DirectRestriction:
             prog.set(self._normal_x, -data.normals[..., 0])
             prog.set(self._normal_y, -data.normals[..., 1])
             b[self._obstacle_rows.ravel()] = -np.ravel(data.offsets)
+        if self.n_path:
+            b[self._path_rows.ravel()] = np.ravel(data.path_b)
         self.terminal.load(prog, data.witness, data.inflation, data.terminal_margin)
 
     def reset(self) -> None:

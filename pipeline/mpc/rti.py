@@ -57,7 +57,7 @@ class RealTimeMPC(SetErosionMPC):
             solution = problem.solution()
             new = np.clip(solution.u, self.system.u_low, self.system.u_high)
             planned = self.system.rollout(states, new)
-            check = self.verified(planned[:, 0], t, solution.witness)
+            check = self.verified(planned[:, 0], t, solution.witness, new)
             if check.ok:
                 return result.verified(new, solution.objective, solution.witness, planned,
                                        check.clearance)

@@ -139,6 +139,12 @@ class SetErosionMPC:
         #: X_f must lie in the safe set eroded by every r_t (Assumption 3.1); for an
         #: ellipsoidal tube, by the disc around its largest shadow (on the safe side)
         self.terminal_inflation = erosion.max_reach
+        #: The system's path constraints on the actual state and input, tightened by the tube
+        #: for the nominal: ``G x + H u <= g - r_t · support(G)`` at each t, shape (T + 1, R).
+        self.path = system.path_constraints()
+        self.path_bounds = None
+        if self.path is not None:
+            self.path_bounds = erosion.tighten(self.path.G, self.path.g)
         if settings.backend not in BACKENDS:
             raise ValueError(f"mpc.backend {settings.backend!r} is not one of "
                              f"{', '.join(BACKENDS)}")
@@ -169,7 +175,9 @@ class SetErosionMPC:
             n=self.system.n, p=self.system.p, m=m, n_obstacles=len(s.obstacles),
             position=self.position, u_low=self.system.u_low, u_high=self.system.u_high,
             goal=s.goal, terminal=s.terminal, cost=cfg.cost,
-            soft=cfg.phase1_penalty if soft else None)
+            soft=cfg.phase1_penalty if soft else None,
+            path_G=None if self.path is None else self.path.G,
+            path_H=None if self.path is None else self.path.H)
 
     def reset(self) -> None:
         """Forget the previous plan and the solvers' state (start of a new trajectory)."""
@@ -194,13 +202,23 @@ class SetErosionMPC:
         return float(np.min(self.erosion.clearance(self.scenario.obstacles, pos,
                                                    np.arange(t + 1, t + 1 + m))))
 
-    def verified(self, plan_x: np.ndarray, t: int, witness: np.ndarray | None) -> Verification:
-        """Check a nominal rollout against the inflated obstacles and the terminal set."""
+    def path_violation(self, plan_x: np.ndarray, plan_u: np.ndarray, t: int) -> float:
+        """Largest excess of ``G x_k + H u_k`` over its tightened bound, k = 0..m-1 (<= 0: kept)."""
+        if self.path is None:
+            return -np.inf
+        m = plan_u.shape[0]
+        rows = plan_x[:m] @ self.path.G.T + plan_u @ self.path.H.T
+        return float(np.max(rows - self.path_bounds[t:t + m]))
+
+    def verified(self, plan_x: np.ndarray, t: int, witness: np.ndarray | None,
+                 plan_u: np.ndarray) -> Verification:
+        """Check a nominal rollout against the inflated obstacles, the path constraints and
+        the terminal set."""
+        tol = self.settings.check_tol
         clearance = self.clearance(plan_x, t)
-        terminal = self.terminal.contains(plan_x[-1], witness, self.terminal_inflation,
-                                          self.settings.check_tol)
-        return Verification(ok=clearance >= -self.settings.check_tol and terminal,
-                            clearance=clearance)
+        terminal = self.terminal.contains(plan_x[-1], witness, self.terminal_inflation, tol)
+        path_ok = self.path_violation(plan_x, plan_u, t) <= tol
+        return Verification(ok=clearance >= -tol and terminal and path_ok, clearance=clearance)
 
     def _guess(self, m: int) -> np.ndarray:
         if self._plan_u is None:
@@ -236,10 +254,11 @@ class SetErosionMPC:
         lin_x, lin_z = self._linearise(rollouts, guess)
         if backoff and offsets is not None:
             offsets = offsets + backoff  # unit normals: the obstacle grows by `backoff`
+        path_b = None if self.path is None else self.path_bounds[t:t + m] - backoff
         return SubproblemData(z0=X_t, x0=x_t, lin_z=lin_z, lin_x=lin_x, normals=normals,
                               offsets=offsets, u_ref=guess, trust=trust, witness=witness,
                               inflation=self.terminal_inflation + backoff,
-                              terminal_margin=backoff)
+                              terminal_margin=backoff, path_b=path_b)
 
     def _phase1(self, X_t: np.ndarray, x_t: np.ndarray, t: int, guess: np.ndarray,
                 witness: np.ndarray | None) -> Phase1Result:
@@ -248,7 +267,7 @@ class SetErosionMPC:
         seconds = 0.0
         for iteration in range(1, self.settings.phase1_max_iter + 1):
             rollouts = self.system.rollout(np.stack([x_t, X_t]), guess)
-            if self.verified(rollouts[:, 0], t, witness).ok:
+            if self.verified(rollouts[:, 0], t, witness, guess).ok:
                 return Phase1Result(guess, witness, iteration - 1, seconds)
             self._load(problem, X_t, x_t, t, guess, self.settings.trust_radius, rollouts,
                        witness)
@@ -284,7 +303,7 @@ class SetErosionMPC:
             change = float(np.max(np.abs(new - guess)))
             guess, witness = new, solution.witness
             rollouts = self.system.rollout(np.stack([x_t, X_t]), new)
-            check = self.verified(rollouts[:, 0], t, witness)
+            check = self.verified(rollouts[:, 0], t, witness, new)
             if check.ok:
                 previous = objective
                 objective = solution.objective
@@ -342,7 +361,7 @@ class SetErosionMPC:
             objective = float("nan")
             status = StepStatus.FALLBACK if self._plan_u is not None else StepStatus.NO_PLAN
             plans = self.system.rollout(np.stack([x_t, X_t]), plan_u)
-            clearance = self.verified(plans[:, 0], t, plan_witness).clearance
+            clearance = self.verified(plans[:, 0], t, plan_witness, plan_u).clearance
         if status != StepStatus.NO_PLAN:
             # the verified plan the next step shifts (its witness keeps X_f invariant)
             self._plan_u, self._plan_witness = plan_u, plan_witness

@@ -13,8 +13,10 @@ __all__ = ["CostSpec", "MPCSettings"]
 class CostSpec:
     """Stage cost ``L(z, u)`` and terminal cost ``Φ(z)`` of the prediction from X_t.
 
-    ``l1`` (the paper's unicycle cost): ``L = a‖z - g‖₁ + b‖u‖₁``, ``Φ = a‖z - g‖₂``.
-    ``quadratic``: ``L = (z-g)ᵀQ(z-g) + uᵀRu``, ``Φ = (z-g)ᵀQ_f(z-g)``, diagonal weights.
+    ``l1`` (the paper's unicycle cost): ``L = a‖w ∘ (z - g)‖₁ + b‖u‖₁``,
+    ``Φ = a‖w ∘ (z - g)‖₂``, with per-coordinate weights w (``state_weights``; all ones by
+    default, the paper's cost). ``quadratic``: ``L = (z-g)ᵀQ(z-g) + uᵀRu``,
+    ``Φ = (z-g)ᵀQ_f(z-g)``, diagonal weights.
     """
 
     kind: str
@@ -23,11 +25,17 @@ class CostSpec:
     q: tuple[float, ...] = ()
     r: tuple[float, ...] = ()
     q_terminal: tuple[float, ...] = ()
+    state_weights: tuple[float, ...] = ()
+
+    def weights(self, n: int) -> np.ndarray:
+        """The L1 cost's per-coordinate weights w, (n,)."""
+        return np.asarray(self.state_weights, dtype=float) if self.state_weights else np.ones(n)
 
     def stage(self, z: np.ndarray, u: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """Stage cost evaluated on arrays (for the record), batched over leading axes."""
         dz = np.asarray(z) - goal
         if self.kind == "l1":
+            dz = dz * self.weights(dz.shape[-1])
             return self.a * np.abs(dz).sum(-1) + self.b * np.abs(u).sum(-1)
         return (dz**2 * np.asarray(self.q)).sum(-1) + (np.asarray(u) ** 2 * np.asarray(
             self.r)).sum(-1)
@@ -36,15 +44,18 @@ class CostSpec:
         """Terminal cost on arrays."""
         dz = np.asarray(z) - goal
         if self.kind == "l1":
-            return self.a * np.linalg.norm(dz, axis=-1)
+            return self.a * np.linalg.norm(dz * self.weights(dz.shape[-1]), axis=-1)
         return (dz**2 * np.asarray(self.q_terminal)).sum(-1)
 
     def state_lipschitz(self, n: int) -> float:
-        """Lipschitz constant of the stage cost in z (Euclidean): ``a√n`` for L1, NaN otherwise.
+        """Lipschitz constant of the stage cost in z (Euclidean): ``a‖w‖₂`` for L1 (``a√n``
+        with unit weights), NaN otherwise.
 
         A quadratic cost has none on an unbounded set (Thm 2 then gives no bound).
         """
-        return self.a * float(np.sqrt(n)) if self.kind == "l1" else float("nan")
+        if self.kind != "l1":
+            return float("nan")
+        return self.a * float(np.linalg.norm(self.weights(n)))
 
 
 @dataclass(frozen=True)

@@ -35,7 +35,7 @@ class TrajectoryOutcome:
     ----------
     index : int
     safe : bool
-        Every X_t, t <= T, strictly outside every true obstacle.
+        Every X_t's body position, t <= T, strictly outside every true obstacle.
     covered : bool
         ``‖X_t - x_t‖ <= r_t`` for every t (the tube held, in the full state).
     covered_position : bool
@@ -62,6 +62,12 @@ class TrajectoryOutcome:
         how many of them exceeded the L the tube uses (:func:`pipeline.lipschitz.visited_ratios`).
     lipschitz_max_ratio : float
         The largest of those ratios (NaN if none is defined, e.g. without noise).
+    error_path : (T + 1,) array
+        ``‖X_t - x_t‖`` in the tube's norm at each t (coverage checks at other δ use it).
+    exactness_residual : float
+        For a system with an exact error model: the largest per-step residual of that model
+        along X (0 up to rounding: the error stayed linear at every visited step); NaN
+        without one.
     loop : ClosedLoop or None
         The full trajectory, kept for the first ``keep`` indices only.
     """
@@ -86,6 +92,8 @@ class TrajectoryOutcome:
     lipschitz_checked: int
     lipschitz_exceeded: int
     lipschitz_max_ratio: float
+    error_path: np.ndarray
+    exactness_residual: float
     loop: ClosedLoop | None
 
 
@@ -121,7 +129,8 @@ class TrajectoryJudge:
         scenario, cost, erosion = self.scenario, self.cost, self.erosion
         T = loop.u.shape[0]
         radii = erosion.radii
-        clearance = scenario.min_clearance(loop.X[:, :2])
+        body = self.system.body_position(loop.X)
+        clearance = scenario.min_clearance(body)
         difference = self.system.difference(loop.X, loop.x)
         error = erosion.error_norm(difference)
         position_error = erosion.position_norm(difference[:, :2])
@@ -130,7 +139,9 @@ class TrajectoryJudge:
         nominal = np.append(cost.stage(loop.x[:T], loop.u, scenario.goal),
                             cost.terminal(loop.x[T], scenario.goal))
         statuses = [s.status for s in loop.steps]
-        ratios = visited_ratios(self.system, loop.X, loop.x, loop.u, weight=erosion.weight)
+        ratios = visited_ratios(self.system, loop.X, loop.x, loop.u, weight=erosion.weight,
+                                coordinates=erosion.coordinates)
+        residual = self.system.exactness_residual(loop.X[:T], loop.u)
         return TrajectoryOutcome(
             index=index, safe=bool(np.all(clearance > 0)),
             covered=bool(np.all(error <= radii + 1e-12)),
@@ -147,10 +158,12 @@ class TrajectoryJudge:
             solve_times=np.array([s.solve_time for s in loop.steps]),
             step_times=np.array([s.wall_time for s in loop.steps]),
             stage_cost=stage, nominal_stage_cost=nominal,
-            positions=loop.X[::max(1, (T + 1) // 500), :2],
+            positions=body[::max(1, (T + 1) // 500)],
             lipschitz_checked=int(ratios.size),
             lipschitz_exceeded=int(np.sum(ratios > self.L * (1 + 1e-9))),
             lipschitz_max_ratio=float(ratios.max()) if ratios.size else float("nan"),
+            error_path=error,
+            exactness_residual=float("nan") if residual is None else float(np.max(residual)),
             loop=loop if keep else None)
 
 

@@ -43,18 +43,21 @@ def error_norms(
     Returns
     -------
     numpy.ndarray
-        Norms ``‖X_t - x_t‖`` (angle differences wrapped), shape ``(N, T + 1)``; only the
+        Norms ``‖X_t - x_t‖`` (angle differences wrapped; only the coordinates of the
+        system's exact error model if it has one), shape ``(N, T + 1)``; only the
         norms are kept so that long horizons stay small in memory. ``e_0 = 0``.
     """
     policy = policy or zero_policy(system)
+    model = system.error_model(noise.sigma)
+    tracked = slice(None) if model is None else list(model.coordinates)
     X = np.broadcast_to(np.asarray(x0, dtype=float), (n_trajectories, system.n)).copy()
     x = X.copy()
     norms = np.zeros((n_trajectories, T + 1))
     for t in range(T):
         u = policy(X, t)
-        X = system.wrap(system.step(X, u) + noise.sample(rng, n_trajectories))
+        X = system.add_noise(system.step(X, u), noise.sample(rng, n_trajectories))
         x = system.step(x, u)
-        norms[:, t + 1] = np.linalg.norm(system.difference(X, x), axis=-1)
+        norms[:, t + 1] = np.linalg.norm(system.difference(X, x)[:, tracked], axis=-1)
     return norms
 
 
@@ -95,6 +98,6 @@ def closed_loop(system: System, controller, noise: NoiseModel | None, x0: np.nda
         steps.append(result)
         u[t] = result.u
         w = noise.sample(rng, ()) if noise is not None else 0.0
-        X[t + 1] = system.wrap(system.step(X[t], u[t]) + w)
+        X[t + 1] = system.add_noise(system.step(X[t], u[t]), w)
         x[t + 1] = system.step(x[t], u[t])
     return ClosedLoop(X=X, x=x, u=u, steps=steps)

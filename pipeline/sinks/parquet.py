@@ -13,6 +13,7 @@ import pyarrow.parquet as pq
 from pipeline.sinks.atomic import replace_atomically
 
 __all__ = [
+    "COVERAGE_SCHEMA",
     "RUNS_SCHEMA",
     "SOUNDNESS_SCHEMA",
     "STEPS_SCHEMA",
@@ -150,6 +151,9 @@ RUNS_SCHEMA = pa.schema(
         ("lipschitz_checked_steps", pa.int64()),
         ("lipschitz_exceeded_fraction", pa.float64()),
         ("lipschitz_max_visited_ratio", pa.float64()),
+        # a system with exact error dynamics: the largest per-step residual of that model
+        # over every visited step of every trajectory (0 up to rounding: it held); NaN: none
+        ("exactness_max_residual", pa.float64()),
         ("setup_error", pa.string()),
         # the job: "ok", or a failure kept local to its row ("invalid_config", "error")
         ("status", pa.string()),
@@ -181,8 +185,25 @@ TRAJECTORIES_SCHEMA = pa.schema(
         ("lipschitz_checked", pa.int32()),
         ("lipschitz_exceeded", pa.int32()),
         ("lipschitz_max_ratio", pa.float64()),
+        ("exactness_residual", pa.float64()),
         ("stage_cost", pa.list_(pa.float64())),
         ("positions", pa.list_(pa.list_(pa.float64()))),
+    ]
+)
+
+#: One row per coverage check of a run's tube at a δ (:mod:`pipeline.sim.coverage`).
+COVERAGE_SCHEMA = pa.schema(
+    [
+        ("bound", pa.string()),
+        ("delta", pa.float64()),
+        ("trajectory_level", pa.bool_()),
+        ("n_trajectories", pa.int32()),
+        ("misses", pa.int32()),
+        ("miss_rate", pa.float64()),
+        ("miss_ci_low", pa.float64()),
+        ("miss_ci_high", pa.float64()),
+        ("verdict", pa.string()),
+        ("worst_t", pa.int32()),
     ]
 )
 

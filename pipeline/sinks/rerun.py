@@ -16,6 +16,7 @@ looks like the paper's figures (y up). The logged coordinates are the true ones.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -84,7 +85,9 @@ def log_closed_loop(path: str | Path, *, scenario: Scenario, radii: np.ndarray,
                     stabiliser_nominal: np.ndarray | None = None,
                     samples: list | None = None,
                     position: tuple[int, int] = (0, 1), recording_id: str | None = None,
-                    name: str = "erosion-mpc run", weight: np.ndarray | None = None) -> Path:
+                    name: str = "erosion-mpc run", weight: np.ndarray | None = None,
+                    margin: float = 0.0,
+                    body_position: Callable[[np.ndarray], np.ndarray] | None = None) -> Path:
     """Write the recording of one closed-loop run to ``path``.
 
     Parameters
@@ -106,14 +109,24 @@ def log_closed_loop(path: str | Path, *, scenario: Scenario, radii: np.ndarray,
     weight : (n, n) array, optional
         The tube's metric (``bound=liu_metric``): the tube and the inflated obstacles are
         drawn with its ellipsoid's shadow instead of discs.
+    margin : float
+        Added to the obstacles' inflation (a body at a fixed distance from the tracked point,
+        :class:`~pipeline.systems.ErrorModel`).
+    body_position : callable, optional
+        Maps states (K, n) to where the body is (K, 2) (the actual trajectories are drawn
+        there); default: the position coordinates.
     """
-    erosion = Erosion(np.asarray(radii, dtype=float), weight, position)
+    erosion = Erosion(np.asarray(radii, dtype=float), weight, position, margin=margin)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     rec = rr.RecordingStream("erosion-mpc", recording_id=recording_id)
     rec.save(path, default_blueprint=_blueprint())  # sink first, so nothing is lost
     rec.send_recording_name(name)
     i, j = position
+    if body_position is None:
+        def body_position(states: np.ndarray) -> np.ndarray:
+            return np.asarray(states)[..., [i, j]]
+    X_body = body_position(X)
     rec.log("world", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
     for k, obstacle in enumerate(scenario.obstacles):
         rec.log(f"world/obstacles/{k}", rr.LineStrips2D([obstacle.boundary()],
@@ -129,7 +142,7 @@ def log_closed_loop(path: str | Path, *, scenario: Scenario, radii: np.ndarray,
                 rr.LineStrips2D([stabiliser_nominal[:, [i, j]]], colors=STABILISER, radii=UI_LINE,
                                 labels=["stabiliser alone (u = 0)"]), static=True)
     for k, sample in enumerate(samples or [], start=1):
-        rec.log(f"world/samples/{k}", rr.LineStrips2D([sample[:, [i, j]]], colors=SAMPLE,
+        rec.log(f"world/samples/{k}", rr.LineStrips2D([body_position(sample)], colors=SAMPLE,
                                                        radii=UI_THIN), static=True)
     for name_, (label, colour) in _SERIES.items():
         rec.log(f"metrics/{name_}", rr.SeriesLines(names=label, colors=colour), static=True)
@@ -142,9 +155,9 @@ def log_closed_loop(path: str | Path, *, scenario: Scenario, radii: np.ndarray,
         history = _history(t)  # at most ~MAX_VERTICES per line: the file grows like T, not T²
         rec.log("world/nominal", rr.LineStrips2D([x[history][:, [i, j]]], colors=NOMINAL,
                                                   radii=UI_LINE))
-        rec.log("world/actual", rr.LineStrips2D([X[history][:, [i, j]]], colors=ACTUAL,
+        rec.log("world/actual", rr.LineStrips2D([X_body[history]], colors=ACTUAL,
                                                  radii=UI_LINE))
-        rec.log("world/state", rr.Points2D([x[t, [i, j]], X[t, [i, j]]],
+        rec.log("world/state", rr.Points2D([x[t, [i, j]], X_body[t]],
                                            colors=[NOMINAL, ACTUAL], radii=UI_POINT,
                                            labels=["x_t (nominal)", "X_t (actual)"]))
         rec.log("world/tube", rr.LineStrips2D([x[t, [i, j]] + radii[t] * shadow],

@@ -6,17 +6,20 @@ import inspect
 from typing import Any
 
 from pipeline.errors import ParameterError
-from pipeline.systems.base import System, wrap_angle
+from pipeline.systems.base import ErrorModel, PathConstraints, System, wrap_angle
 from pipeline.systems.linear import Linear
 from pipeline.systems.quadrotor import PlanarQuadrotor
 from pipeline.systems.unicycle import Unicycle
+from pipeline.systems.unicycle_lookahead import UnicycleLookahead
 
-__all__ = ["SYSTEMS", "Linear", "PlanarQuadrotor", "System", "Unicycle", "build", "wrap_angle"]
+__all__ = ["SYSTEMS", "ErrorModel", "Linear", "PathConstraints", "PlanarQuadrotor", "System",
+           "Unicycle", "UnicycleLookahead", "build", "wrap_angle"]
 
 SYSTEMS: dict[str, type[System]] = {
     "linear": Linear,
     "quadrotor": PlanarQuadrotor,
     "unicycle": Unicycle,
+    "unicycle_lookahead": UnicycleLookahead,
 }
 
 

@@ -4,16 +4,65 @@ from __future__ import annotations
 
 import itertools
 from abc import ABC, abstractmethod
+from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["System", "wrap_angle"]
+__all__ = ["ErrorModel", "PathConstraints", "System", "wrap_angle"]
 
 
 def wrap_angle(angle: np.ndarray) -> np.ndarray:
     """Wrap angles into ``(-π, π]``."""
     # π - mod(π - a, 2π) lies in (-π, π] and maps odd multiples of π to +π, in one pass
     return np.pi - np.mod(np.pi - np.asarray(angle, dtype=float), 2.0 * np.pi)
+
+
+@dataclass(frozen=True)
+class ErrorModel:
+    """Exact linear dynamics of part of the error, ``e_c⁺ = L e_c + ν``, for shared inputs.
+
+    A system that has one (:class:`~pipeline.systems.unicycle_lookahead.UnicycleLookahead`)
+    gets its tube from it instead of a sampled Lipschitz constant.
+
+    Attributes
+    ----------
+    L : float
+        The exact contraction of the tracked error (in [0, 1)).
+    sigma : float
+        Sub-Gaussian parameter of ν about its conditional mean.
+    n : int
+        Dimension of the tracked error.
+    bias : float
+        Bound on the norm of ν's conditional mean, per step.
+    coordinates : tuple of int
+        The state coordinates the tube bounds (their error is ``e_c``).
+    margin : float
+        Distance of the body from the tracked point, added to every obstacle's inflation.
+    source : str
+        Where L comes from, in words.
+    """
+
+    L: float
+    sigma: float
+    n: int
+    bias: float
+    coordinates: tuple[int, ...]
+    margin: float
+    source: str
+
+
+@dataclass(frozen=True)
+class PathConstraints:
+    """Constraints ``G X_t + H u_t <= g`` the actual state and input must keep at every t < T.
+
+    The MPC imposes them on the nominal prediction tightened by the tube (the support of the
+    tube's ball in each row's direction), so they hold for the actual state in the tube.
+    """
+
+    G: np.ndarray
+    H: np.ndarray
+    g: np.ndarray
+    label: str
 
 
 class System(ABC):
@@ -64,6 +113,26 @@ class System(ABC):
     def difference(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """``a - b`` in the state's chart (angle differences wrapped)."""
         return np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
+
+    def add_noise(self, states: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """The actual successor of nominal successors ``states`` under noise w: ``f + w``."""
+        return self.wrap(np.asarray(states, dtype=float) + w)
+
+    def body_position(self, states: np.ndarray) -> np.ndarray:
+        """Where the body is (what must avoid the obstacles): the first two coordinates."""
+        return np.asarray(states, dtype=float)[..., :2]
+
+    def error_model(self, sigma: float) -> ErrorModel | None:
+        """Exact linear error dynamics under noise of parameter σ, if the system has them."""
+        return None
+
+    def path_constraints(self) -> PathConstraints | None:
+        """Constraints on the actual state and input at every step, if any."""
+        return None
+
+    def exactness_residual(self, states: np.ndarray, u: np.ndarray) -> np.ndarray | None:
+        """Per-step residual of the exact error model along visited states (None: no model)."""
+        return None
 
     def rollout(self, x0: np.ndarray, u: np.ndarray) -> np.ndarray:
         """States under the inputs ``u`` (m, p) from each row of ``x0`` (B, n), no noise.

@@ -9,7 +9,7 @@ console prints from its fields) plus the steps and trajectories tables.
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -17,13 +17,15 @@ import numpy as np
 import pandas as pd
 
 from pipeline import tubes
-from pipeline.assemble import Model, build_controller_factory, build_model
+from pipeline.assemble import Model, at_delta, build_controller_factory, build_model, resolve_bound
 from pipeline.config import RunConfig
 from pipeline.erosion import Erosion
 from pipeline.errors import ParameterError
+from pipeline.metric import metric_tube
 from pipeline.mpc import StabiliserOnly
 from pipeline.provenance import git_commit, package_versions
 from pipeline.scenarios import Scenario
+from pipeline.sim.coverage import CHECK_DELTAS, check_coverage, coverage_frame
 from pipeline.sim.montecarlo import TrajectoryJudge, TrajectoryOutcome, run_trajectories
 from pipeline.sim.rollout import ClosedLoop, closed_loop
 from pipeline.sim.statistics import clopper_pearson
@@ -67,6 +69,12 @@ class MPCRun:
         Actual trajectories kept for the recording.
     stabiliser_nominal : (T + 1, n) array
         The nominal trajectory under the stabiliser alone (u = 0), for comparison.
+    coverage : pandas.DataFrame or None
+        The tube's coverage checks at :data:`~pipeline.sim.coverage.CHECK_DELTAS` and the
+        run's δ (:data:`pipeline.sinks.parquet.COVERAGE_SCHEMA`); None without noise or
+        with one trajectory.
+    body_position : callable or None
+        The system's map from states to where the body is (for the recording).
     """
 
     loop: ClosedLoop | None
@@ -77,6 +85,8 @@ class MPCRun:
     trajectories: pd.DataFrame | None
     samples: list
     stabiliser_nominal: np.ndarray | None
+    coverage: pd.DataFrame | None = None
+    body_position: Callable[[np.ndarray], np.ndarray] | None = None
 
     @property
     def runs(self) -> pd.DataFrame:
@@ -85,14 +95,17 @@ class MPCRun:
 
 
 def check_terminal_set(system: System, scenario: Scenario, reach: np.ndarray,
-                       samples: int = 2000, seed: int = 0) -> None:
+                       samples: int = 2000, seed: int = 0,
+                       path_bounds: np.ndarray | None = None) -> None:
     """Assumption 3.1: X_f lies in the eroded safe set and its terminal input keeps it.
 
     ``reach`` is the tube's reach in the plane at each time (``r_t`` for a ball, the disc
     around an ellipsoidal tube's shadow otherwise). For a ball X_f: it must keep
     ``max reach_t`` from every obstacle (exact for a ball tube), and states sampled in it
     (any heading) must stay in it under u = 0. For the hover set: states sampled in E(h) for
-    hover points at the start and the goal must stay in E(h) under ``u_f(h)``.
+    hover points at the start and the goal must stay in E(h) under ``u_f(h)``. With the
+    system's path constraints tightened by the tube (``path_bounds``), a ball X_f must keep
+    them under its terminal input (:func:`check_terminal_path`).
 
     Raises
     ------
@@ -142,6 +155,43 @@ def check_terminal_set(system: System, scenario: Scenario, reach: np.ndarray,
             raise ParameterError(field, value,
                                  "a set its terminal input keeps invariant (Assumption 3.1); "
                                  f"{int(np.sum(~inside))} of {inside.size} sampled states left it")
+    if path_bounds is not None and isinstance(terminal, BallTerminal):
+        check_terminal_path(system, terminal, path_bounds)
+
+
+def path_bounds(system: System, erosion: Erosion) -> np.ndarray | None:
+    """The system's path constraints' right-hand sides tightened by the tube, (T + 1, R)."""
+    path = system.path_constraints()
+    if path is None:
+        return None
+    return erosion.tighten(path.G, path.g)
+
+
+def check_terminal_path(system: System, terminal: BallTerminal, path_bounds: np.ndarray) -> None:
+    """The terminal input keeps the system's path constraints everywhere in a ball X_f.
+
+    The fallback of Thm 1a appends the terminal input at a state of X_f, so X_f must lie in
+    the path constraints (tightened by the tube, ``path_bounds`` (T + 1, R)) at every time.
+    Exact for rows that weigh only the position: ``sup_{‖p - c‖ <= ρ} a·p = a·c + ρ‖a‖``.
+
+    Raises
+    ------
+    ParameterError
+        Naming ``scenario.terminal.radius``.
+    """
+    path = system.path_constraints()
+    G, position = path.G, list(terminal.position)
+    if np.any(np.delete(G, position, axis=1) != 0):
+        raise ValueError("path constraints on coordinates other than the position: the "
+                         "ball terminal set cannot be checked against them")
+    a = G[:, position]
+    u_f = terminal.terminal_input(None)
+    worst = a @ terminal.center + terminal.radius * np.linalg.norm(a, axis=1) + path.H @ u_f
+    excess = float(np.max(worst - path_bounds.min(axis=0)))
+    if excess > 0:
+        raise ParameterError("scenario.terminal.radius", terminal.radius,
+                             f"a ball in which the terminal input keeps '{path.label}' at every "
+                             f"time (the worst row exceeds its tightened bound by {excess:.3g})")
 
 
 @dataclass(frozen=True)
@@ -215,6 +265,7 @@ class MonteCarloSummary:
     lipschitz_checked_steps: int
     lipschitz_exceeded_fraction: float
     lipschitz_max_visited_ratio: float
+    exactness_max_residual: float
 
 
 #: The runs row of a run whose set-up failed (nothing measured: infeasible).
@@ -291,7 +342,8 @@ def set_up(cfg: RunConfig, flat_config: Mapping[str, Any]) -> RunSetUp | MPCRun:
     try:
         if cfg.controller != "stabiliser":  # u = 0 alone needs no terminal set
             # an ellipsoidal tube's shadows lie in discs of radius reach_t (on the safe side)
-            check_terminal_set(model.system, cfg.scenario, erosion.reach, seed=cfg.seed)
+            check_terminal_set(model.system, cfg.scenario, erosion.reach, seed=cfg.seed,
+                               path_bounds=path_bounds(model.system, erosion))
     except ParameterError as error:
         if not cfg.record_setup_errors:
             raise
@@ -342,16 +394,54 @@ def tabulate(cfg: RunConfig, flat_config: Mapping[str, Any],
     summary = RunSummary(setup.identity, _measured(cfg, model, erosion, outcomes, stabiliser,
                                                    deterministic), flat_config)
     return MPCRun(loop=loop, tube=model.tube, erosion=erosion, summary=summary,
-                  steps=_steps_table(cfg, scenario, erosion, outcomes[0]),
+                  steps=_steps_table(cfg, system, scenario, erosion, outcomes[0]),
                   trajectories=_trajectories_table(outcomes),
                   samples=[o.loop.X for o in outcomes if o.loop is not None],
-                  stabiliser_nominal=stabiliser)
+                  stabiliser_nominal=stabiliser,
+                  coverage=_coverage(cfg, model, outcomes) if cfg.noisy else None,
+                  body_position=system.body_position)
 
 
 def thm2_bound(L: float, sigma: float, n: int, T: int, lipschitz_cost: float) -> float:
     """Thm 2: ``J(X,u) - J̃(x,u) <= Σ_{t=0}^{T} sqrt(n L_c² σ² (L^{2t} - 1)/(L² - 1))``."""
     return float(np.sum(np.sqrt(n * lipschitz_cost**2 * sigma**2
                                 * tubes.geometric_sum(L * L, np.arange(T + 1)))))
+
+
+def _coverage(cfg: RunConfig, model: Model, outcomes: list[TrajectoryOutcome]
+              ) -> pd.DataFrame | None:
+    """The run's tube checked against its error paths at CHECK_DELTAS and the run's δ.
+
+    The tube holds for any shared input, so the same paths test it at every δ; the tube at
+    another δ is the run's bound resolved there (a metric tube keeps the run's metric, whose
+    norm the paths are measured in).
+    """
+    if len(outcomes) < 2:
+        return None
+    errors = np.stack([o.error_path for o in outcomes])
+    checks = []
+    for delta in sorted({*CHECK_DELTAS, cfg.delta}, reverse=True):
+        if model.metric is not None:
+            options = {k: v for k, v in cfg.bound.options.items() if k != "metric"}
+            tube = metric_tube(model.metric, model.noise.sigma, model.system.n, cfg.T, delta,
+                               **options)
+        else:
+            tube = resolve_bound(at_delta(cfg, delta), model.system, model.noise.sigma).tube
+        checks.append(check_coverage(errors, tube, cfg.bound.name))
+    return coverage_frame(checks)
+
+
+def _thm2(cfg: RunConfig, model: Model) -> float:
+    """Thm 2's bound for the run; with an exact error model, for its tracked error (whose
+    noise is σ_q in n_q dimensions) plus the drift of the noise's bias."""
+    system = model.system
+    lipschitz_cost = cfg.mpc.cost.state_lipschitz(system.n)
+    exact = system.error_model(model.noise.sigma)
+    if exact is None:
+        return thm2_bound(model.L, model.noise.sigma, system.n, cfg.T, lipschitz_cost)
+    drift = exact.bias * tubes.geometric_sum(exact.L, np.arange(cfg.T + 1))
+    return (thm2_bound(exact.L, exact.sigma, exact.n, cfg.T, lipschitz_cost)
+            + float(lipschitz_cost * drift.sum()))
 
 
 #: trajectories.parquet column -> TrajectoryOutcome attribute
@@ -364,6 +454,7 @@ _TRAJECTORY_COLUMNS = {
     "nominal_cost": "nominal_cost", "stage_cost": "stage_cost",
     "lipschitz_checked": "lipschitz_checked", "lipschitz_exceeded": "lipschitz_exceeded",
     "lipschitz_max_ratio": "lipschitz_max_ratio",
+    "exactness_residual": "exactness_residual",
 }
 
 
@@ -376,7 +467,7 @@ def _trajectories_table(outcomes: list[TrajectoryOutcome]) -> pd.DataFrame:
     return frame
 
 
-def _steps_table(cfg: RunConfig, scenario: Scenario, erosion: Erosion,
+def _steps_table(cfg: RunConfig, system: System, scenario: Scenario, erosion: Erosion,
                  outcome: TrajectoryOutcome) -> pd.DataFrame:
     T, loop = cfg.T, outcome.loop
     steps = loop.steps
@@ -396,7 +487,7 @@ def _steps_table(cfg: RunConfig, scenario: Scenario, erosion: Erosion,
         "objective": [s.objective for s in steps] + [np.nan],
         "stage_cost": outcome.stage_cost,
         "nominal_stage_cost": outcome.nominal_stage_cost,
-        "clearance_actual": scenario.min_clearance(loop.X[:, :2]),
+        "clearance_actual": scenario.min_clearance(system.body_position(loop.X)),
         "clearance_nominal_inflated": erosion.clearance(scenario.obstacles, loop.x[:, :2],
                                                         np.arange(T + 1)),
         "plan_clearance": [s.plan_clearance for s in steps] + [np.nan],
@@ -425,7 +516,7 @@ def _identity(cfg: RunConfig, model: Model, erosion: Erosion) -> RunIdentity:
 def _measured(cfg: RunConfig, model: Model, erosion: Erosion,
               outcomes: list[TrajectoryOutcome], stabiliser: np.ndarray,
               deterministic: TrajectoryOutcome | None) -> MonteCarloSummary:
-    scenario, system = cfg.scenario, model.system
+    scenario = cfg.scenario
     N = len(outcomes)
     solve = np.concatenate([o.solve_times for o in outcomes])
     walls = np.concatenate([o.step_times for o in outcomes])
@@ -459,8 +550,7 @@ def _measured(cfg: RunConfig, model: Model, erosion: Erosion,
         deterministic_cost=deterministic.cost if deterministic else np.nan,
         deterministic_stage_cost=(list(deterministic.stage_cost) if deterministic else None),
         cost_gap=float(np.mean(costs - nominal_costs)),
-        thm2_bound=thm2_bound(model.L, model.noise.sigma, system.n, cfg.T,
-                              cfg.mpc.cost.state_lipschitz(system.n)),
+        thm2_bound=_thm2(cfg, model),
         solve_time_median=float(np.median(solve)),
         solve_time_p90=float(np.quantile(solve, 0.9)),
         step_time_median=float(np.median(walls)),
@@ -468,4 +558,5 @@ def _measured(cfg: RunConfig, model: Model, erosion: Erosion,
         lipschitz_checked_steps=int(checked),
         lipschitz_exceeded_fraction=(sum(o.lipschitz_exceeded for o in outcomes) / checked
                                      if checked else np.nan),
-        lipschitz_max_visited_ratio=float(max(ratios)) if ratios else np.nan)
+        lipschitz_max_visited_ratio=float(max(ratios)) if ratios else np.nan,
+        exactness_max_residual=float(np.max([o.exactness_residual for o in outcomes])))

@@ -9,14 +9,21 @@ from __future__ import annotations
 from collections.abc import Mapping
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from pipeline.config import RunConfig
-from pipeline.sinks.parquet import STEPS_SCHEMA, TRAJECTORIES_SCHEMA, runs_schema, write_table
+from pipeline.sinks.parquet import (
+    COVERAGE_SCHEMA,
+    STEPS_SCHEMA,
+    TRAJECTORIES_SCHEMA,
+    runs_schema,
+    write_table,
+)
 from pipeline.sinks.rerun import log_closed_loop
 from pipeline.tasks.closed_loop import MPCRun, RunSummary
 
-__all__ = ["print_summary", "write_mpc_run"]
+__all__ = ["print_coverage", "print_summary", "write_mpc_run"]
 
 
 def write_mpc_run(cfg: RunConfig, result: MPCRun, job: Mapping[str, str],
@@ -36,10 +43,14 @@ def write_mpc_run(cfg: RunConfig, result: MPCRun, job: Mapping[str, str],
         write_table(result.trajectories, out_dir / "trajectories.parquet",
                     TRAJECTORIES_SCHEMA),
     ]
+    if result.coverage is not None and len(result.coverage):
+        written.append(write_table(result.coverage, out_dir / "coverage.parquet",
+                                   COVERAGE_SCHEMA))
     steps = result.steps
     written.append(log_closed_loop(
         out_dir / "recording.rrd", scenario=cfg.scenario, radii=result.tube.radii,
-        weight=result.tube.weight,
+        weight=result.tube.weight, margin=result.tube.margin,
+        body_position=result.body_position,
         X=result.loop.X, x=result.loop.x, steps=result.loop.steps,
         stage_cost=steps["stage_cost"].to_numpy(),
         clearance_actual=steps["clearance_actual"].to_numpy(),
@@ -47,6 +58,7 @@ def write_mpc_run(cfg: RunConfig, result: MPCRun, job: Mapping[str, str],
         stabiliser_nominal=result.stabiliser_nominal, samples=result.samples[1:],
         name=f"{cfg.scenario.name} {cfg.bound.name} δ={cfg.delta:g} seed={cfg.seed}"))
     print_summary(summary)
+    print_coverage(result.coverage)
     for path in written:
         print(f"wrote {path}")
     print(f"view it: rerun {written[-1]}")
@@ -77,6 +89,12 @@ def print_summary(summary: RunSummary) -> None:
               f"L = {run.L:.4g} at {m.lipschitz_exceeded_fraction:.1%} of "
               f"{m.lipschitz_checked_steps} visited steps (max "
               f"{m.lipschitz_max_visited_ratio:.3g}): {verdict}")
+    if not np.isnan(m.exactness_max_residual):
+        verdict = ("the error stayed exactly linear at every visited step"
+                   if m.exactness_max_residual <= 1e-9 else
+                   "the model's inversion saturated somewhere: the tube's assumption broke")
+        print(f"  exact error model: largest per-step residual "
+              f"{m.exactness_max_residual:.2g} over all visited steps: {verdict}")
     print(f"  feasible at every step: {m.feasible_every_step}  "
           f"(fallbacks {m.fallback_count}, steps without a plan {m.no_plan_count})")
     print(f"  min clearance: actual X to obstacles {m.min_clearance_actual:.4f}, "
@@ -87,3 +105,13 @@ def print_summary(summary: RunSummary) -> None:
     print(f"  solver time per step: median {1e3 * m.solve_time_median:.1f} ms, p90 "
           f"{1e3 * m.solve_time_p90:.1f} ms; whole step median "
           f"{1e3 * m.step_time_median:.1f} ms")
+
+
+def print_coverage(coverage: pd.DataFrame | None) -> None:
+    """One line per coverage check of the run's tube (:mod:`pipeline.sim.coverage`)."""
+    if coverage is None or not len(coverage):
+        return
+    parts = [f"δ = {row.delta:g}: {row.misses}/{row.n_trajectories} out "
+             f"({row.miss_ci_low:.3g}-{row.miss_ci_high:.3g}) {row.verdict}"
+             for row in coverage.itertuples()]
+    print(f"  coverage of the tube ({coverage['bound'].iloc[0]}): " + "; ".join(parts))
