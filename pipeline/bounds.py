@@ -22,6 +22,8 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
+import numpy as np
+
 from pipeline import lipschitz, tubes
 from pipeline.errors import ParameterError, check_range
 from pipeline.metric import (
@@ -34,7 +36,8 @@ from pipeline.metric import (
 )
 from pipeline.systems import ErrorModel, System
 
-__all__ = ["Bound", "BoundRequest", "FormulaBound", "MetricBound", "ResolvedBound", "available",
+__all__ = ["Bound", "BoundRequest", "CertifiedMetricBound", "FormulaBound", "MetricBound",
+           "ResolvedBound", "available",
            "get", "parse_metric_settings", "register"]
 
 
@@ -239,6 +242,93 @@ class MetricBound:
         return ResolvedBound(tube=tube, L=metric.L, lipschitz_source=source, metric=metric)
 
 
+def _parse_box(raw: Any, n: int) -> tuple[tuple[float | None, ...], tuple[float | None, ...]]:
+    """``bound.box``: ``{low: [...], high: [...]}`` with n entries each, null = unbounded."""
+    if not isinstance(raw, Mapping) or set(raw) != {"low", "high"}:
+        raise ParameterError("bound.box", raw, "{low: [...], high: [...]} (null: unbounded)")
+    sides = []
+    for side in ("low", "high"):
+        values = raw[side]
+        if (not isinstance(values, Sequence) or isinstance(values, str) or len(values) != n
+                or any(v is not None and (isinstance(v, bool) or not isinstance(v, int | float))
+                       for v in values)):
+            raise ParameterError(f"bound.box.{side}", values, f"{n} numbers or nulls")
+        sides.append(tuple(None if v is None else float(v) for v in values))
+    low, high = sides
+    for i, (a, b) in enumerate(zip(low, high, strict=True)):
+        if a is not None and b is not None and not a < b:
+            raise ParameterError("bound.box", {"low": list(low), "high": list(high)},
+                                 f"low < high in every bounded coordinate (not at {i})")
+    return low, high
+
+
+@dataclass(frozen=True)
+class CertifiedMetricBound:
+    """``liu_metric`` on a box where the system certifies the metric's contraction.
+
+    The metrics are fitted on the box (``bound.box``); each candidate's L is then the
+    system's certified supremum over the whole box and all of U
+    (``system.certify_contraction``, e.g. a grid plus a Lipschitz margin), not a sampled
+    maximum. The tube carries the box as its region: the MPC keeps the nominal inside the box
+    shrunk by the tube's shadow, so the actual state stays where L holds (f extends off the
+    box with the same L, Kirszbraun, so the tube argument is unchanged).
+    """
+
+    name: str = "liu_certified"
+
+    def parse_options(self, raw: Mapping[str, Any], T: int) -> dict[str, Any]:
+        """``liu``'s options, ``metric`` settings, ``box`` and ``grid`` (the θ spacing)."""
+        options = _parse_formula_options("liu", raw, T, extra=("metric", "box", "grid"))
+        options["metric"] = parse_metric_settings(raw.get("metric") or {})
+        if raw.get("box") is None:
+            raise ParameterError("bound.box", None, "{low: [...], high: [...]}")
+        options["box"] = raw["box"]
+        options["grid"] = check_range("bound.grid", raw.get("grid", 1e-3), low=0.0,
+                                      low_open=True)
+        return options
+
+    def resolve(self, request: BoundRequest, options: Mapping[str, Any]) -> ResolvedBound:
+        """Fit on the box, certify every candidate, keep the least-eroding one at δ."""
+        system = request.system
+        if not hasattr(system, "certify_contraction"):
+            raise ParameterError("bound", self.name, f"a bound {system.name} supports "
+                                 "(liu_certified needs a system that certifies a metric on a "
+                                 "box: the quadrotor)")
+        low, high = _parse_box(options["box"], system.n)
+        liu_options = {k: v for k, v in options.items() if k not in ("metric", "box", "grid")}
+        settings = options.get("metric") or MetricSettings()
+        # the Jacobian of a certifying system does not depend on unbounded coordinates
+        fit_low = [0.0 if v is None else v for v in low]
+        fit_high = [0.0 if v is None else v for v in high]
+        candidates = fit_metrics(system, fit_low, fit_high, settings, seed=request.seed,
+                                 cache=request.metric_cache,
+                                 cache_key={**dict(request.system_key), "certified": True})
+        certified = []
+        for metric in candidates:
+            certificate = system.certify_contraction(metric.M, low, high, options["grid"])
+            certified.append((dataclasses.replace(metric, L=certificate["L"]), certificate))
+        certificates = {id(m): c for m, c in certified}
+
+        def tube_of(metric: Metric) -> tubes.Tube:
+            tube = metric_tube(metric, request.sigma, system.n, request.T, request.delta,
+                               **liu_options)
+            certificate = certificates[id(metric)]
+            region = (np.array([-np.inf if v is None else v for v in low]),
+                      np.array([np.inf if v is None else v for v in high]))
+            params = {**tube.params, "certified": True,
+                      "certificate_grid_max": certificate["grid_max"],
+                      "certificate_margin": certificate["margin"],
+                      "certificate_jacobians": certificate["jacobians"]}
+            return dataclasses.replace(tube, name=self.name, params=params, region=region)
+
+        metric, tube = select_metric([m for m, _ in certified], tube_of)
+        certificate = certificates[id(metric)]
+        source = (f"certified on the box (grid max {certificate['grid_max']:.6g} over "
+                  f"{int(certificate['jacobians'])} Jacobians + margin "
+                  f"{certificate['margin']:.2g}; cond(M) = {metric.condition:.3g})")
+        return ResolvedBound(tube=tube, L=metric.L, lipschitz_source=source, metric=metric)
+
+
 _REGISTRY: dict[str, Bound] = {}
 
 
@@ -271,3 +361,4 @@ def get(name: str) -> Bound:
 for _name in tubes.available():
     register(FormulaBound(_name))
 register(MetricBound())
+register(CertifiedMetricBound())

@@ -62,6 +62,8 @@ class Erosion:
     margin : float
         Added to every radius where obstacles are inflated (a body at a fixed distance
         from the tracked point); Euclidean tubes only.
+    region : (low, high) arrays or None
+        The state box where the tube's L holds (±inf: unbounded), None: everywhere.
     """
 
     radii: np.ndarray
@@ -69,6 +71,7 @@ class Erosion:
     position: tuple[int, int] = (0, 1)
     coordinates: tuple[int, ...] | None = None
     margin: float = 0.0
+    region: tuple[np.ndarray, np.ndarray] | None = None
     #: P = (W⁻¹)_pp, the shape of the unit shadow (I for the Euclidean norm).
     shadow: np.ndarray = field(init=False, repr=False)
     #: The unit shadow E as an ellipse at the origin (None for the Euclidean norm).
@@ -160,6 +163,31 @@ class Erosion:
         """``h_E(n) = sqrt(nᵀ P n)`` of the unit shadow for directions (..., 2)."""
         d = np.asarray(directions, dtype=float)
         return np.sqrt(np.einsum("...i,ij,...j->...", d, self.shadow, d))
+
+    def region_rows(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The region's finite faces as rows ``G x <= g`` (``±e_i``), or None without one."""
+        if self.region is None:
+            return None
+        low, high = (np.asarray(side, dtype=float) for side in self.region)
+        n = low.size
+        rows, bounds = [], []
+        for i in range(n):
+            if np.isfinite(high[i]):
+                rows.append(np.eye(n)[i])
+                bounds.append(high[i])
+            if np.isfinite(low[i]):
+                rows.append(-np.eye(n)[i])
+                bounds.append(-low[i])
+        return np.array(rows).reshape(-1, n), np.array(bounds)
+
+    def region_excess(self, states: np.ndarray) -> np.ndarray:
+        """How far each state (..., n) lies outside the region (<= 0: inside); NaN without one."""
+        states = np.asarray(states, dtype=float)
+        if self.region is None:
+            return np.full(states.shape[:-1], np.nan)
+        low, high = self.region
+        with np.errstate(invalid="ignore"):
+            return np.max(np.maximum(states - high, low - states), axis=-1)
 
     def tighten(self, rows: np.ndarray, bounds: np.ndarray) -> np.ndarray:
         """``bounds - r_t · row_support(rows)`` at every t, (T + 1, R): what the nominal must
@@ -293,7 +321,8 @@ def _circle(num: int) -> np.ndarray:
 
 def erosion_of(tube) -> Erosion:
     """A :class:`~pipeline.tubes.Tube`'s erosion: its radii in its norm (Euclidean or M's)."""
-    return Erosion(tube.radii, tube.weight, coordinates=tube.coordinates, margin=tube.margin)
+    return Erosion(tube.radii, tube.weight, coordinates=tube.coordinates, margin=tube.margin,
+                   region=tube.region)
 
 
 def as_erosion(value: Erosion | np.ndarray) -> Erosion:

@@ -69,6 +69,9 @@ class Tube:
     margin : float
         Added to the radii where obstacles are inflated (the body's distance from the
         tracked point; :class:`~pipeline.systems.ErrorModel`).
+    region : (low, high) arrays or None
+        The state box where the tube's L holds (±inf: unbounded); the MPC keeps the
+        nominal inside it, shrunk by the tube. None: everywhere.
     """
 
     name: str
@@ -80,6 +83,7 @@ class Tube:
     weight: np.ndarray | None = None
     coordinates: tuple[int, ...] | None = None
     margin: float = 0.0
+    region: tuple[np.ndarray, np.ndarray] | None = None
 
     @property
     def T(self) -> int:

@@ -56,7 +56,7 @@ def test_statuses_are_str_enums_and_the_tables_hold_plain_strings(load_config):
 
 
 def test_every_bound_is_registered_and_parses_its_own_options():
-    assert set(tubes.available()) | {"liu_metric"} == set(bounds.available())
+    assert set(tubes.available()) | {"liu_metric", "liu_certified"} == set(bounds.available())
     liu = bounds.get("liu").parse_options({"name": "liu", "eps": 0.3, "dt": None}, T=30)
     assert liu == {"eps": 0.3}
     metric = bounds.get("liu_metric").parse_options(
@@ -65,8 +65,14 @@ def test_every_bound_is_registered_and_parses_its_own_options():
     # an option the bound does not take is an error naming it, not silently ignored
     with pytest.raises(ParameterError, match=r"bound\.eps"):
         bounds.get("kohler").parse_options({"name": "kohler", "eps": 0.5}, T=30)
+    certified = bounds.get("liu_certified").parse_options(
+        {"name": "liu_certified", "box": {"low": [0] * 6, "high": [1] * 6}, "grid": 0.01}, T=30)
+    assert certified["grid"] == 0.01 and certified["metric"] == MetricSettings()
+    with pytest.raises(ParameterError, match=r"bound\.grid"):
+        bounds.get("liu_certified").parse_options({"name": "liu_certified", "box": {},
+                                                   "grid": -1}, T=30)
     with pytest.raises(ParameterError, match="one of empirical, kohler, kohler_union, liu, "
-                                             "liu_metric"):
+                                             "liu_certified, liu_metric"):
         bounds.get("nonsense")
 
 

@@ -78,11 +78,10 @@ class DenseQPRestriction:
         if spec.soft is not None:
             raise ValueError("the dense QP backend lays out only the hard problem; phase 1 "
                              "runs on 'direct'")
-        if spec.n_path:
-            raise ValueError("mpc.backend 'daqp' does not lay out path constraints; use "
-                             "'direct' for a system that has them")
         self.n, self.p, self.m = spec.n, spec.p, spec.m
         self.n_obstacles = spec.n_obstacles
+        self.n_path = spec.n_path
+        self._path = (spec.path_G, spec.path_H)
         self.position = list(spec.position)
         self.goal = np.asarray(spec.goal, dtype=float)
         cost = spec.cost
@@ -135,6 +134,15 @@ class DenseQPRestriction:
             rows.append(np.hstack([block, np.zeros((block.shape[0], size - mp))]))
             row_low.append(np.ravel(data.offsets - shift))
             row_high.append(np.full(block.shape[0], _INF))
+        if self.n_path:  # G x_k + H u_k <= b_k, k = 0..m-1, with x_k = G_x[k] u + d_x[k]
+            path_G, path_H = self._path
+            block = np.einsum("rn,knj->krj", path_G, G_x[:-1])
+            for k in range(self.m):
+                block[k, :, k * self.p:(k + 1) * self.p] += path_H
+            block = block.reshape(-1, mp)
+            rows.append(np.hstack([block, np.zeros((block.shape[0], size - mp))]))
+            row_low.append(np.full(block.shape[0], -_INF))
+            row_high.append(np.ravel(data.path_b - d_x[:-1] @ path_G.T))
         witness_rows, witness_low, witness_high = self.terminal.rows(
             data.witness, data.inflation)
         self._witness_rows = (np.ascontiguousarray(witness_rows), witness_low, witness_high)

@@ -41,9 +41,10 @@ from pipeline.mpc.dense import DenseQPRestriction
 from pipeline.mpc.direct import DirectRestriction
 from pipeline.mpc.settings import MPCSettings
 from pipeline.scenarios import Scenario
-from pipeline.systems import System
+from pipeline.systems import PathConstraints, System
 
-__all__ = ["BACKENDS", "Improvement", "Phase1Result", "SetErosionMPC", "Verification"]
+__all__ = ["BACKENDS", "Improvement", "Phase1Result", "SetErosionMPC", "Verification",
+           "path_constraints"]
 
 
 #: Convex-restriction backends by the name ``mpc.backend`` gives.
@@ -113,6 +114,25 @@ class Phase1Result:
     solve_time: float
 
 
+def path_constraints(system: System, erosion: Erosion) -> PathConstraints | None:
+    """What the actual state and input must keep at every step: the system's own path
+    constraints and the faces of the region where the tube's L holds, stacked."""
+    parts = [system.path_constraints()]
+    region = erosion.region_rows()
+    if region is not None and region[0].shape[0]:
+        G, g = region
+        parts.append(PathConstraints(G=G, H=np.zeros((G.shape[0], system.p)), g=g,
+                                     label="tube region"))
+    parts = [part for part in parts if part is not None]
+    if not parts:
+        return None
+    if len(parts) == 1:
+        return parts[0]
+    return PathConstraints(G=np.vstack([p.G for p in parts]), H=np.vstack([p.H for p in parts]),
+                           g=np.concatenate([p.g for p in parts]),
+                           label=" and ".join(p.label for p in parts))
+
+
 class SetErosionMPC:
     """The controller of paper eq. (3) for one system, scenario and tube.
 
@@ -139,9 +159,10 @@ class SetErosionMPC:
         #: X_f must lie in the safe set eroded by every r_t (Assumption 3.1); for an
         #: ellipsoidal tube, by the disc around its largest shadow (on the safe side)
         self.terminal_inflation = erosion.max_reach
-        #: The system's path constraints on the actual state and input, tightened by the tube
+        #: The path constraints on the actual state and input (the system's and the tube's
+        #: region, :func:`path_constraints`), tightened by the tube
         #: for the nominal: ``G x + H u <= g - r_t · support(G)`` at each t, shape (T + 1, R).
-        self.path = system.path_constraints()
+        self.path = path_constraints(system, erosion)
         self.path_bounds = None
         if self.path is not None:
             self.path_bounds = erosion.tighten(self.path.G, self.path.g)

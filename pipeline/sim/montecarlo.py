@@ -62,6 +62,9 @@ class TrajectoryOutcome:
         how many of them exceeded the L the tube uses (:func:`pipeline.lipschitz.visited_ratios`).
     lipschitz_max_ratio : float
         The largest of those ratios (NaN if none is defined, e.g. without noise).
+    region_excess : float
+        For a tube with a region (where its L holds): how far the actual X left it at the
+        worst visited step (<= 0: inside at every step); NaN without one.
     error_path : (T + 1,) array
         ``‖X_t - x_t‖`` in the tube's norm at each t (coverage checks at other δ use it).
     exactness_residual : float
@@ -92,6 +95,7 @@ class TrajectoryOutcome:
     lipschitz_checked: int
     lipschitz_exceeded: int
     lipschitz_max_ratio: float
+    region_excess: float
     error_path: np.ndarray
     exactness_residual: float
     loop: ClosedLoop | None
@@ -162,6 +166,7 @@ class TrajectoryJudge:
             lipschitz_checked=int(ratios.size),
             lipschitz_exceeded=int(np.sum(ratios > self.L * (1 + 1e-9))),
             lipschitz_max_ratio=float(ratios.max()) if ratios.size else float("nan"),
+            region_excess=float(np.max(erosion.region_excess(loop.X))),
             error_path=error,
             exactness_residual=float("nan") if residual is None else float(np.max(residual)),
             loop=loop if keep else None)

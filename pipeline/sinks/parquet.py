@@ -154,6 +154,9 @@ RUNS_SCHEMA = pa.schema(
         # a system with exact error dynamics: the largest per-step residual of that model
         # over every visited step of every trajectory (0 up to rounding: it held); NaN: none
         ("exactness_max_residual", pa.float64()),
+        # a tube with a region (where its L is certified): how far the actual state left it
+        # at the worst visited step of any trajectory (<= 0: inside everywhere); NaN: none
+        ("region_max_excess", pa.float64()),
         ("setup_error", pa.string()),
         # the job: "ok", or a failure kept local to its row ("invalid_config", "error")
         ("status", pa.string()),
@@ -186,6 +189,7 @@ TRAJECTORIES_SCHEMA = pa.schema(
         ("lipschitz_exceeded", pa.int32()),
         ("lipschitz_max_ratio", pa.float64()),
         ("exactness_residual", pa.float64()),
+        ("region_excess", pa.float64()),
         ("stage_cost", pa.list_(pa.float64())),
         ("positions", pa.list_(pa.list_(pa.float64()))),
     ]

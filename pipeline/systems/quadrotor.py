@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 
 import numpy as np
@@ -147,6 +148,48 @@ class PlanarQuadrotor(System):
         jac = np.eye(6) + self.eta * jac
         # the stabiliser's linear feedback enters through the input matrix
         return jac - self._B @ self.gain
+
+    def certify_contraction(self, M: np.ndarray, low: Sequence[float | None],
+                            high: Sequence[float | None], spacing: float) -> dict[str, float]:
+        """A certified bound on ``sup ‖M^{1/2} ∂f/∂x M^{-1/2}‖₂`` over a box of states, all u.
+
+        ``∂f/∂x`` does not depend on p or u, and for fixed θ it is affine in (v_x, v_z, θ̇):
+        the contraction, a norm of an affine map, is convex there and peaks at the box's 8
+        (v, θ̇) vertices. Over θ, a grid of the given spacing leaves every θ within h/2 of a
+        grid point, and ``‖∂J/∂θ‖₂ <= ‖∂J/∂θ‖_F = η sqrt(v_x² + v_z² + 2 + g²)``, so between
+        grid points the contraction grows by at most ``sqrt(cond M) η sqrt(v̄_x² + v̄_z² + 2 +
+        g²) h/2``. Returns ``L`` (grid maximum plus that margin), ``grid_max``, ``margin``
+        and ``jacobians`` (how many were evaluated).
+
+        Raises
+        ------
+        ParameterError
+            If θ, v_x, v_z or θ̇ is unbounded in the box.
+        """
+        low = [None if v is None else float(v) for v in low]
+        high = [None if v is None else float(v) for v in high]
+        for i in range(2, 6):
+            if low[i] is None or high[i] is None or not low[i] <= high[i]:
+                raise ParameterError("bound.box", {"low": low, "high": high},
+                                     f"finite bounds low <= high on {self.state_names[i]} "
+                                     "(the certificate needs θ, v_x, v_z and θ̇ bounded)")
+        steps = max(1, int(np.ceil((high[2] - low[2]) / spacing)))
+        thetas = np.linspace(low[2], high[2], steps + 1)
+        h = (high[2] - low[2]) / steps
+        corners = np.array(list(itertools.product(*[(low[i], high[i]) for i in (3, 4, 5)])))
+        states = np.zeros((thetas.size * len(corners), 6))
+        states[:, 2] = np.repeat(thetas, len(corners))
+        states[:, 3:] = np.tile(corners, (thetas.size, 1))
+        jacobians = self.jac_x(states, np.zeros(2))
+        w, v = np.linalg.eigh(M)
+        root, inverse_root = (v * np.sqrt(w)) @ v.T, (v / np.sqrt(w)) @ v.T
+        grid_max = float(np.linalg.norm(root @ jacobians @ inverse_root, ord=2,
+                                        axis=(-2, -1)).max())
+        speed = max(abs(low[3]), abs(high[3]))**2 + max(abs(low[4]), abs(high[4]))**2
+        margin = float(np.sqrt(w.max() / w.min()) * self.eta * np.sqrt(speed + 2 + self.g**2)
+                       * h / 2)
+        return {"L": grid_max + margin, "grid_max": grid_max, "margin": margin,
+                "jacobians": float(jacobians.shape[0])}
 
     def jac_u(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         x, u = self._batch(x, u)

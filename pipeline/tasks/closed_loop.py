@@ -23,6 +23,7 @@ from pipeline.erosion import Erosion
 from pipeline.errors import ParameterError
 from pipeline.metric import metric_tube
 from pipeline.mpc import StabiliserOnly
+from pipeline.mpc.scp import path_constraints
 from pipeline.provenance import git_commit, package_versions
 from pipeline.scenarios import Scenario
 from pipeline.sim.coverage import CHECK_DELTAS, check_coverage, coverage_frame
@@ -30,7 +31,7 @@ from pipeline.sim.montecarlo import TrajectoryJudge, TrajectoryOutcome, run_traj
 from pipeline.sim.rollout import ClosedLoop, closed_loop
 from pipeline.sim.statistics import clopper_pearson
 from pipeline.systems import System
-from pipeline.terminal import BallTerminal, HoverTerminal
+from pipeline.terminal import BallTerminal, HoverTerminal, TerminalSet
 
 __all__ = [
     "MPCRun",
@@ -96,7 +97,7 @@ class MPCRun:
 
 def check_terminal_set(system: System, scenario: Scenario, reach: np.ndarray,
                        samples: int = 2000, seed: int = 0,
-                       path_bounds: np.ndarray | None = None) -> None:
+                       erosion: Erosion | None = None) -> None:
     """Assumption 3.1: X_f lies in the eroded safe set and its terminal input keeps it.
 
     ``reach`` is the tube's reach in the plane at each time (``r_t`` for a ball, the disc
@@ -104,8 +105,8 @@ def check_terminal_set(system: System, scenario: Scenario, reach: np.ndarray,
     ``max reach_t`` from every obstacle (exact for a ball tube), and states sampled in it
     (any heading) must stay in it under u = 0. For the hover set: states sampled in E(h) for
     hover points at the start and the goal must stay in E(h) under ``u_f(h)``. With the
-    system's path constraints tightened by the tube (``path_bounds``), a ball X_f must keep
-    them under its terminal input (:func:`check_terminal_path`).
+    path constraints tightened by ``erosion``'s tube, X_f must keep them under its terminal
+    input (:func:`check_terminal_path`).
 
     Raises
     ------
@@ -155,43 +156,57 @@ def check_terminal_set(system: System, scenario: Scenario, reach: np.ndarray,
             raise ParameterError(field, value,
                                  "a set its terminal input keeps invariant (Assumption 3.1); "
                                  f"{int(np.sum(~inside))} of {inside.size} sampled states left it")
-    if path_bounds is not None and isinstance(terminal, BallTerminal):
-        check_terminal_path(system, terminal, path_bounds)
+    bounds = None if erosion is None else path_bounds(system, erosion)
+    if bounds is not None:
+        check_terminal_path(system, erosion, terminal, bounds)
 
 
 def path_bounds(system: System, erosion: Erosion) -> np.ndarray | None:
-    """The system's path constraints' right-hand sides tightened by the tube, (T + 1, R)."""
-    path = system.path_constraints()
+    """The path constraints' right-hand sides tightened by the tube, (T + 1, R)."""
+    path = path_constraints(system, erosion)
     if path is None:
         return None
     return erosion.tighten(path.G, path.g)
 
 
-def check_terminal_path(system: System, terminal: BallTerminal, path_bounds: np.ndarray) -> None:
-    """The terminal input keeps the system's path constraints everywhere in a ball X_f.
+def check_terminal_path(system: System, erosion: Erosion, terminal: TerminalSet,
+                        path_bounds: np.ndarray) -> None:
+    """The terminal input keeps the path constraints everywhere in X_f, at every time.
 
     The fallback of Thm 1a appends the terminal input at a state of X_f, so X_f must lie in
     the path constraints (tightened by the tube, ``path_bounds`` (T + 1, R)) at every time.
-    Exact for rows that weigh only the position: ``sup_{‖p - c‖ <= ρ} a·p = a·c + ρ‖a‖``.
+    Exact by support functions: a ball ``‖p - c‖ <= ρ`` with rows on the position,
+    ``sup a·p = a·c + ρ‖a‖``; the hover set's ellipsoids ``(x - ĥ)ᵀP(x - ĥ) <= c`` with rows
+    off the position (where ĥ is 0), ``sup a·x = sqrt(c aᵀP⁻¹a)``, for every hover point.
 
     Raises
     ------
     ParameterError
-        Naming ``scenario.terminal.radius``.
+        Naming the terminal set's size field.
     """
-    path = system.path_constraints()
+    path = path_constraints(system, erosion)
     G, position = path.G, list(terminal.position)
-    if np.any(np.delete(G, position, axis=1) != 0):
-        raise ValueError("path constraints on coordinates other than the position: the "
-                         "ball terminal set cannot be checked against them")
-    a = G[:, position]
-    u_f = terminal.terminal_input(None)
-    worst = a @ terminal.center + terminal.radius * np.linalg.norm(a, axis=1) + path.H @ u_f
-    excess = float(np.max(worst - path_bounds.min(axis=0)))
+    limit = path_bounds.min(axis=0)
+    if isinstance(terminal, BallTerminal):
+        if np.any(np.delete(G, position, axis=1) != 0):
+            raise ValueError("path constraints on coordinates other than the position: the "
+                             "ball terminal set cannot be checked against them")
+        a = G[:, position]
+        worst = (a @ terminal.center + terminal.radius * np.linalg.norm(a, axis=1)
+                 + path.H @ terminal.terminal_input(None))
+        field, value = "scenario.terminal.radius", terminal.radius
+    else:
+        if np.any(G[:, position] != 0) or np.any(path.H != 0):
+            raise ValueError("the hover set is checked against state rows off the position "
+                             "only")
+        worst = np.sqrt(terminal.level * np.einsum("ri,ij,rj->r", G, np.linalg.inv(terminal.P),
+                                                   G))
+        field, value = "scenario.terminal.level", terminal.level
+    excess = float(np.max(worst - limit))
     if excess > 0:
-        raise ParameterError("scenario.terminal.radius", terminal.radius,
-                             f"a ball in which the terminal input keeps '{path.label}' at every "
-                             f"time (the worst row exceeds its tightened bound by {excess:.3g})")
+        raise ParameterError(field, value,
+                             f"a terminal set inside '{path.label}' at every time, shrunk by "
+                             f"the tube (the worst row exceeds its bound by {excess:.3g})")
 
 
 @dataclass(frozen=True)
@@ -266,6 +281,7 @@ class MonteCarloSummary:
     lipschitz_exceeded_fraction: float
     lipschitz_max_visited_ratio: float
     exactness_max_residual: float
+    region_max_excess: float
 
 
 #: The runs row of a run whose set-up failed (nothing measured: infeasible).
@@ -343,7 +359,7 @@ def set_up(cfg: RunConfig, flat_config: Mapping[str, Any]) -> RunSetUp | MPCRun:
         if cfg.controller != "stabiliser":  # u = 0 alone needs no terminal set
             # an ellipsoidal tube's shadows lie in discs of radius reach_t (on the safe side)
             check_terminal_set(model.system, cfg.scenario, erosion.reach, seed=cfg.seed,
-                               path_bounds=path_bounds(model.system, erosion))
+                               erosion=erosion)
     except ParameterError as error:
         if not cfg.record_setup_errors:
             raise
@@ -422,7 +438,7 @@ def _coverage(cfg: RunConfig, model: Model, outcomes: list[TrajectoryOutcome]
     checks = []
     for delta in sorted({*CHECK_DELTAS, cfg.delta}, reverse=True):
         if model.metric is not None:
-            options = {k: v for k, v in cfg.bound.options.items() if k != "metric"}
+            options = {k: v for k, v in cfg.bound.options.items() if k in ("eps", "dt")}
             tube = metric_tube(model.metric, model.noise.sigma, model.system.n, cfg.T, delta,
                                **options)
         else:
@@ -455,6 +471,7 @@ _TRAJECTORY_COLUMNS = {
     "lipschitz_checked": "lipschitz_checked", "lipschitz_exceeded": "lipschitz_exceeded",
     "lipschitz_max_ratio": "lipschitz_max_ratio",
     "exactness_residual": "exactness_residual",
+    "region_excess": "region_excess",
 }
 
 
@@ -559,4 +576,5 @@ def _measured(cfg: RunConfig, model: Model, erosion: Erosion,
         lipschitz_exceeded_fraction=(sum(o.lipschitz_exceeded for o in outcomes) / checked
                                      if checked else np.nan),
         lipschitz_max_visited_ratio=float(max(ratios)) if ratios else np.nan,
-        exactness_max_residual=float(np.max([o.exactness_residual for o in outcomes])))
+        exactness_max_residual=float(np.max([o.exactness_residual for o in outcomes])),
+        region_max_excess=float(np.max([o.region_excess for o in outcomes])))

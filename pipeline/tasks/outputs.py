@@ -95,6 +95,11 @@ def print_summary(summary: RunSummary) -> None:
                    "the model's inversion saturated somewhere: the tube's assumption broke")
         print(f"  exact error model: largest per-step residual "
               f"{m.exactness_max_residual:.2g} over all visited steps: {verdict}")
+    if not np.isnan(m.region_max_excess):
+        verdict = ("inside at every visited step" if m.region_max_excess <= 0 else
+                   "left it: the certificate does not cover every visited state")
+        print(f"  certified region: the actual state's worst excess over the box "
+              f"{m.region_max_excess:.3g}: {verdict}")
     print(f"  feasible at every step: {m.feasible_every_step}  "
           f"(fallbacks {m.fallback_count}, steps without a plan {m.no_plan_count})")
     print(f"  min clearance: actual X to obstacles {m.min_clearance_actual:.4f}, "

@@ -1,0 +1,64 @@
+# @package _global_
+# The quadrotor scenario of quadrotor_obstacle.yaml with a guarantee that holds where its
+# trajectories go (issue 14): bound=liu_certified certifies the metric's L_M on the box
+# θ ±0.3, v ±1.3, θ̇ ±1.2 (pipeline/conf/bound/liu_certified.yaml), and the MPC keeps the
+# nominal in that box shrunk by the tube's shadow, so the actual state stays in it. The hover
+# set must lie in the shrunk box too (Thm 1a's fallback appends the terminal input there):
+# its level drops from 400 to 6.5, checked at set-up.
+defaults:
+  - override /system: quadrotor
+  - override /bound: liu_certified
+scenario:
+  name: quadrotor_certified
+  start: [-1.5, 1.0, 0.0, 0.0, 0.0, 0.0]
+  goal: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+  d_min: null
+  layout: null
+  obstacles:
+    - {kind: circle, center: [-1.25, 0.3], radius: 0.15}
+  # X_f: LQR ellipsoids {(x - ĥ)ᵀP(x - ĥ) <= level} around safe hover states ĥ; the
+  # terminal input u = K(ĥ - goal) holds the hover (pipeline/terminal.py)
+  terminal: {kind: hover, level: 6.5}
+mpc:
+  horizon: 20
+  cost:
+    kind: quadratic
+    q: [1.0, 1.0, 0.1, 0.1, 0.1, 0.1]
+    r: [0.01, 0.01]
+    q_terminal: [50.0, 50.0, 1.0, 1.0, 1.0, 1.0]
+  max_iter: 10
+  tol: 1.0e-4
+  trust_radius: 3.0
+  trust_shrink: 0.5
+  # rti: one verified subproblem per step about the shifted plan (real-time iteration);
+  # scp: SCP to convergence every step (the reference). Both apply only verified plans.
+  scheme: rti
+  # rti: obstacles inflated and X_f shrunk by this inside the subproblem only (plans are
+  # verified on the true sets), and retries at a trust region shrunk by rti_retry_shrink
+  rti_backoff: 0.03
+  rti_retries: 2
+  rti_retry_shrink: 0.5
+  # the t = 0 step (X_0 = x_0 in every trajectory) computed once per worker
+  reuse_first_step: true
+  # daqp: the condensed dense QP (the quadratic cost makes it one; the terminal ellipsoid
+  # exactly, through its multiplier; phase 1 on Clarabel); direct: our sparse Clarabel
+  # layout; cvxpy: the CVXPY DPP reference (any solver)
+  backend: daqp
+  solver: CLARABEL
+  solver_options: {}
+sim:
+  noise: true
+  # mpc: the set-erosion MPC; stabiliser: u = 0 (the comparison of Fig. 1(c))
+  controller: mpc
+  # closed-loop trajectories (Monte Carlo when > 1), each seeded from `seed`
+  n_trajectories: 1
+  workers: 1
+  # split the Monte Carlo into `shards` jobs of a multirun (sim.shard=range(0,K)), merged
+  # into one run at its end (docs/usage.md: past one machine)
+  shards: 1
+  shard: 0
+  # trajectories drawn in recording.rrd
+  record_trajectories: 20
+  # true: a tube that leaves no room for X_f (Assumption 3.1) is recorded as an infeasible
+  # run instead of stopping with an error (feasibility sweeps)
+  record_setup_errors: false
