@@ -9,7 +9,7 @@ OUT    := results/reproduce
 # dev extra) to the versions the committed results were made with; `make lock` refreshes it.
 LOCK := requirements.lock
 
-.PHONY: test test-fast test-slurm lint lock reproduce reproduce-full claims-runs soundness-runs bench bench-scaling bench-agreement view clean
+.PHONY: test test-fast test-slurm lint lock reproduce reproduce-full claims-runs soundness-runs sound-runs bench bench-scaling bench-agreement view clean
 
 $(STAMP): pyproject.toml $(LOCK)
 	$(PYTHON) -m venv $(VENV)
@@ -83,7 +83,8 @@ reproduce: $(STAMP)
 	$(MAKE) --no-print-directory claims-runs CLAIMS_UNICYCLE_N=$(CLAIMS_UNICYCLE_N) CLAIMS_QUADROTOR_N=$(CLAIMS_QUADROTOR_N) "CLAIMS_QUADROTOR_COMBOS=$(CLAIMS_QUADROTOR_COMBOS)"
 	$(MAKE) --no-print-directory soundness-runs SOUNDNESS_UNICYCLE_N=$(SOUNDNESS_UNICYCLE_N) SOUNDNESS_QUADROTOR_N=$(SOUNDNESS_QUADROTOR_N)
 	$(PY) -m pipeline.report.soundness $(OUT)/sweeps/feasibility $(SOUNDNESS_DIR)/sweeps --out $(OUT)/figures
-	$(PY) -m pipeline.report.claims $(OUT)/unicycle_mpc $(OUT)/unicycle_stabiliser $(OUT)/quadrotor_mpc $(OUT)/quadrotor_stabiliser $(OUT)/sweeps/feasibility $(CLAIMS_DIR) $(SOUNDNESS_DIR) --out $(CLAIMS_TABLE) --command "$(CLAIMS_COMMAND)"
+	$(MAKE) --no-print-directory sound-runs UNICYCLE_MPC_N=$(UNICYCLE_MPC_N) QUADROTOR_MPC_N=$(QUADROTOR_MPC_N)
+	$(PY) -m pipeline.report.claims $(OUT)/unicycle_mpc $(OUT)/unicycle_stabiliser $(OUT)/quadrotor_mpc $(OUT)/quadrotor_stabiliser $(OUT)/sweeps/feasibility $(CLAIMS_DIR) $(SOUNDNESS_DIR) $(SOUND_DIR) --out $(CLAIMS_TABLE) --command "$(CLAIMS_COMMAND)"
 
 # Issue 7: the paper's L (unsound), the estimated Euclidean L and the contraction-metric tube
 # (bound=liu_metric) side by side, eta_squared noise. The feasibility sweeps of the other two
@@ -107,6 +108,21 @@ soundness-runs: $(STAMP)
 	$(RUN) $(FREE_QUADROTOR) bound=liu lipschitz=paper hydra.run.dir=$(SOUNDNESS_DIR)/free/quadrotor_paper
 	$(RUN) $(FREE_QUADROTOR) bound=liu lipschitz=estimated hydra.run.dir=$(SOUNDNESS_DIR)/free/quadrotor_estimated
 	$(RUN) $(FREE_QUADROTOR) bound=liu_metric hydra.run.dir=$(SOUNDNESS_DIR)/free/quadrotor_metric
+
+# Issue 14: the sound variants. The look-ahead unicycle (its q-error exactly linear) in the
+# paper's gap at the main unicycle run's N, the stabiliser alone beside it, the gap's
+# feasibility for our tube and the per-time bound, and the quadrotor with its metric
+# certified on a box at the main quadrotor run's N; then the coverage figure of the four
+# choices (pipeline/report/sound_variants.py).
+SOUND_DIR := $(OUT)/sound
+sound-runs: $(STAMP)
+	$(RUN) scenario=unicycle_lookahead_gap sim.n_trajectories=$(UNICYCLE_MPC_N) sim.workers=2 hydra.run.dir=$(SOUND_DIR)/unicycle_lookahead_mpc
+	$(RUN) scenario=unicycle_lookahead_gap sim.controller=stabiliser sim.n_trajectories=1000 sim.workers=2 hydra.run.dir=$(SOUND_DIR)/unicycle_lookahead_stabiliser
+	$(PY) -m pipeline.report.figures --mpc $(SOUND_DIR)/unicycle_lookahead_mpc --stabiliser $(SOUND_DIR)/unicycle_lookahead_stabiliser --out $(OUT)/figures --name unicycle_lookahead
+	$(RUN) -m scenario=unicycle_lookahead_gap sim.noise=false sim.record_setup_errors=true bound=liu,kohler delta=2e-2,1e-2,1e-3,1e-5 hydra.sweep.dir=$(SOUND_DIR)/sweeps/lookahead_feasibility
+	$(RUN) scenario=quadrotor_certified sim.n_trajectories=$(QUADROTOR_MPC_N) sim.workers=2 hydra.run.dir=$(SOUND_DIR)/quadrotor_certified_mpc
+	$(PY) -m pipeline.report.figures --mpc $(SOUND_DIR)/quadrotor_certified_mpc --stabiliser $(OUT)/quadrotor_stabiliser --out $(OUT)/figures --name quadrotor_certified
+	$(PY) -m pipeline.report.sound_variants $(OUT)/unicycle_mpc $(OUT)/quadrotor_mpc $(SOUND_DIR) --out $(OUT)/figures
 
 # The paper's numbers at the paper's sizes: the quadrotor MPC and the stabiliser alone at
 # 1000 x 2000 steps, every unicycle cell at 1000 (the main one at 3000), and the quadrotor

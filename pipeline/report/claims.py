@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from pipeline.report import sound_variants
 from pipeline.sinks.atomic import write_text
 from pipeline.sinks.parquet import read_table
 
@@ -224,6 +225,7 @@ def markdown(table: pd.DataFrame, rows: pd.DataFrame, command: str = "make repro
                          f"**{r['holds']}** |")
         lines.append("")
     lines += soundness(_with_defaults(rows))
+    lines += sound_variants.section(_with_defaults(rows))
     # a sweep's jobs (DIR/0, DIR/1, ...) are listed once, as DIR/* with their count
     dirs = pd.Series(sorted(rows["run_dir"].unique()))
     job = dirs.str.rsplit("/", n=1).str[-1].str.isdigit()

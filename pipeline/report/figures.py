@@ -55,7 +55,9 @@ def _draw_obstacles(ax, run: pd.Series, inflation: float | None = None) -> None:
 def _axes_labels(ax, run: pd.Series) -> None:
     # the plane's coordinates are the first two states of the run's system (a system whose
     # state names depend on its parameters, such as linear, is drawn as (p_x, p_y))
-    names = getattr(SYSTEMS.get(run["system"]), "state_names", ("p_x", "p_y"))[:2]
+    system = SYSTEMS.get(run["system"])
+    names = getattr(system, "plane_names", None) or getattr(system, "state_names",
+                                                            ("p_x", "p_y"))[:2]
     ax.set_xlabel(names[0])
     ax.set_ylabel(names[1])
     ax.set_aspect("equal", adjustable="datalim")

@@ -81,6 +81,8 @@ class System(ABC):
     u_high: np.ndarray
     #: Lipschitz constant the paper states for this system, if any (THEORY section 6).
     paper_lipschitz: float | None = None
+    #: Axis names of the plane in figures (None: the first two state names).
+    plane_names: tuple[str, str] | None = None
     #: Indices of the state's angle coordinates (wrapped into (-π, π] by :meth:`wrap`).
     angle_indices: tuple[int, ...] = ()
 

@@ -65,6 +65,7 @@ class UnicycleLookahead(System):
     state_names = ("q_x", "q_y", "theta")
     angle_indices = (2,)
     input_names = ("u_qx", "u_qy")
+    plane_names = ("x (actual: body p; nominal: look-ahead point q)", "y")
 
     def __init__(self, eta: float = 0.1, gain: float = 0.4, lookahead: float = 0.2,
                  max_turn: float = 1.2, u_max: float = 2.0,
