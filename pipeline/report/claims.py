@@ -11,7 +11,6 @@ measurement contradicts it. Nothing is tuned to match: where a claim fails, it s
 from __future__ import annotations
 
 import argparse
-import json
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,17 +19,14 @@ import numpy as np
 import pandas as pd
 
 from pipeline.report import sound_variants
+from pipeline.report.runs import METRIC, METRIC_BOUND, load_runs
 from pipeline.sinks.atomic import write_text
-from pipeline.sinks.parquet import read_table
 
 __all__ = ["CLAIMS", "Verdict", "evaluate", "load_runs", "main", "markdown"]
 
 PAPER_N = 1000  # the paper's Monte Carlo size
 NOT_RUN = "not run here (`make reproduce-full` runs every cell)"
-METRIC = "metric"  # the Lipschitz choice of liu_metric runs
 #: "our tube" is liu with the paper's or the estimated L, or liu in a contraction metric
-#: The bound of the contraction-metric tube, as the runs tables name it.
-METRIC_BOUND = "liu_metric"
 OURS = ("liu", METRIC_BOUND)
 #: the scenarios' obstacle-free variants, where every tube can be run (coverage under MPC)
 FREE_SUFFIX = "_free"
@@ -42,37 +38,6 @@ class Verdict:
 
     measured: str
     holds: str  # "holds", "holds at N = …", "fails", "not measured"
-
-
-def load_runs(root: str | Path) -> pd.DataFrame:
-    """Every ``runs.parquet`` below ``root``, one row per run, with its directory."""
-    paths = sorted(Path(root).rglob("runs.parquet"))
-    if not paths:
-        raise FileNotFoundError(f"no runs.parquet below {root}")
-    frames = []
-    for path in paths:
-        frame = read_table(path)
-        frame.insert(0, "run_dir", str(path.parent))
-        frames.append(frame)
-    rows = pd.concat(frames, ignore_index=True)
-    # the cfg.* columns hold the resolved config values as JSON text
-    rows["reading"] = rows["cfg.noise.reading"].map(_decoded)
-    rows["lipschitz_choice"] = rows["cfg.lipschitz"].map(_decoded).astype(str)
-    # the metric tube brings its own L_M: its runs form their own Lipschitz choice
-    rows.loc[rows["bound"] == METRIC_BOUND, "lipschitz_choice"] = METRIC
-    rows["noisy"] = rows["cfg.sim.noise"].map(_decoded).astype(bool)
-    # asked for, not run: a setup error records 0 trajectories
-    rows["requested_trajectories"] = rows["cfg.sim.n_trajectories"].map(_decoded).astype(int)
-    return rows
-
-
-def _decoded(value):
-    if isinstance(value, str):
-        try:
-            return json.loads(value)
-        except json.JSONDecodeError:
-            return value
-    return value
 
 
 def _select(rows: pd.DataFrame, **equal) -> pd.DataFrame:

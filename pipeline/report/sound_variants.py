@@ -27,6 +27,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
+from pipeline.report.runs import load_runs
 from pipeline.sinks.parquet import read_table
 
 __all__ = ["VARIANTS", "coverage_of", "figure", "main", "section"]
@@ -211,8 +212,6 @@ def figure(rows: pd.DataFrame, path: str | Path) -> Path:
 
 def main(argv: list[str] | None = None) -> None:
     """``python -m pipeline.report.sound_variants RUNS_DIR ... --out DIR``."""
-    from pipeline.report.claims import load_runs
-
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", type=Path, nargs="+", help="directories searched for runs")
     parser.add_argument("--out", type=Path, required=True, help="directory of the figure")
