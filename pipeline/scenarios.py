@@ -18,7 +18,7 @@ import numpy as np
 from pipeline.errors import ParameterError, check_range, check_vector
 from pipeline.geometry import Circle, Obstacle, from_config, min_clearance
 from pipeline.systems import System
-from pipeline.terminal import BallTerminal, HoverTerminal, TerminalSet
+from pipeline.terminal import BallTerminal, HandoverTerminal, HoverTerminal, TerminalSet
 
 __all__ = ["Scenario", "gap_wall", "parse_scenario"]
 
@@ -129,9 +129,19 @@ def parse_scenario(raw: Mapping[str, Any], system: System) -> Scenario:
 
 def _parse_terminal(raw: Any, system: System, goal: np.ndarray,
                     obstacles: list[Obstacle]) -> TerminalSet:
-    kinds = "{kind: ball, radius: r > 0} or {kind: hover, level: c > 0} (quadrotor)"
-    if not isinstance(raw, Mapping) or raw.get("kind", "ball") not in ("ball", "hover"):
+    kinds = ("{kind: ball, radius: r > 0}, {kind: hover, level: c > 0} (quadrotor) or "
+             "{kind: handover, samples: K >= 2, weight: w >= 0} (quadrotor)")
+    if not isinstance(raw, Mapping) or raw.get("kind", "ball") not in ("ball", "hover",
+                                                                      "handover"):
         raise ParameterError("scenario.terminal", raw, kinds)
+    if raw.get("kind") == "handover":
+        if not hasattr(system, "riccati"):
+            raise ParameterError("scenario.terminal.kind", "handover",
+                                 f"ball for {system.name} (handover needs the quadrotor's LQR)")
+        samples = check_range("scenario.terminal.samples", raw.get("samples", 64), low=2,
+                              integer=True)
+        weight = check_range("scenario.terminal.weight", raw.get("weight", 0.0), low=0.0)
+        return HandoverTerminal(system.gain, goal, system.u_low, system.u_high, samples, weight)
     if raw.get("kind", "ball") == "ball":
         radius = check_range("scenario.terminal.radius", raw.get("radius"), low=0.0,
                              low_open=True)

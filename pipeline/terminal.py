@@ -5,6 +5,12 @@ Two kinds:
 - :class:`BallTerminal`: ``{x : ‖p - c‖ <= ρ}`` in the position coordinates. For the unicycle
   with the Aicardi stabiliser it is invariant under u = 0: the distance to the goal obeys
   ``e+² = e² (1 - ηγ cos²α (2 - ηγ))`` and cannot grow while ``ηγ <= 2``.
+- :class:`HandoverTerminal`: for a finite task, the time-varying set ``X_f,s(h)`` of states
+  from which the stabiliser about a hover point ĥ (input ``u_f = K (ĥ - goal)``) keeps the
+  nominal in the eroded safe set (obstacles and path constraints, each tightened by its own
+  r_t) until T. Invariant by construction: ``x ∈ X_f,s(h) ⇒ f(x, u_f) ∈ X_f,s+1(h)``.
+  Membership needs the system and the tube, so the MPC checks it
+  (:class:`pipeline.mpc.handover.Handover`); this class holds its settings.
 - :class:`HoverTerminal`: ``⋃_h E(h)`` with ``E(h) = {x : (x - ĥ)ᵀ P (x - ĥ) <= c}`` around hover
   states ``ĥ = (h_x, h_z, 0, 0, 0, 0)``, P the LQR's Riccati matrix. The constant input
   ``u_f = K (ĥ - goal)`` turns the stabiliser into the LQR about ĥ, which keeps E(h) invariant
@@ -27,7 +33,7 @@ import numpy as np
 
 from pipeline.geometry import Obstacle
 
-__all__ = ["BallTerminal", "HoverTerminal", "TerminalSet"]
+__all__ = ["BallTerminal", "HandoverTerminal", "HoverTerminal", "TerminalSet"]
 
 
 class TerminalSet(ABC):
@@ -156,3 +162,62 @@ class HoverTerminal(TerminalSet):
         circle = np.stack([np.cos(angles), np.sin(angles)], -1)
         shape = np.linalg.cholesky(self.level * self._inverse_block)
         return centre + circle @ shape.T
+
+
+class HandoverTerminal(TerminalSet):
+    """``X_f,s(h)``: states whose continuation under the stabiliser about the hover point ĥ
+    (the LQR's input ``u_f = K (ĥ - goal)``, as for :class:`HoverTerminal`) stays in the
+    eroded safe set until T (module doc). The hover point h is the MPC's witness.
+
+    Parameters
+    ----------
+    gain : (p, n) array
+        The LQR gain K.
+    goal : (n,) array
+    u_low, u_high : (p,) arrays
+        The input box; ``u_f`` must lie in it.
+    samples : int
+        Times of the continuation the convex subproblem constrains (linearised); the plan is
+        verified on every time of the exact continuation.
+    weight : float
+        Cost ``weight ‖h - goal‖²`` on the hover point in the MPC's objective: it moves the
+        point the stabiliser finishes at toward the goal as far as safety allows.
+    position : indices of the position coordinates.
+    """
+
+    kind = "handover"
+
+    def __init__(self, gain: np.ndarray, goal: np.ndarray, u_low: np.ndarray,
+                 u_high: np.ndarray, samples: int = 64, weight: float = 0.0,
+                 position: tuple[int, int] = (0, 1)) -> None:
+        self.weight = float(weight)
+        self.gain = np.asarray(gain, dtype=float)
+        self.goal = np.asarray(goal, dtype=float)
+        self.u_low, self.u_high = np.asarray(u_low, float), np.asarray(u_high, float)
+        self.samples = int(samples)
+        self.position = position
+        n = self.goal.size
+        self.embed = np.zeros((n, 2))  # ĥ = embed @ h
+        self.embed[position[0], 0] = self.embed[position[1], 1] = 1.0
+        self.center = self.goal[list(position)]
+
+    def hover_state(self, h: np.ndarray) -> np.ndarray:
+        """ĥ = (h_x, h_z, 0, ...)."""
+        return self.embed @ np.asarray(h, dtype=float)
+
+    def contains(self, state: np.ndarray, witness: np.ndarray | None, inflation: float,
+                 tol: float = 1e-7) -> bool:
+        raise TypeError("the handover set depends on the time and the tube: check it with "
+                        "pipeline.mpc.handover.Handover")
+
+    def terminal_input(self, witness: np.ndarray | None) -> np.ndarray:
+        if witness is None:
+            raise ValueError("the handover set's terminal input needs its hover point")
+        return self.gain @ (self.hover_state(witness) - self.goal)
+
+    def initial_witness(self, state: np.ndarray) -> np.ndarray:
+        return np.asarray(state, dtype=float)[list(self.position)].copy()
+
+    def outline(self, witness: np.ndarray | None, num: int = 96) -> np.ndarray:
+        centre = self.center if witness is None else np.asarray(witness, dtype=float)
+        return np.repeat(centre[None], num + 1, axis=0)

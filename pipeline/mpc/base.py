@@ -165,6 +165,9 @@ class RestrictionSpec:
     soft: float | None = None
     path_G: np.ndarray | None = None
     path_H: np.ndarray | None = None
+    #: Rows ``A_x x̃_m + A_h h >= b`` a terminal set gives per solve (the handover set, h its
+    #: witness), 0: none.
+    n_terminal_rows: int = 0
 
     @property
     def n_path(self) -> int:
@@ -208,6 +211,8 @@ class SubproblemData:
         (:mod:`pipeline.mpc.terminal_forms`); 0: the true set.
     path_b : (m, R) array or None
         Right-hand sides of the path constraints at each step (tightened by the tube).
+    terminal_rows : ((K, n), (K, 2), (K,)) arrays or None
+        ``A_x x̃_m + A_h h >= b``: the handover set linearised (:mod:`pipeline.mpc.handover`).
     """
 
     z0: np.ndarray
@@ -222,6 +227,7 @@ class SubproblemData:
     inflation: float = 0.0
     terminal_margin: float = 0.0
     path_b: np.ndarray | None = None
+    terminal_rows: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
 
 @dataclass(frozen=True)

@@ -122,8 +122,21 @@ class ConvexRestriction:
             penalty += soft * terminal_slack
         self.terminal = cvxpy_form(terminal, self.x[m], terminal_slack)
         constraints += self.terminal.constraints
+        self.n_terminal_rows = spec.n_terminal_rows
+        if self.n_terminal_rows:  # A_x x_m + A_h h >= b (the handover set), per solve
+            k = self.n_terminal_rows
+            self.terminal_A_x = cp.Parameter((k, n), name="terminal_A_x")
+            self.terminal_A_h = cp.Parameter((k, 2), name="terminal_A_h")
+            self.terminal_b = cp.Parameter(k, name="terminal_b")
+            row_slack = 0.0
+            if soft is not None:
+                row_slack = cp.Variable(k, nonneg=True, name="terminal_row_slack")
+                penalty += soft * cp.sum(row_slack)
+            constraints.append(self.terminal_A_x @ self.x[m]
+                               + self.terminal_A_h @ self.terminal.witness_variable
+                               >= self.terminal_b - row_slack)
         self.problem = cp.Problem(cp.Minimize(cost_expression(cost, self.z, self.u, goal)
-                                              + penalty), constraints)
+                                              + self.terminal.cost + penalty), constraints)
 
     def is_dpp(self) -> bool:
         """Whether re-solving with new Parameter values avoids recompilation."""
@@ -145,6 +158,9 @@ class ConvexRestriction:
             self.offset.value = data.offsets
         if self.n_path:
             self.path_b.value = data.path_b
+        if self.n_terminal_rows:
+            (self.terminal_A_x.value, self.terminal_A_h.value,
+             self.terminal_b.value) = data.terminal_rows
         self.u_ref.value = data.u_ref
         self.trust.value = data.trust
 

@@ -51,6 +51,8 @@ STATUS = {
 }
 
 #: DAQP's infinity for one-sided rows.
+#: Weight of the proximal term on a witness without a cone (the handover set's hover point).
+_PROXIMAL = 1e-6
 _INF = 1e30
 
 
@@ -81,6 +83,7 @@ class DenseQPRestriction:
         self.n, self.p, self.m = spec.n, spec.p, spec.m
         self.n_obstacles = spec.n_obstacles
         self.n_path = spec.n_path
+        self.n_terminal_rows = spec.n_terminal_rows
         self._path = (spec.path_G, spec.path_H)
         self.position = list(spec.position)
         self.goal = np.asarray(spec.goal, dtype=float)
@@ -91,6 +94,8 @@ class DenseQPRestriction:
         self._input_hessian = 2.0 * np.tile(r, self.m)
         self.u_low, self.u_high = np.tile(spec.u_low, self.m), np.tile(spec.u_high, self.m)
         self.terminal = dense_form(spec.terminal, self.n, spec.position)
+        self._witness_cost = (float(getattr(spec.terminal, "weight", 0.0)),
+                              np.asarray(spec.terminal.center, dtype=float))
         self.size = self.m * self.p + self.terminal.n_witness
         self.tol, self.max_rounds = tol, max_rounds
         self.first_multiplier, self.max_multiplier = first_multiplier, max_multiplier
@@ -143,6 +148,11 @@ class DenseQPRestriction:
             rows.append(np.hstack([block, np.zeros((block.shape[0], size - mp))]))
             row_low.append(np.full(block.shape[0], -_INF))
             row_high.append(np.ravel(data.path_b - d_x[:-1] @ path_G.T))
+        if self.n_terminal_rows:  # A_x x_m + A_h h >= b, x_m = G_x[m] u + d_x[m], h = y[mp:]
+            A_x, A_h, terminal_low = data.terminal_rows
+            rows.append(np.hstack([A_x @ G_x[self.m], A_h]))
+            row_low.append(terminal_low - A_x @ d_x[self.m])
+            row_high.append(np.full(A_x.shape[0], _INF))
         witness_rows, witness_low, witness_high = self.terminal.rows(
             data.witness, data.inflation)
         self._witness_rows = (np.ascontiguousarray(witness_rows), witness_low, witness_high)
@@ -150,6 +160,17 @@ class DenseQPRestriction:
             rows.append(np.hstack([np.zeros((witness_rows.shape[0], mp)), witness_rows]))
             row_low.append(witness_low)
             row_high.append(witness_high)
+        if self.terminal.n_witness and not np.isfinite(self.terminal.radius(0.0)):
+            # a witness without a cone (the handover point): its cost w‖h - c‖² (without the
+            # constant, as the other backends write it), or, without one, a small proximal
+            # term about the reference that keeps the QP strictly convex (DAQP needs it)
+            weight, centre = self._witness_cost
+            if weight:
+                H[mp:, mp:] += 2.0 * weight * np.eye(size - mp)
+                f[mp:] -= 2.0 * weight * centre
+            else:
+                H[mp:, mp:] += 2.0 * _PROXIMAL * np.eye(size - mp)
+                f[mp:] -= 2.0 * _PROXIMAL * np.asarray(data.witness, dtype=float)
         self._H, self._f = H, f
         self._bounds = (lower, upper)
         self._rows = (np.ascontiguousarray(np.vstack(rows)) if rows else np.zeros((0, size)),
@@ -243,7 +264,7 @@ class DenseQPRestriction:
         """At μ = 0 the witness has no cost and DAQP may return any feasible one: take the
         one closest to the cone's centre (same objective; the optimum if it meets the cone)."""
         n_witness = self.terminal.n_witness
-        if not n_witness:
+        if not n_witness or not self._cone[0].shape[0]:  # no cone: any witness will do
             return y, norm
         mp = self.m * self.p
         M, v = self._cone

@@ -98,6 +98,19 @@ class DirectRestriction:
             t.coefficients(t.rows("nonneg", 1), terminal_slack, -1.0)
             t.linear_cost(terminal_slack, soft)
         self.terminal = conic_form(terminal, t, x[m], terminal_slack)
+        # --- terminal rows A_x x_m + A_h h >= b, as -(...) <= -b (the handover set, h its
+        # witness)
+        self.n_terminal_rows = spec.n_terminal_rows
+        if self.n_terminal_rows:
+            rows = self._terminal_rows = t.rows("nonneg", self.n_terminal_rows)
+            self._terminal_A_x = t.coefficients(rows[:, None], x[m][None, :])
+            self._terminal_A_h = t.coefficients(rows[:, None],
+                                                self.terminal.witness_columns[None, :])
+            if soft is not None:
+                slack = t.variable(self.n_terminal_rows)
+                t.coefficients(rows, slack, -1.0)
+                t.coefficients(t.rows("nonneg", slack.size), slack, -1.0)
+                t.linear_cost(slack, soft)
         self.program = t.compile()
         self.session = ClarabelSession(self.program, solver_options)
 
@@ -152,6 +165,11 @@ class DirectRestriction:
             b[self._obstacle_rows.ravel()] = -np.ravel(data.offsets)
         if self.n_path:
             b[self._path_rows.ravel()] = np.ravel(data.path_b)
+        if self.n_terminal_rows:
+            A_x, A_h, lower = data.terminal_rows
+            prog.set(self._terminal_A_x, -A_x)
+            prog.set(self._terminal_A_h, -A_h)
+            b[self._terminal_rows] = -lower
         self.terminal.load(prog, data.witness, data.inflation, data.terminal_margin)
 
     def reset(self) -> None:

@@ -39,9 +39,11 @@ from pipeline.mpc.base import (
 from pipeline.mpc.cvxpy_restriction import ConvexRestriction
 from pipeline.mpc.dense import DenseQPRestriction
 from pipeline.mpc.direct import DirectRestriction
+from pipeline.mpc.handover import Handover
 from pipeline.mpc.settings import MPCSettings
 from pipeline.scenarios import Scenario
 from pipeline.systems import PathConstraints, System
+from pipeline.terminal import HandoverTerminal
 
 __all__ = ["BACKENDS", "Improvement", "Phase1Result", "SetErosionMPC", "Verification",
            "path_constraints"]
@@ -166,6 +168,11 @@ class SetErosionMPC:
         self.path_bounds = None
         if self.path is not None:
             self.path_bounds = erosion.tighten(self.path.G, self.path.g)
+        #: The handover set's checks and rows (None for the other terminal kinds).
+        self.handover = None
+        if isinstance(self.terminal, HandoverTerminal):
+            self.handover = Handover(self.terminal, system, erosion, scenario.obstacles,
+                                     self.path, self.path_bounds)
         if settings.backend not in BACKENDS:
             raise ValueError(f"mpc.backend {settings.backend!r} is not one of "
                              f"{', '.join(BACKENDS)}")
@@ -198,7 +205,8 @@ class SetErosionMPC:
             goal=s.goal, terminal=s.terminal, cost=cfg.cost,
             soft=cfg.phase1_penalty if soft else None,
             path_G=None if self.path is None else self.path.G,
-            path_H=None if self.path is None else self.path.H)
+            path_H=None if self.path is None else self.path.H,
+            n_terminal_rows=0 if self.handover is None else self.handover.n_rows)
 
     def reset(self) -> None:
         """Forget the previous plan and the solvers' state (start of a new trajectory)."""
@@ -237,7 +245,10 @@ class SetErosionMPC:
         the terminal set."""
         tol = self.settings.check_tol
         clearance = self.clearance(plan_x, t)
-        terminal = self.terminal.contains(plan_x[-1], witness, self.terminal_inflation, tol)
+        if self.handover is not None:
+            terminal = self.handover.contains(plan_x[-1], witness, t + plan_u.shape[0], tol)
+        else:
+            terminal = self.terminal.contains(plan_x[-1], witness, self.terminal_inflation, tol)
         path_ok = self.path_violation(plan_x, plan_u, t) <= tol
         return Verification(ok=clearance >= -tol and terminal and path_ok, clearance=clearance)
 
@@ -276,10 +287,18 @@ class SetErosionMPC:
         if backoff and offsets is not None:
             offsets = offsets + backoff  # unit normals: the obstacle grows by `backoff`
         path_b = None if self.path is None else self.path_bounds[t:t + m] - backoff
+        terminal_rows = None
+        if self.handover is not None:
+            A_x, A_h, lower = self.handover.rows(plan_x[-1], witness, t + m)
+            # backed off only as far as the reference allows: the shifted plan (verified)
+            # stays feasible for the subproblem however close its continuation runs
+            room = np.maximum(A_x @ plan_x[-1] + A_h @ np.asarray(witness) - lower, 0.0)
+            terminal_rows = (A_x, A_h, lower + np.minimum(backoff, room))
         return SubproblemData(z0=X_t, x0=x_t, lin_z=lin_z, lin_x=lin_x, normals=normals,
                               offsets=offsets, u_ref=guess, trust=trust, witness=witness,
                               inflation=self.terminal_inflation + backoff,
-                              terminal_margin=backoff, path_b=path_b)
+                              terminal_margin=backoff, path_b=path_b,
+                              terminal_rows=terminal_rows)
 
     def _phase1(self, X_t: np.ndarray, x_t: np.ndarray, t: int, guess: np.ndarray,
                 witness: np.ndarray | None) -> Phase1Result:

@@ -30,7 +30,7 @@ import numpy as np
 
 from pipeline.geometry import halfspaces
 from pipeline.mpc.conic import ConicProgram, ConicTemplate
-from pipeline.terminal import BallTerminal, HoverTerminal, TerminalSet
+from pipeline.terminal import BallTerminal, HandoverTerminal, HoverTerminal, TerminalSet
 
 __all__ = ["ConicTerminalForm", "DenseTerminalForm", "TerminalForm", "conic_form", "cvxpy_form",
            "dense_form"]
@@ -45,6 +45,10 @@ class TerminalForm:
     load: Callable[[np.ndarray | None, float, float], None]
     #: ``witness()``: the solution's witness (hover point), or None.
     witness: Callable[[], np.ndarray | None]
+    #: The witness as a CVXPY variable, for rows a backend adds on it (None: no witness).
+    witness_variable: cp.Variable | None = None
+    #: A cost on the witness, added to the objective (0: none).
+    cost: cp.Expression | float = 0.0
 
 
 @dataclass
@@ -55,6 +59,8 @@ class ConicTerminalForm:
     load: Callable[[ConicProgram, np.ndarray | None, float, float], None]
     #: ``witness(x)``: the witness (hover point) in the solution vector x, or None.
     witness: Callable[[np.ndarray], np.ndarray | None]
+    #: The witness's columns, for rows a backend adds on it (None: no witness).
+    witness_columns: np.ndarray | None = None
 
 
 @dataclass
@@ -235,3 +241,37 @@ def _(terminal: HoverTerminal, n: int, position: tuple[int, int]) -> DenseTermin
         radius=lambda margin: float(np.sqrt(terminal.level)) * max(1.0 - margin, 0.0),
         rows=rows,
         witness=lambda w: np.array(w))
+
+
+# --- the handover set: a free hover point h; its rows on (x_m, h) come with each solve
+# (SubproblemData.terminal_rows) and the backends lay them on x_m and witness_*
+
+@cvxpy_form.register
+def _(terminal: HandoverTerminal, x_last: cp.Expression,
+      slack: cp.Expression | float) -> TerminalForm:
+    h = cp.Variable(2, name="handover_point")
+    # w‖h - c‖² without its constant w‖c‖², as the conic and dense forms write it
+    cost = terminal.weight * (cp.sum_squares(h) - 2 * terminal.center @ h)
+    return TerminalForm([], load=lambda witness, inflation, margin: None,
+                        witness=lambda: np.array(h.value), witness_variable=h, cost=cost)
+
+
+@conic_form.register
+def _(terminal: HandoverTerminal, template: ConicTemplate, x_last: np.ndarray,
+      slack: int | None) -> ConicTerminalForm:
+    h = template.variable(2)
+    if terminal.weight:  # w‖h - c‖² without its constant
+        template.quadratic_cost(h, terminal.weight)
+        template.linear_cost(h, -2.0 * terminal.weight * terminal.center)
+    return ConicTerminalForm(load=lambda program, witness, inflation, margin: None,
+                             witness=lambda x: np.asarray(x)[h].copy(), witness_columns=h)
+
+
+@dense_form.register
+def _(terminal: HandoverTerminal, n: int, position: tuple[int, int]) -> DenseTerminalForm:
+    return DenseTerminalForm(
+        n_witness=2,
+        cone=lambda G, d: (np.zeros((0, G.shape[1] + 2)), np.zeros(0)),
+        radius=lambda margin: np.inf,
+        rows=lambda witness, inflation: (np.zeros((0, 2)), np.zeros(0), np.zeros(0)),
+        witness=lambda w: np.asarray(w, dtype=float).copy())

@@ -19,10 +19,12 @@ from tqdm import tqdm
 from pipeline.erosion import Erosion
 from pipeline.lipschitz import visited_ratios
 from pipeline.mpc import Controller, CostSpec, StepStatus
+from pipeline.mpc.handover import Handover
 from pipeline.noise import NoiseModel
 from pipeline.scenarios import Scenario
 from pipeline.sim.rollout import ClosedLoop, closed_loop
 from pipeline.systems import System
+from pipeline.terminal import HandoverTerminal
 
 __all__ = ["TrajectoryJudge", "TrajectoryOutcome", "run_trajectories", "trajectory_seeds"]
 
@@ -128,6 +130,16 @@ class TrajectoryJudge:
     erosion: Erosion
     L: float
 
+    def _terminal_reached(self, loop: ClosedLoop) -> bool:
+        """The nominal x_T lies in X_f (of the last plan's witness; the handover set at T)."""
+        terminal = self.scenario.terminal
+        if isinstance(terminal, HandoverTerminal):
+            handover = Handover(terminal, self.system, self.erosion, self.scenario.obstacles)
+            return handover.contains(loop.x[-1], loop.steps[-1].witness, loop.u.shape[0],
+                                     1e-6)
+        return terminal.contains(loop.x[-1], loop.steps[-1].witness, self.erosion.max_reach,
+                                 1e-6)
+
     def outcome(self, index: int, loop: ClosedLoop, keep: bool) -> TrajectoryOutcome:
         """Reduce one closed loop to its outcome (errors measured in the tube's norm)."""
         scenario, cost, erosion = self.scenario, self.cost, self.erosion
@@ -151,8 +163,7 @@ class TrajectoryJudge:
             covered=bool(np.all(error <= radii + 1e-12)),
             covered_position=bool(np.all(position_error <= radii + 1e-12)),
             feasible=all(s == StepStatus.SOLVED for s in statuses),
-            terminal_reached=scenario.terminal.contains(loop.x[-1], loop.steps[-1].witness,
-                                                        erosion.max_reach, 1e-6),
+            terminal_reached=self._terminal_reached(loop),
             min_clearance=float(clearance.min()),
             nominal_min_clearance=float(np.min(erosion.clearance(
                 scenario.obstacles, loop.x[:, :2], np.arange(T + 1)))),

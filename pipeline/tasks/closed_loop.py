@@ -31,7 +31,7 @@ from pipeline.sim.montecarlo import TrajectoryJudge, TrajectoryOutcome, run_traj
 from pipeline.sim.rollout import ClosedLoop, closed_loop
 from pipeline.sim.statistics import clopper_pearson
 from pipeline.systems import System
-from pipeline.terminal import BallTerminal, HoverTerminal, TerminalSet
+from pipeline.terminal import BallTerminal, HandoverTerminal, HoverTerminal, TerminalSet
 
 __all__ = [
     "MPCRun",
@@ -114,6 +114,8 @@ def check_terminal_set(system: System, scenario: Scenario, reach: np.ndarray,
         Naming the terminal field and, for the ball, the largest radius that would do.
     """
     terminal = scenario.terminal
+    if isinstance(terminal, HandoverTerminal):
+        return  # invariant and inside the eroded safe set by construction (checked per plan)
     rng = np.random.default_rng(seed)
     r_max = float(np.max(reach))
     if isinstance(terminal, BallTerminal):

@@ -2,9 +2,11 @@
 # The quadrotor scenario of quadrotor_obstacle.yaml with a guarantee that holds where its
 # trajectories go (issue 14): bound=liu_certified certifies the metric's L_M on the box
 # θ ±0.3, v ±1.3, θ̇ ±1.2 (pipeline/conf/bound/liu_certified.yaml), and the MPC keeps the
-# nominal in that box shrunk by the tube's shadow, so the actual state stays in it. The hover
-# set must lie in the shrunk box too (Thm 1a's fallback appends the terminal input there):
-# its level drops from 400 to 6.5, checked at set-up.
+# nominal in that box shrunk by the tube's shadow, so the actual state stays in it. The
+# terminal set is the handover set (pipeline/mpc/handover.py): the plan must end where the
+# LQR about a hover point h (chosen by the MPC) keeps the nominal in the eroded safe set and
+# the shrunk box until T. The hover ellipsoid would have to fit the shrunk box (level 6.5
+# instead of 400) and held the plan so near hover that the quadrotor crawled.
 defaults:
   - override /system: quadrotor
   - override /bound: liu_certified
@@ -16,9 +18,10 @@ scenario:
   layout: null
   obstacles:
     - {kind: circle, center: [-1.25, 0.3], radius: 0.15}
-  # X_f: LQR ellipsoids {(x - ĥ)ᵀP(x - ĥ) <= level} around safe hover states ĥ; the
-  # terminal input u = K(ĥ - goal) holds the hover (pipeline/terminal.py)
-  terminal: {kind: hover, level: 6.5}
+  # X_f,s(h): the LQR about ĥ from the plan's end stays safe and in the box until T (checked
+  # exactly on the continuation; `samples` times of it linearised in the subproblem); `weight`
+  # on ‖h - goal‖² moves the hover point toward the goal as far as that allows
+  terminal: {kind: handover, samples: 64, weight: 50.0}
 mpc:
   horizon: 20
   cost:

@@ -1,0 +1,93 @@
+"""The handover terminal set: exact membership, invariance under its input, the same program
+on the dense and the sparse backends, and the quadrotor task it lets the MPC fly."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pipeline.assemble import build_controller_factory, build_model
+from pipeline.errors import ParameterError
+
+
+@pytest.fixture
+def controller(load_config):
+    cfg = load_config("scenario=quadrotor_certified", "T=600")
+    return cfg, build_controller_factory(cfg, build_model(cfg))()
+
+
+def test_membership_is_exact_and_invariant_under_the_terminal_input(controller):
+    """A hover point at the start keeps the start's continuation safe; the one at the goal
+    flies the LQR through the obstacle (not a member). Membership at s implies membership of
+    f(x, u_f) at s + 1: the fallback of Thm 1a."""
+    cfg, mpc = controller
+    handover, system = mpc.handover, mpc.system
+    start = cfg.scenario.start
+    assert handover.contains(start, start[:2], 0)
+    assert not handover.contains(start, np.zeros(2), 0)
+    rng = np.random.default_rng(0)
+    members = 0
+    for _ in range(20):
+        state = start + rng.normal(0, [0.05, 0.05, 0.02, 0.1, 0.1, 0.05])
+        h = start[:2] + rng.normal(0, 0.1, 2)
+        time = int(rng.integers(0, 590))
+        if handover.contains(state, h, time):
+            after = system.step(state, mpc.terminal.terminal_input(h))
+            assert handover.contains(after, h, time + 1)
+            members += 1
+    assert members >= 5
+
+
+def test_the_rows_are_exact_at_the_reference_and_hold_near_it(controller):
+    cfg, mpc = controller
+    start = cfg.scenario.start
+    A_x, A_h, b = mpc.handover.rows(start, start[:2], 20)
+    assert A_x.shape[0] == mpc.handover.n_rows
+    assert np.all(A_x @ start + A_h @ start[:2] - b >= -1e-9)
+
+
+def test_dense_and_sparse_backends_solve_the_same_handover_step(load_config):
+    plans = []
+    for backend in ("daqp", "direct"):
+        cfg = load_config("scenario=quadrotor_certified", "T=600", f"mpc.backend={backend}")
+        mpc = build_controller_factory(cfg, build_model(cfg))()
+        plans.append(mpc.step(cfg.scenario.start, cfg.scenario.start, 0))
+    assert plans[0].status == plans[1].status == "solved"
+    np.testing.assert_allclose(plans[0].plan_u, plans[1].plan_u, atol=1e-3)
+    np.testing.assert_allclose(plans[0].witness, plans[1].witness, atol=1e-3)
+
+
+def test_only_the_quadrotor_has_a_handover_set(load_config):
+    with pytest.raises(ParameterError, match=r"scenario\.terminal\.kind"):
+        load_config("scenario=unicycle_gap", "scenario.terminal={kind: handover}")
+
+
+@pytest.mark.slow
+def test_the_certified_quadrotor_flies_most_of_the_way_safely(load_config):
+    """Noise-free, T = 2000: the hover set inside the certified box left the quadrotor at
+    (-1.37, 0.79); the handover set takes it past the obstacle toward the origin, every
+    applied plan verified, inside the box."""
+    from pipeline.tasks.closed_loop import run_closed_loop
+    run = run_closed_loop(load_config("scenario=quadrotor_certified", "sim.noise=false"), {})
+    measured = run.summary.measured
+    assert measured.no_plan_count == 0 and measured.fallback_count <= 20
+    assert measured.min_clearance_actual > 0 and measured.region_max_excess < 0
+    assert np.linalg.norm(run.loop.x[-1, :2]) < 0.5
+
+
+def test_the_quick_clearance_decides_as_the_exact_one(controller):
+    """Below 0.05 the continuation's clearance is the exact minimum; above, at least 0.05."""
+    from pipeline.mpc.handover import _NEAR
+    _, mpc = controller
+    handover = mpc.handover
+    rng = np.random.default_rng(1)
+    for _ in range(30):
+        time = int(rng.integers(0, 500))
+        positions = np.array([-1.25, 0.3]) + rng.normal(0, 0.4, (handover.T - time + 1, 2))
+        exact = handover.erosion.clearance(handover.obstacles, positions,
+                                           np.arange(time, handover.T + 1)).min()
+        quick = handover._clearance(positions, time)
+        if exact < _NEAR:
+            assert quick == pytest.approx(exact, abs=1e-12)
+        else:
+            assert quick >= _NEAR
