@@ -80,6 +80,8 @@ reproduce: $(STAMP)
 	$(RUN) scenario=quadrotor_obstacle sim.controller=stabiliser sim.n_trajectories=$(QUADROTOR_STABILISER_N) sim.workers=2 hydra.run.dir=$(OUT)/quadrotor_stabiliser
 	$(PY) -m pipeline.report.figures --mpc $(OUT)/quadrotor_mpc --stabiliser $(OUT)/quadrotor_stabiliser --out $(OUT)/figures --name quadrotor
 	$(RUN) -m experiment=feasibility bound=liu,kohler,kohler_union $(FEASIBILITY_GRID) hydra.sweep.dir=$(OUT)/sweeps/feasibility hydra.callbacks.gather.out_dir=$(OUT)
+	$(RUN) experiment=min_width hydra.run.dir=$(OUT)/min_width min_width.table=$(OUT)/min_width.parquet
+	cp $(OUT)/min_width/min_width.md results/paper/min_width.md
 	$(MAKE) --no-print-directory claims-runs CLAIMS_UNICYCLE_N=$(CLAIMS_UNICYCLE_N) CLAIMS_QUADROTOR_N=$(CLAIMS_QUADROTOR_N) "CLAIMS_QUADROTOR_COMBOS=$(CLAIMS_QUADROTOR_COMBOS)"
 	$(MAKE) --no-print-directory soundness-runs SOUNDNESS_UNICYCLE_N=$(SOUNDNESS_UNICYCLE_N) SOUNDNESS_QUADROTOR_N=$(SOUNDNESS_QUADROTOR_N)
 	$(PY) -m pipeline.report.soundness $(OUT)/sweeps/feasibility $(SOUNDNESS_DIR)/sweeps --out $(OUT)/figures

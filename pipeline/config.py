@@ -35,7 +35,7 @@ __all__ = [
     "parse_system",
 ]
 
-TASKS = ("tubes", "mpc")
+TASKS = ("tubes", "mpc", "min_width")
 CONTROLLERS = ("mpc", "stabiliser")
 NOISE_READINGS = ("literal", "eta_squared")
 
@@ -117,6 +117,27 @@ class TubesConfig:
 
 
 @dataclass(frozen=True)
+class MinWidthConfig:
+    """The narrowest-gap experiment (``experiment=min_width``): bisection per (bound, δ)."""
+
+    #: Bounds to bisect for (registered names).
+    bounds: tuple[str, ...]
+    #: The δ values, from large to small.
+    deltas: tuple[float, ...]
+    #: The first bracket: a width expected infeasible and one expected feasible (checked;
+    #: the upper end grows by half until ``max_high`` if it is not).
+    low: float
+    high: float
+    max_high: float
+    #: Bisection stops when the bracket is narrower than this.
+    tol: float
+    #: Parallel bisections.
+    workers: int
+    #: Where the result table is also written (None: only in the run directory).
+    table: str | None
+
+
+@dataclass(frozen=True)
 class RunConfig:
     """A fully validated run."""
 
@@ -130,6 +151,8 @@ class RunConfig:
     noise: NoiseConfig
     bound: BoundConfig
     tubes: TubesConfig | None = field(default=None)
+    #: The narrowest-gap experiment (task ``min_width``).
+    min_width: MinWidthConfig | None = field(default=None)
     #: The scenario (task ``mpc``).
     scenario: Scenario | None = field(default=None)
     #: The controller settings (task ``mpc``).
@@ -297,7 +320,8 @@ def parse(raw: Mapping[str, Any]) -> RunConfig:
     tubes_cfg = _parse_tubes(_get(raw, "tubes", "")) if task == "tubes" else None
     scenario = mpc = None
     noisy = True
-    if task == "mpc":
+    min_width = _parse_min_width(_get(raw, "min_width", ""), T) if task == "min_width" else None
+    if task in ("mpc", "min_width"):
         scenario = parse_scenario(_get(raw, "scenario", ""),
                                   build_system_model(system.name, **system.params))
         mpc = _parse_mpc(_get(raw, "mpc", ""), len(system.x0), T)
@@ -329,8 +353,36 @@ def parse(raw: Mapping[str, Any]) -> RunConfig:
     else:
         extra = {}
     return RunConfig(task=task, seed=seed, delta=delta, T=T, lipschitz=lipschitz, system=system,
-                     noise=noise, bound=bound, tubes=tubes_cfg, scenario=scenario, mpc=mpc,
-                     noisy=noisy, **extra)
+                     noise=noise, bound=bound, tubes=tubes_cfg, min_width=min_width,
+                     scenario=scenario, mpc=mpc, noisy=noisy, **extra)
+
+
+def _parse_min_width(raw: Mapping[str, Any], T: int) -> MinWidthConfig:
+    names = _get(raw, "bounds", "min_width.")
+    if isinstance(names, str) or not isinstance(names, Sequence) or not names:
+        raise ParameterError("min_width.bounds", names, "a non-empty list of bounds")
+    for name in names:
+        bounds.get(name)
+    deltas = _get(raw, "deltas", "min_width.")
+    if isinstance(deltas, str) or not isinstance(deltas, Sequence) or not deltas:
+        raise ParameterError("min_width.deltas", deltas, "a non-empty list of δ in (0, 1)")
+    deltas = [check_range("min_width.deltas", d, low=0.0, high=1.0, low_open=True,
+                          high_open=True) for d in deltas]
+    low = check_range("min_width.low", _get(raw, "low", "min_width."), low=0.0, low_open=True)
+    high = check_range("min_width.high", _get(raw, "high", "min_width."), low=low,
+                       low_open=True)
+    max_high = check_range("min_width.max_high", _get(raw, "max_high", "min_width."),
+                           low=high)
+    table = raw.get("table")
+    if table is not None and not isinstance(table, str):
+        raise ParameterError("min_width.table", table, "a file path or null")
+    return MinWidthConfig(
+        bounds=tuple(names), deltas=tuple(sorted(deltas, reverse=True)), low=low, high=high,
+        max_high=max_high,
+        tol=check_range("min_width.tol", _get(raw, "tol", "min_width."), low=0.0,
+                        low_open=True),
+        workers=check_range("min_width.workers", raw.get("workers", 1), low=1, integer=True),
+        table=table)
 
 
 def _parse_mpc(raw: Mapping[str, Any], n: int, T: int) -> MPCSettings:
@@ -410,6 +462,8 @@ def _parse_mpc(raw: Mapping[str, Any], n: int, T: int) -> MPCSettings:
                                 low=0, integer=True),
         reuse_first_step=_boolean("mpc.reuse_first_step",
                                   raw.get("reuse_first_step", default.reuse_first_step)),
+        first_plan_only=_boolean("mpc.first_plan_only",
+                                 raw.get("first_plan_only", default.first_plan_only)),
         solver=solver,
         solver_options=solver_options,
     )

@@ -14,29 +14,37 @@ from __future__ import annotations
 
 import json
 import sys
+import time
 import traceback
 from pathlib import Path
 
 import hydra
+import numpy as np
 import pandas as pd
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
 from pipeline import config
-from pipeline.compose import CONF_DIR, check_group_choices
+from pipeline.compose import CONF_DIR, check_group_choices, load_group
 from pipeline.config import flatten
 from pipeline.errors import ParameterError
+from pipeline.report import min_width as min_width_figure
 from pipeline.report.plots import plot_tube_comparison
+from pipeline.sinks.atomic import write_text
 from pipeline.sinks.parquet import (
+    MIN_WIDTH_SCHEMA,
+    PROBES_TABLE_SCHEMA,
     SUMMARY_SCHEMA,
     TUBE_SCHEMA,
     WIDTH_SCHEMA,
     runs_schema,
     write_table,
 )
+from pipeline.sinks.rerun import log_min_width
 from pipeline.tasks import jobstore, shards
 from pipeline.tasks.closed_loop import run_closed_loop
+from pipeline.tasks.min_width import run_min_width
 from pipeline.tasks.outputs import write_mpc_run
 from pipeline.tasks.tube_comparison import compare
 
@@ -96,6 +104,57 @@ def run_mpc(cfg: config.RunConfig, raw: dict, out_dir: Path,
     return write_mpc_run(cfg, result, job or {}, out_dir)
 
 
+def run_narrowest(cfg: config.RunConfig, raw: dict, out_dir: Path) -> list[Path]:
+    """The narrowest-gap experiment: probes, the result table, Fig. 1(d) and its recording."""
+    start = time.perf_counter()
+    bounds_raw = {name: load_group("bound", name) for name in cfg.min_width.bounds}
+    results, probes = run_min_width(cfg, raw, bounds_raw, out_dir)
+    reference = 1.04 if cfg.scenario.d_min is not None else None
+    layout = raw["scenario"].get("layout") or {}
+    written = [write_table(results, out_dir / "min_width.parquet", MIN_WIDTH_SCHEMA),
+               write_table(probes.drop(columns="fresh"), out_dir / "probes.parquet",
+                           PROBES_TABLE_SCHEMA),
+               min_width_figure.plot(results, probes, out_dir / "min_width.png",
+                                     reference=reference, layout=layout),
+               log_min_width(results, probes, out_dir / "min_width.rrd",
+                             name=f"min_width {cfg.scenario.name}", reference=reference)]
+    written.append(_write_markdown(results, out_dir / "min_width.md", reference))
+    if cfg.min_width.table:
+        write_table(results, cfg.min_width.table, MIN_WIDTH_SCHEMA)
+        print(f"wrote {cfg.min_width.table}")
+    for path in written:
+        print(f"wrote {path}")
+    fresh = int(probes["fresh"].sum())
+    print(f"{len(results)} bisections, {len(probes)} probes ({fresh} run now, "
+          f"{len(probes) - fresh} read back from {out_dir / 'probes'}): "
+          f"{time.perf_counter() - start:.1f} s")
+    print(results.to_string(index=False))
+    return written
+
+
+def _write_markdown(results: pd.DataFrame, path: Path, reference: float | None) -> Path:
+    """The bisections as a markdown table (narrowest widths per bound and δ)."""
+    deltas = sorted(results["delta"].unique(), reverse=True)
+    lines = ["# Narrowest gap width per bound (bisection, `experiment=min_width`)", "",
+             "Noise-free MPC in the gap scenario; feasible = a verified plan at t = 0 (Thm 1). "
+             "Each cell: narrowest feasible width (2 max_t reach_t; 2 reach at the crossing "
+             "step). —: none up to the bracket's cap.", "",
+             "| bound | " + " | ".join(f"δ = {d:g}" for d in deltas) + " |",
+             "|---|" + "---|" * len(deltas)]
+    for bound, group in results.groupby("bound", sort=False):
+        cells = []
+        for d in deltas:
+            row = group[np.isclose(group["delta"], d)].iloc[0]
+            value = f"{row.narrowest:.3f}" if np.isfinite(row.narrowest) else "—"
+            cells.append(f"{value} ({row.max_width:.3g}; {row.crossing_width:.3g})")
+        lines.append(f"| {bound} | " + " | ".join(cells) + " |")
+    if reference is not None:
+        fits = min_width_figure.stops_fitting(results, reference)
+        lines += ["", f"Against d_min = {reference:g}: "
+                  + "; ".join(f"{b} {t}" for b, t in fits.items()) + "."]
+    return write_text(path, "\n".join(lines) + "\n")
+
+
 def _failure_row(out_dir: Path, raw: dict, job: dict[str, str], status: str,
                  message: str) -> Path:
     """A failed job's row in runs.parquet: what was asked for, the status and the message."""
@@ -135,6 +194,8 @@ def main(cfg: DictConfig) -> None:
         run_cfg = config.parse(raw)
         if run_cfg.task == "tubes":
             written = run_tubes(run_cfg, out_dir)
+        elif run_cfg.task == "min_width":
+            written = run_narrowest(run_cfg, raw, out_dir)
         else:
             written = run_mpc(run_cfg, raw, out_dir, job)
     except ParameterError as exc:

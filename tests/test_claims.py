@@ -64,3 +64,14 @@ def test_an_unsafe_noise_free_closed_loop_fails_the_monte_carlo_claim_without_a_
     holds = table_of([nominal])
     assert holds.iloc[3] == "fails"
     assert table_of([{**nominal, "safety_rate": 1.0}]).iloc[3] == "not measured"
+
+
+def test_a_run_with_a_verified_first_plan_is_feasible_whatever_its_fallbacks():
+    """Thm 1: a verified plan at t = 0 makes the run feasible; later fallbacks are solver
+    misses and are reported beside it, not as infeasibility."""
+    free = {"noisy": False, "n_trajectories": 1, "requested_trajectories": 1}
+    rows = [row(delta=1e-5, feasible=True, feasible_every_step=False, fallback_count=4,
+                **free)]
+    table = evaluate(pd.DataFrame(rows)).set_index("claim")
+    cell = table.iloc[1]
+    assert cell["holds"] == "holds" and "4 fallbacks" in cell["measured"]

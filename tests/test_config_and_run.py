@@ -168,6 +168,6 @@ def test_cli_mpc_run_writes_tables_and_recording(tmp_path):
         assert (tmp_path / name).stat().st_size > 0
         assert f"wrote {tmp_path / name}" in result.stdout
     assert f"view it: rerun {tmp_path / 'recording.rrd'}" in result.stdout
-    assert "feasible at every step" in result.stdout
+    assert "feasible (Thm 1: a verified plan at t = 0)" in result.stdout
     runs = pd.read_parquet(tmp_path / "runs.parquet")
     assert len(runs) == 1 and runs["bound"].iloc[0] == "liu" and runs["T"].iloc[0] == 10

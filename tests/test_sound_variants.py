@@ -14,7 +14,8 @@ def row(**values) -> dict:
             "controller": "mpc", "bound": "liu", "delta": 1e-3, "d_min": 1.04,
             "n_trajectories": 3000, "noisy": True, "setup_error": "", "safety_rate": 1.0,
             "safety_ci_low": 0.9988, "safety_ci_high": 1.0, "feasible_rate": 1.0,
-            "fallback_count": 0, "feasible_every_step": True, "target_safety": 0.999,
+            "fallback_count": 0, "feasible_every_step": True,
+            "feasible": True, "target_safety": 0.999,
             "reading": "eta_squared", "lipschitz_choice": "paper",
             "exactness_max_residual": 0.0, "region_max_excess": float("nan")}
     return {**base, **values}
@@ -37,14 +38,14 @@ def test_verdicts_follow_the_rows_and_a_broken_model_fails(tmp_path):
     rows = pd.DataFrame([
         row(run_dir=good),
         row(delta=1e-5, **free), row(bound="kohler", delta=0.02, feasible_every_step=False,
-                                     **free),
+                                     feasible=False, **free),
         row(run_dir=bad, system="unicycle", scenario="unicycle_gap",
             exactness_max_residual=float("nan"), lipschitz_exceeded_fraction=0.6,
             lipschitz_checked_steps=87000),
     ])
     text = "\n".join(section(rows))
-    assert ("our tube feasible at δ = 1e-05 | feasible at every step (noise-free) | **holds**"
-            in text)
+    assert ("our tube feasible at δ = 1e-05 | feasible (a verified plan at t = 0; noise-free) | "
+            "**holds**" in text)
     assert "per-time bound infeasible for δ <= 0.02 | δ = 0.02: infeasible | **holds**" in text
     assert "look-ahead point (exact L): Monte Carlo safe at δ = 1e-3 | 3000/3000" in text
     assert "the error model is exact at every visited step | largest q-residual 0" in text

@@ -354,6 +354,32 @@ class SetErosionMPC:
                 break
         return best
 
+    def initial_guesses(self, m: int, guess: np.ndarray) -> list[np.ndarray]:
+        """Where the search for a first plan starts at t = 0: ``guess`` (zero inputs), then
+        each input held at ±half its range for the whole horizon (2p more)."""
+        guesses = [guess]
+        for i in range(self.system.p):
+            for side in (self.system.u_high, self.system.u_low):
+                constant = np.zeros((m, self.system.p))
+                constant[:, i] = 0.5 * side[i]
+                guesses.append(constant)
+        return guesses
+
+    def _first_plan(self, X_t: np.ndarray, x_t: np.ndarray, t: int,
+                    guess: np.ndarray) -> Improvement:
+        """Phase 1 then the SCP from each initial guess in turn (all of them at t = 0, where
+        feasibility is decided (Thm 1), only ``guess`` later) until a plan is verified."""
+        guesses = self.initial_guesses(guess.shape[0], guess) if t == 0 else [guess]
+        iterations, seconds = 0, 0.0  # spent on the guesses before this one
+        for start in guesses:
+            found = self._phase1(X_t, x_t, t, start, self.terminal.initial_witness(x_t))
+            result = self._scp(X_t, x_t, t, found.guess, found.witness).after(
+                iterations + found.iterations, seconds + found.solve_time)
+            if result.plan_u is not None:
+                break
+            iterations, seconds = result.iterations, result.solve_time
+        return result
+
     def _improve(self, X_t: np.ndarray, x_t: np.ndarray, t: int, guess: np.ndarray,
                  witness: np.ndarray | None) -> Improvement:
         """This scheme's search for a better verified plan from ``guess`` (here: the SCP)."""
@@ -387,10 +413,17 @@ class SetErosionMPC:
             raise ValueError(f"no MPC step at t = {t} >= T = {self.T}")
         guess = self._guess(m)
         witness = self._plan_witness
+        if self._plan_u is None and t > 0 and self.settings.first_plan_only:
+            # infeasible at t = 0 (Thm 1): the rest of the run is not searched
+            plans = self.system.rollout(np.stack([x_t, X_t]), guess)
+            return StepResult(u=guess[0].copy(), status=StepStatus.NO_PLAN,
+                              solver_status=SolverStatus.NOT_RUN, iterations=0,
+                              solve_time=0.0, wall_time=time.perf_counter() - start,
+                              horizon=m, plan_u=guess, plan_x=plans[:, 0], plan_z=plans[:, 1],
+                              plan_clearance=float("nan"), objective=float("nan"),
+                              witness=None)
         if self._plan_u is None:  # no verified plan to start from: find one, then the SCP
-            found = self._phase1(X_t, x_t, t, guess, self.terminal.initial_witness(x_t))
-            result = self._scp(X_t, x_t, t, found.guess, found.witness)
-            result = result.after(found.iterations, found.solve_time)
+            result = self._first_plan(X_t, x_t, t, guess)
         else:
             result = self._improve(X_t, x_t, t, guess, witness)
         if result.plan_u is not None:  # its rollouts and clearance are known from the search

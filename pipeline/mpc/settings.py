@@ -97,6 +97,9 @@ class MPCSettings:
     #: Compute the t = 0 step once and re-use it while X_0 and x_0 are the same (every
     #: trajectory of a Monte Carlo starts there); its solve time is then counted once.
     reuse_first_step: bool = True
+    #: Search for a first plan only at t = 0 (where Thm 1 decides feasibility); without one
+    #: the later steps apply u = 0 unsearched (a probe of ``experiment=min_width``).
+    first_plan_only: bool = False
     #: How each step searches for a plan: "scp" (SCP to convergence, the reference) or "rti"
     #: (one verified subproblem per step, :mod:`pipeline.mpc.rti`).
     scheme: str = "rti"

@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline.report import sound_variants
-from pipeline.report.runs import METRIC, METRIC_BOUND, load_runs
+from pipeline.report.runs import METRIC, METRIC_BOUND, feasible, load_runs
 from pipeline.sinks.atomic import write_text
 
 __all__ = ["CLAIMS", "Verdict", "evaluate", "load_runs", "main", "markdown"]
@@ -87,11 +87,12 @@ def _liu_feasible(rows: pd.DataFrame) -> Verdict:
     if runs.empty:
         return Verdict(NOT_RUN, "not measured")
     run = runs.iloc[0]
-    feasible = bool(run["feasible_every_step"])
+    ok = bool(feasible(runs).iloc[0])
     why = f" ({run['setup_error']})" if run["setup_error"] else ""
-    text = (f"{'feasible' if feasible else 'infeasible'}{why}; "
+    text = (f"{'feasible' if ok else 'infeasible'}{why} (a verified plan at t = 0; "
+            f"{int(run.get('fallback_count', 0))} fallbacks); "
             f"2 max reach = {2 * float(run['max_reach']):.3g} vs d_min = 1.04")
-    return Verdict(text, "holds" if feasible else "fails")
+    return Verdict(text, "holds" if ok else "fails")
 
 
 def _kohler_infeasible(rows: pd.DataFrame) -> Verdict:
@@ -103,9 +104,8 @@ def _kohler_infeasible(rows: pd.DataFrame) -> Verdict:
         return Verdict(NOT_RUN, "not measured")
     runs = runs.sort_values("delta", ascending=False)
     parts = [f"δ = {d:g}: {'feasible' if f else 'infeasible'}"
-             for d, f in zip(runs["delta"], runs["feasible_every_step"].astype(bool),
-                             strict=True)]
-    holds = not runs["feasible_every_step"].astype(bool).any()
+             for d, f in zip(runs["delta"], feasible(runs), strict=True)]
+    holds = not feasible(runs).any()
     return Verdict("; ".join(parts), "holds" if holds else "fails")
 
 
@@ -251,8 +251,8 @@ def soundness(rows: pd.DataFrame, delta: float = 1e-3) -> list[str]:
         grid = sorted(sweep["d_min"].astype(float).unique())
         deltas = sorted(sweep["delta"].unique(), reverse=True)
         lines += [f"Unicycle: smallest feasible gap width d_min on the grid "
-                  f"{', '.join(f'{d:g}' for d in grid)} (noise-free MPC, feasible at every "
-                  "step; — none on the grid)", "",
+                  f"{', '.join(f'{d:g}' for d in grid)} (noise-free MPC, feasible: a "
+                  "verified plan at t = 0; — none on the grid)", "",
                   "| Lipschitz | " + " | ".join(f"δ = {d:g}" for d in deltas) + " |",
                   "|---|" + "---|" * len(deltas)]
         for choice in ("paper", "estimated", METRIC):
@@ -262,7 +262,7 @@ def soundness(rows: pd.DataFrame, delta: float = 1e-3) -> list[str]:
             cells = []
             for d in deltas:
                 at = group[np.isclose(group["delta"], d)]
-                ok = at[at["feasible_every_step"].astype(bool)]["d_min"]
+                ok = at[feasible(at).to_numpy()]["d_min"]
                 # the grid's smallest gap fitting says only "this narrow or narrower"
                 smallest = "" if not len(ok) else ("≤ " if ok.min() <= grid[0] else "")
                 cells.append("not run" if at.empty else f"{smallest}{ok.min():g}" if len(ok)
@@ -280,7 +280,8 @@ def _scenario_cell(runs: pd.DataFrame) -> str:
     if run["setup_error"]:
         return "cannot be set up (X_f is not in the eroded safe set)"
     steps = "noise-free run" if not run["noisy"] else f"{int(run['n_trajectories'])} noisy runs"
-    return (f"feasible at every step: {bool(run['feasible_every_step'])} ({steps}; "
+    ok = bool(feasible(pd.DataFrame([run])).iloc[0])
+    return (f"feasible: {ok} ({steps}; {int(run.get('fallback_count', 0))} fallbacks, "
             f"{int(run.get('no_plan_count', 0))} steps without a plan)")
 
 

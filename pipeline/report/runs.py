@@ -9,7 +9,7 @@ import pandas as pd
 
 from pipeline.sinks.parquet import read_table
 
-__all__ = ["METRIC", "METRIC_BOUND", "load_runs"]
+__all__ = ["METRIC", "METRIC_BOUND", "feasible", "load_runs"]
 
 METRIC = "metric"  # the Lipschitz choice of liu_metric runs
 #: The bound of the contraction-metric tube, as the runs tables name it.
@@ -45,3 +45,11 @@ def _decoded(value):
         except json.JSONDecodeError:
             return value
     return value
+
+
+def feasible(rows: pd.DataFrame) -> pd.Series:
+    """Feasibility as Thm 1 defines it: a verified plan at t = 0 (``feasible``); tables
+    written before that column existed give the stricter "no fallback at any step"."""
+    if "feasible" in rows:
+        return rows["feasible"].fillna(rows["feasible_every_step"]).astype(bool)
+    return rows["feasible_every_step"].astype(bool)

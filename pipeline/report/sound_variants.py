@@ -27,7 +27,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from pipeline.report.runs import load_runs
+from pipeline.report.runs import feasible, load_runs
 from pipeline.sinks.parquet import read_table
 
 __all__ = ["VARIANTS", "coverage_of", "figure", "main", "section"]
@@ -79,8 +79,7 @@ def coverage_of(rows: pd.DataFrame) -> pd.DataFrame:
 def _feasibility(rows: pd.DataFrame, bound: str) -> dict[float, bool]:
     runs = _runs(rows, "unicycle_lookahead", "unicycle_lookahead_gap", bound, noisy=False)
     runs = runs[np.isclose(runs["d_min"].astype(float), 1.04)]
-    return {float(d): bool(f) for d, f in zip(runs["delta"], runs["feasible_every_step"],
-                                               strict=True)}
+    return {float(d): bool(f) for d, f in zip(runs["delta"], feasible(runs), strict=True)}
 
 
 def section(rows: pd.DataFrame) -> list[str]:
@@ -99,8 +98,9 @@ def section(rows: pd.DataFrame) -> list[str]:
     for delta in (1e-3, 1e-5):
         if delta in ours:
             lines.append(f"| look-ahead unicycle, d_min = 1.04: our tube feasible at δ = "
-                         f"{delta:g} | {'feasible' if ours[delta] else 'infeasible'} at every "
-                         f"step (noise-free) | **{'holds' if ours[delta] else 'fails'}** |")
+                         f"{delta:g} | {'feasible' if ours[delta] else 'infeasible'} (a "
+                         f"verified plan at t = 0; noise-free) | "
+                         f"**{'holds' if ours[delta] else 'fails'}** |")
     small = {d: f for d, f in kohler.items() if d <= 0.02 + 1e-12}
     if small:
         text = "; ".join(f"δ = {d:g}: {'feasible' if f else 'infeasible'}"

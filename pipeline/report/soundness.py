@@ -27,6 +27,7 @@ import pandas as pd
 from pipeline.assemble import at_delta, build_model
 from pipeline.compose import load
 from pipeline.report.claims import METRIC, load_runs
+from pipeline.report.runs import feasible
 from pipeline.sinks.parquet import SOUNDNESS_SCHEMA, write_table
 
 __all__ = ["CHOICES", "depth_curves", "main", "plot", "smallest_feasible"]
@@ -61,7 +62,7 @@ def smallest_feasible(runs: pd.DataFrame) -> pd.DataFrame:
                 & runs["bound"].isin(("liu", "liu_metric"))]
     out = []
     for (choice, delta), group in runs.groupby(["lipschitz_choice", "delta"]):
-        ok = group[group["feasible_every_step"].astype(bool)]["d_min"]
+        ok = group[feasible(group).to_numpy()]["d_min"]
         out.append({"choice": choice, "delta": float(delta),
                     "smallest_d_min": float(ok.min()) if len(ok) else np.nan,
                     "largest_tried": float(group["d_min"].max())})

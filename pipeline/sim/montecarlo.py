@@ -43,7 +43,10 @@ class TrajectoryOutcome:
     covered_position : bool
         The same for the position part only (what the obstacle erosion relies on).
     feasible : bool
-        Every MPC step applied a freshly solved, verified plan.
+        Feasible as Thm 1 defines it: the first step (t = 0) found a verified plan (then
+        every step has one: the shifted plan at worst).
+    solved_every_step : bool
+        Every MPC step applied a freshly solved, verified plan (no fallback: no solver miss).
     terminal_reached : bool
         The nominal x_T lies in the terminal set (of the last plan's witness).
     min_clearance : float
@@ -82,6 +85,7 @@ class TrajectoryOutcome:
     covered: bool
     covered_position: bool
     feasible: bool
+    solved_every_step: bool
     terminal_reached: bool
     min_clearance: float
     nominal_min_clearance: float
@@ -162,7 +166,8 @@ class TrajectoryJudge:
             index=index, safe=bool(np.all(clearance > 0)),
             covered=bool(np.all(error <= radii + 1e-12)),
             covered_position=bool(np.all(position_error <= radii + 1e-12)),
-            feasible=all(s == StepStatus.SOLVED for s in statuses),
+            feasible=bool(statuses) and statuses[0] == StepStatus.SOLVED,
+            solved_every_step=all(s == StepStatus.SOLVED for s in statuses),
             terminal_reached=self._terminal_reached(loop),
             min_clearance=float(clearance.min()),
             nominal_min_clearance=float(np.min(erosion.clearance(

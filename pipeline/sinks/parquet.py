@@ -14,6 +14,9 @@ from pipeline.sinks.atomic import replace_atomically
 
 __all__ = [
     "COVERAGE_SCHEMA",
+    "MIN_WIDTH_SCHEMA",
+    "PROBES_SCHEMA",
+    "PROBES_TABLE_SCHEMA",
     "RUNS_SCHEMA",
     "SOUNDNESS_SCHEMA",
     "STEPS_SCHEMA",
@@ -128,8 +131,11 @@ RUNS_SCHEMA = pa.schema(
         ("coverage_ci_low", pa.float64()),
         ("coverage_ci_high", pa.float64()),
         ("coverage_position_rate", pa.float64()),
-        ("feasible_every_step", pa.bool_()),
+        # Thm 1: a verified plan at t = 0 in every trajectory (the share of them: _rate);
+        # feasible_every_step: no fallback (solver miss) at any step
+        ("feasible", pa.bool_()),
         ("feasible_rate", pa.float64()),
+        ("feasible_every_step", pa.bool_()),
         ("fallback_count", pa.int32()),
         ("no_plan_count", pa.int32()),
         ("min_clearance_actual", pa.float64()),
@@ -177,6 +183,7 @@ TRAJECTORIES_SCHEMA = pa.schema(
         ("covered", pa.bool_()),
         ("covered_position", pa.bool_()),
         ("feasible", pa.bool_()),
+        ("solved_every_step", pa.bool_()),
         ("terminal_reached", pa.bool_()),
         ("min_clearance", pa.float64()),
         ("nominal_min_clearance_inflated", pa.float64()),
@@ -208,6 +215,44 @@ COVERAGE_SCHEMA = pa.schema(
         ("miss_ci_high", pa.float64()),
         ("verdict", pa.string()),
         ("worst_t", pa.int32()),
+    ]
+)
+
+#: One probe of a narrowest-gap bisection (pipeline/tasks/min_width.py): a noise-free run
+#: at one (bound, δ, d_min); feasible as Thm 1 defines it (a verified plan at t = 0).
+PROBES_SCHEMA = pa.schema(
+    [
+        ("bound", pa.string()),
+        ("delta", pa.float64()),
+        ("d_min", pa.float64()),
+        ("feasible", pa.bool_()),
+        ("solved_every_step", pa.bool_()),
+        ("fallback_count", pa.int32()),
+        ("no_plan_count", pa.int32()),
+        ("setup_error", pa.string()),
+        # 2 max_t reach_t, and 2 reach_t at the step where the nominal crosses the wall
+        ("max_width", pa.float64()),
+        ("crossing_t", pa.int32()),
+        ("crossing_width", pa.float64()),
+        ("seconds", pa.float64()),
+        ("config_hash", pa.string()),
+    ]
+)
+
+#: The probes of a whole min_width experiment, in the order each bisection ran them.
+PROBES_TABLE_SCHEMA = pa.schema([*PROBES_SCHEMA, ("probe", pa.int32())])
+
+#: One row per (bound, δ): the narrowest feasible gap width found by bisection.
+MIN_WIDTH_SCHEMA = pa.schema(
+    [
+        ("bound", pa.string()),
+        ("delta", pa.float64()),
+        ("narrowest", pa.float64()),
+        ("widest_infeasible", pa.float64()),
+        ("probes", pa.int32()),
+        ("max_width", pa.float64()),
+        ("crossing_width", pa.float64()),
+        ("outcome", pa.string()),
     ]
 )
 

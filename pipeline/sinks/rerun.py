@@ -26,7 +26,7 @@ import rerun.blueprint as rrb
 from pipeline.erosion import Erosion
 from pipeline.scenarios import Scenario
 
-__all__ = ["ENTITY_PATHS", "log_closed_loop", "recorded_entity_paths"]
+__all__ = ["ENTITY_PATHS", "log_closed_loop", "log_min_width", "recorded_entity_paths"]
 
 OBSTACLE = [200, 40, 40]
 INFLATED = [255, 160, 190]
@@ -221,7 +221,8 @@ def log_sweep(rows, path: str | Path, name: str, widths=None) -> Path:
             # sequence = 100·log10(1/δ): the timeline runs from large to small δ
             rec.set_time("minus_log10_delta_x100", sequence=round(-100.0 * float(np.log10(delta))))
             rec.log(f"sweep/feasible_fraction/{bound}",
-                    rr.Scalars(float(at_delta["feasible_every_step"].astype(bool).mean())))
+                    rr.Scalars(float((at_delta["feasible"] if "feasible" in at_delta else
+                                      at_delta["feasible_every_step"]).astype(bool).mean())))
             cost = at_delta["total_cost"].astype(float)
             if cost.notna().any():
                 rec.log(f"sweep/mean_cost/{bound}", rr.Scalars(float(cost.mean())))
@@ -230,6 +231,76 @@ def log_sweep(rows, path: str | Path, name: str, widths=None) -> Path:
                 if len(width) and np.isfinite(width["min_feasible_d_min"].iloc[0]):
                     rec.log(f"sweep/min_feasible_d_min/{bound}",
                             rr.Scalars(float(width["min_feasible_d_min"].iloc[0])))
+    rec.flush()
+    rec.disconnect()
+    return Path(path)
+
+
+#: One colour per bound in the narrowest-gap recording (others cycle through the rest).
+BOUND_COLOURS = {"liu": [40, 90, 220], "kohler": [220, 60, 40], "kohler_union": [150, 60, 190]}
+_SPARE_COLOURS = [[30, 150, 30], [230, 150, 20], [90, 90, 90]]
+
+
+def log_min_width(results, probes, path: str | Path, name: str,
+                  reference: float | None = None) -> Path:
+    """The narrowest-gap experiment on a readable δ axis: timeline ``log10(1/δ)``.
+
+    One panel per metric, every bound overlaid and named: the measured narrowest feasible
+    width, the analytic widths (2 max_t reach_t; 2 reach at the crossing step), and the
+    bisection's probes (feasible and infeasible widths as points, one series each).
+
+    Parameters
+    ----------
+    results, probes : pandas.DataFrame
+        :func:`pipeline.tasks.min_width.run_min_width`'s tables.
+    path : path-like
+        The ``.rrd`` file to write.
+    name : str
+        The recording's name.
+    reference : float, optional
+        A gap width drawn as a constant line (the paper's d_min = 1.04).
+    """
+    bounds = list(dict.fromkeys(results["bound"]))
+    colours = {b: BOUND_COLOURS.get(b, _SPARE_COLOURS[i % len(_SPARE_COLOURS)])
+               for i, b in enumerate(bounds)}
+    panels = [("narrowest feasible gap width (measured)", "narrowest"),
+              ("2 max_t reach_t (analytic)", "max_width"),
+              ("2 reach at the crossing step (analytic)", "crossing_width"),
+              ("probes of the bisection (filled: feasible)", "probes")]
+    views = [rrb.TimeSeriesView(origin=f"/{key}", name=title) for title, key in panels]
+    rec = rr.RecordingStream("erosion-mpc-min-width")
+    rec.save(path, default_blueprint=rrb.Blueprint(rrb.Grid(*views), collapse_panels=True))
+    rec.send_recording_name(name)
+    for bound in bounds:
+        for key in ("narrowest", "max_width", "crossing_width"):
+            rec.log(f"{key}/{bound}", rr.SeriesLines(names=bound, colors=colours[bound]),
+                    static=True)
+        rec.log(f"probes/{bound}/feasible", rr.SeriesPoints(
+            names=f"{bound}: feasible", colors=colours[bound], markers="circle",
+            marker_sizes=4.0), static=True)
+        rec.log(f"probes/{bound}/infeasible", rr.SeriesPoints(
+            names=f"{bound}: infeasible", colors=colours[bound], markers="cross",
+            marker_sizes=4.0), static=True)
+    if reference is not None:
+        rec.log("narrowest/reference", rr.SeriesLines(names=f"d_min = {reference:g}",
+                                                      colors=[0, 0, 0]), static=True)
+
+    def at(delta: float) -> None:
+        # δ = 1e-k sits at k: the axis reads as "log10(1/δ)"
+        rec.set_time("log10(1/δ)", sequence=round(-float(np.log10(delta))))
+
+    for row in results.itertuples():
+        at(row.delta)
+        for key in ("narrowest", "max_width", "crossing_width"):
+            value = getattr(row, key)
+            if np.isfinite(value):
+                rec.log(f"{key}/{row.bound}", rr.Scalars(float(value)))
+        if reference is not None:
+            rec.log("narrowest/reference", rr.Scalars(float(reference)))
+    for row in probes.itertuples():
+        at(row.delta)
+        kind = "feasible" if row.feasible else "infeasible"
+        rec.log(f"probes/{row.bound}/{kind}", rr.Scalars(float(row.d_min)))
     rec.flush()
     rec.disconnect()
     return Path(path)

@@ -261,8 +261,12 @@ class MonteCarloSummary:
     coverage_ci_low: float
     coverage_ci_high: float
     coverage_position_rate: float
-    feasible_every_step: bool
+    #: Thm 1: every trajectory's first step found a verified plan (the shifted plan then
+    #: keeps every later step feasible; fallbacks are solver misses, counted below).
+    feasible: bool
     feasible_rate: float
+    #: No fallback at any step of any trajectory (the solver solved every step).
+    feasible_every_step: bool
     fallback_count: int
     no_plan_count: int
     min_clearance_actual: float
@@ -287,7 +291,8 @@ class MonteCarloSummary:
 
 
 #: The runs row of a run whose set-up failed (nothing measured: infeasible).
-_SETUP_FAILED = {"n_trajectories": 0, "feasible_every_step": False, "feasible_rate": 0.0,
+_SETUP_FAILED = {"n_trajectories": 0, "feasible": False, "feasible_every_step": False,
+                 "feasible_rate": 0.0,
                  "fallback_count": 0, "no_plan_count": 0, "terminal_reached": False}
 
 
@@ -466,6 +471,7 @@ def _thm2(cfg: RunConfig, model: Model) -> float:
 _TRAJECTORY_COLUMNS = {
     "trajectory": "index", "safe": "safe", "covered": "covered",
     "covered_position": "covered_position", "feasible": "feasible",
+    "solved_every_step": "solved_every_step",
     "terminal_reached": "terminal_reached", "min_clearance": "min_clearance",
     "nominal_min_clearance_inflated": "nominal_min_clearance",
     "fallback_count": "fallback_count", "no_plan_count": "no_plan_count", "cost": "cost",
@@ -556,8 +562,9 @@ def _measured(cfg: RunConfig, model: Model, erosion: Erosion,
         coverage_rate=covered / N, coverage_ci_low=coverage_low,
         coverage_ci_high=coverage_high,
         coverage_position_rate=sum(o.covered_position for o in outcomes) / N,
-        feasible_every_step=all(o.feasible for o in outcomes),
+        feasible=all(o.feasible for o in outcomes),
         feasible_rate=sum(o.feasible for o in outcomes) / N,
+        feasible_every_step=all(o.solved_every_step for o in outcomes),
         fallback_count=int(sum(o.fallback_count for o in outcomes)),
         no_plan_count=int(sum(o.no_plan_count for o in outcomes)),
         min_clearance_actual=float(min(o.min_clearance for o in outcomes)),

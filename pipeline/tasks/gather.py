@@ -83,10 +83,15 @@ def required_width(rows: pd.DataFrame) -> pd.DataFrame:
 
     NaN where no swept ``d_min`` was feasible.
     """
-    def smallest(group: pd.DataFrame) -> float:
-        feasible = group.loc[group["feasible_every_step"].astype(bool), "d_min"]
-        return float(feasible.min()) if len(feasible) else float("nan")
+    rows = rows.copy()
+    # Thm 1: a verified plan at t = 0 (older tables: no fallback at any step)
+    rows["thm1_feasible"] = (rows["feasible"].fillna(rows["feasible_every_step"])
+                             if "feasible" in rows else rows["feasible_every_step"]).astype(bool)
 
-    return (rows.groupby(["bound", "delta"])[["d_min", "feasible_every_step"]]
+    def smallest(group: pd.DataFrame) -> float:
+        ok = group.loc[group["thm1_feasible"], "d_min"]
+        return float(ok.min()) if len(ok) else float("nan")
+
+    return (rows.groupby(["bound", "delta"])[["d_min", "thm1_feasible"]]
             .apply(smallest).rename("min_feasible_d_min").reset_index()
             .sort_values(["bound", "delta"], ascending=[True, False]))

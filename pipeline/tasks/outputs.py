@@ -100,8 +100,9 @@ def print_summary(summary: RunSummary) -> None:
                    "left it: the certificate does not cover every visited state")
         print(f"  certified region: the actual state's worst excess over the box "
               f"{m.region_max_excess:.3g}: {verdict}")
-    print(f"  feasible at every step: {m.feasible_every_step}  "
-          f"(fallbacks {m.fallback_count}, steps without a plan {m.no_plan_count})")
+    print(f"  feasible (Thm 1: a verified plan at t = 0): {m.feasible}; solver misses: "
+          f"{m.fallback_count} fallbacks (solved at every step: {m.feasible_every_step}); "
+          f"steps without a plan {m.no_plan_count}")
     print(f"  min clearance: actual X to obstacles {m.min_clearance_actual:.4f}, "
           f"nominal x to inflated obstacles {m.min_clearance_nominal_inflated:.4f} "
           f"(stabiliser alone: {m.stabiliser_min_clearance_inflated:.4f})")

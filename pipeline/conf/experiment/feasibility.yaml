@@ -9,9 +9,9 @@ defaults:
   - override /scenario: unicycle_gap
   - override /hydra/launcher: joblib
 mpc:
-  # the sweep asks whether a plan exists: SCP to convergence searches harder per step than
-  # one real-time iteration, whose rejected plans fall back (a solver miss, not
-  # infeasibility, but the sweep reads "feasible" as "no fallback at any step")
+  # the sweep asks whether a plan exists (Thm 1: a verified plan at t = 0; fallbacks later
+  # are solver misses, counted beside it): SCP to convergence searches harder per step than
+  # one real-time iteration
   scheme: scp
   # one trajectory per job: nothing to re-use
   reuse_first_step: false
