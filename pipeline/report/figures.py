@@ -26,6 +26,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline.geometry import from_config
+from pipeline.report.plots import save_figure
 from pipeline.sinks.parquet import read_table
 from pipeline.systems import SYSTEMS
 
@@ -81,7 +82,7 @@ def plot_trajectories(mpc_dir: str | Path, path: str | Path) -> Path:
                  fontsize=9)
     _axes_labels(ax, run)
     ax.legend(fontsize=8, loc="best")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_costs(mpc_dir: str | Path, path: str | Path) -> Path:
@@ -105,7 +106,7 @@ def plot_costs(mpc_dir: str | Path, path: str | Path) -> Path:
                  f"(Thm 2 bound {run['thm2_bound']:.3g})", fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_stabiliser_comparison(mpc_dir: str | Path, stabiliser_dir: str | Path,
@@ -134,15 +135,9 @@ def plot_stabiliser_comparison(mpc_dir: str | Path, stabiliser_dir: str | Path,
                  f"δ = {run['delta']:g})", fontsize=9)
     _axes_labels(ax, run)
     ax.legend(fontsize=7, loc="best")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
-def _save(fig, path: str | Path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -20,6 +20,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
+from pipeline.report.plots import save_figure
+
 __all__ = ["layout_note", "plot", "stops_fitting"]
 
 COLOURS = {"liu": "tab:blue", "kohler": "tab:red", "kohler_union": "tab:purple"}
@@ -95,8 +97,4 @@ def plot(results: pd.DataFrame, probes: pd.DataFrame, path: str | Path,
     ax.legend(fontsize=7, ncol=2, loc="upper left")
     if layout:
         fig.text(0.01, 0.01, layout_note(layout), fontsize=7, wrap=True, va="bottom")
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)

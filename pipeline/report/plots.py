@@ -11,7 +11,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-__all__ = ["BOUND_STYLE", "plot_feasibility", "plot_tube_comparison"]
+__all__ = ["BOUND_STYLE", "plot_feasibility", "plot_tube_comparison", "save_figure"]
 
 #: Colour, line style and legend label of each bound, shared by every figure.
 BOUND_STYLE = {
@@ -127,6 +127,15 @@ def plot_feasibility(rows: pd.DataFrame, path: str | Path) -> Path:
                  fontsize=8)
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7, loc="lower left")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
+def save_figure(fig, path: str | Path) -> Path:
+    """Save ``fig`` to ``path`` (parents created) at the reports' resolution and close it."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=130)

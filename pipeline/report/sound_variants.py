@@ -27,6 +27,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
+from pipeline.report.plots import save_figure
 from pipeline.report.runs import feasible, load_runs
 from pipeline.sinks.parquet import read_table
 
@@ -203,11 +204,7 @@ def figure(rows: pd.DataFrame, path: str | Path) -> Path:
     axes[0].set_ylabel(f"measured miss rate (95% CI; 0 drawn at {1e-4:g})")
     fig.suptitle("Does the tube hold where the trajectories go? Above the line: violated")
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def main(argv: list[str] | None = None) -> None:

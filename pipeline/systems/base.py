@@ -109,12 +109,20 @@ class System(ABC):
         """``∂f/∂u`` at ``(x, u)``, shape ``(..., n, p)``."""
 
     def wrap(self, x: np.ndarray) -> np.ndarray:
-        """Bring states to their canonical chart (e.g. headings into (-π, π])."""
-        return np.asarray(x, dtype=float)
+        """Bring states to their canonical chart (the ``angle_indices`` into (-π, π])."""
+        if not self.angle_indices:
+            return np.asarray(x, dtype=float)
+        x = np.array(x, dtype=float, copy=True)
+        for i in self.angle_indices:
+            x[..., i] = wrap_angle(x[..., i])
+        return x
 
     def difference(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """``a - b`` in the state's chart (angle differences wrapped)."""
-        return np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
+        d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
+        for i in self.angle_indices:
+            d[..., i] = wrap_angle(d[..., i])
+        return d
 
     def add_noise(self, states: np.ndarray, w: np.ndarray) -> np.ndarray:
         """The actual successor of nominal successors ``states`` under noise w: ``f + w``."""

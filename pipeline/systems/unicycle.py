@@ -176,12 +176,3 @@ class Unicycle(System):
         )
         return self.eta * rows
 
-    def wrap(self, x: np.ndarray) -> np.ndarray:
-        x = np.array(x, dtype=float, copy=True)
-        x[..., 2] = wrap_angle(x[..., 2])
-        return x
-
-    def difference(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
-        d[..., 2] = wrap_angle(d[..., 2])
-        return d

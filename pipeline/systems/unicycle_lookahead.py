@@ -33,7 +33,7 @@ import math
 import numpy as np
 
 from pipeline.errors import ParameterError, check_range
-from pipeline.systems.base import ErrorModel, PathConstraints, System, wrap_angle
+from pipeline.systems.base import ErrorModel, PathConstraints, System
 
 __all__ = ["UnicycleLookahead"]
 
@@ -167,15 +167,6 @@ class UnicycleLookahead(System):
         J[..., 2, :] = np.where(exact[..., None], (eta / ell * d_asin)[..., None] * h_perp, 0.0)
         return J
 
-    def wrap(self, x: np.ndarray) -> np.ndarray:
-        x = np.array(x, dtype=float, copy=True)
-        x[..., 2] = wrap_angle(x[..., 2])
-        return x
-
-    def difference(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
-        d[..., 2] = wrap_angle(d[..., 2])
-        return d
 
     def add_noise(self, states: np.ndarray, w: np.ndarray) -> np.ndarray:
         """The noise acts on the body: ``(p + w_p, θ + w_θ)``, then back to ``(q, θ)``."""
