@@ -144,7 +144,7 @@ def _write_markdown(results: pd.DataFrame, path: Path, reference: float | None) 
     for bound, group in results.groupby("bound", sort=False):
         cells = []
         for d in deltas:
-            row = group[np.isclose(group["delta"], d)].iloc[0]
+            row = group[np.isclose(group["delta"], d, rtol=1e-9, atol=0.0)].iloc[0]
             value = f"{row.narrowest:.3f}" if np.isfinite(row.narrowest) else "—"
             cells.append(f"{value} ({row.max_width:.3g}; {row.crossing_width:.3g})")
         lines.append(f"| {bound} | " + " | ".join(cells) + " |")

@@ -58,13 +58,13 @@ def plot(results: pd.DataFrame, probes: pd.DataFrame, path: str | Path,
          reference: float | None = None, layout: Mapping[str, Any] | None = None) -> Path:
     """Measured narrowest width (solid), 2 max reach (dashed), 2 reach at the crossing
     (dotted) per bound against δ; bisections that found nothing up to their cap at the top."""
-    fig, ax = plt.subplots(figsize=(8, 6))
-    fig.subplots_adjust(left=0.09, right=0.98, top=0.9, bottom=0.2)
+    fig, ax = plt.subplots(figsize=(8.5, 7.2))
+    fig.subplots_adjust(left=0.09, right=0.98, top=0.92, bottom=0.34)
     # the axis shows the measured widths (and the reference) with room; "none" sits on top
     measured = results["narrowest"].to_numpy(dtype=float)
     top = 1.25 * float(np.nanmax(np.concatenate([measured[np.isfinite(measured)],
                                                  [reference or 0.0, 0.1]])))
-    for bound, group in results.groupby("bound", sort=False):
+    for index, (bound, group) in enumerate(results.groupby("bound", sort=False)):
         group = group.sort_values("delta")
         colour = COLOURS.get(bound, "tab:gray")
         ok = group[np.isfinite(group["narrowest"])]
@@ -78,13 +78,15 @@ def plot(results: pd.DataFrame, probes: pd.DataFrame, path: str | Path,
         none = group[~np.isfinite(group["narrowest"])]
         if len(none):
             cap = float(probes.loc[probes["bound"] == bound, "d_min"].max())
-            ax.scatter(none["delta"], np.full(len(none), 0.98 * top), color=colour,
+            # one row of markers per bound, so that none hides another's
+            ax.scatter(none["delta"], np.full(len(none), (0.97 - 0.04 * index) * top),
+                       color=colour,
                        marker="^", s=40, clip_on=False,
                        label=f"{bound}: none up to {cap:g} (drawn at the top)")
     if reference is not None:
         ax.axhline(reference, color="green", lw=1.2)
         ax.text(results["delta"].max(), reference, f" d_min = {reference:g}", color="green",
-                va="bottom", fontsize=8)
+                va="top", fontsize=8)
         fits = stops_fitting(results, reference)
         ax.set_title("narrowest gap each bound gets through (bisection, noise-free MPC, "
                      "feasible = a verified plan at t = 0)\n"
@@ -94,7 +96,11 @@ def plot(results: pd.DataFrame, probes: pd.DataFrame, path: str | Path,
     ax.set_xlabel("δ (failure probability; smaller to the right)")
     ax.set_ylabel("gap width d_min")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7, ncol=2, loc="upper left")
+    ax.legend(fontsize=7, ncol=3, loc="upper center", bbox_to_anchor=(0.5, -0.11))
+    note = ("Constraints hold at the time steps (as in the paper): the nominal may cross the "
+            "wall between two steps, where the round circles leave more room than d_min, so the "
+            "measured width can fall a little below 2 reach at the crossing step.")
     if layout:
-        fig.text(0.01, 0.01, layout_note(layout), fontsize=7, wrap=True, va="bottom")
+        note = f"{note} What width means: {layout_note(layout)}."
+    fig.text(0.01, 0.01, note, fontsize=7, wrap=True, va="bottom")
     return save_figure(fig, path)

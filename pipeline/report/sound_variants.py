@@ -59,7 +59,8 @@ def _runs(rows: pd.DataFrame, system: str, scenario: str, bound: str, *, noisy: 
 def _monte_carlo(rows: pd.DataFrame, label: str) -> pd.Series | None:
     system, scenario, bound = VARIANTS[label]
     runs = _runs(rows, system, scenario, bound, noisy=True)
-    runs = runs[np.isclose(runs["delta"].astype(float), 1e-3) & (runs["n_trajectories"] > 1)]
+    at_delta = np.isclose(runs["delta"].astype(float), 1e-3, rtol=1e-9, atol=0.0)
+    runs = runs[at_delta & (runs["n_trajectories"] > 1)]
     return None if runs.empty else runs.sort_values("n_trajectories").iloc[-1]
 
 
@@ -143,7 +144,7 @@ def section(rows: pd.DataFrame) -> list[str]:
         for label, group in coverage.groupby("choice", sort=False):
             cells = []
             for d in deltas:
-                at = group[np.isclose(group["delta"], d)]
+                at = group[np.isclose(group["delta"], d, rtol=1e-9, atol=0.0)]
                 if at.empty:
                     cells.append("not run")
                     continue

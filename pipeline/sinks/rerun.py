@@ -264,16 +264,23 @@ def log_min_width(results, probes, path: str | Path, name: str,
     colours = {b: BOUND_COLOURS.get(b, _SPARE_COLOURS[i % len(_SPARE_COLOURS)])
                for i, b in enumerate(bounds)}
     panels = [("narrowest feasible gap width (measured)", "narrowest"),
-              ("2 max_t reach_t (analytic)", "max_width"),
+              ("2 max_t reach_t (analytic; clipped to the bracket)", "max_width"),
               ("2 reach at the crossing step (analytic)", "crossing_width"),
               ("probes of the bisection (filled: feasible)", "probes")]
-    views = [rrb.TimeSeriesView(origin=f"/{key}", name=title) for title, key in panels]
+    # one y range for every panel (the bisection's bracket): the analytic widths of the
+    # per-time bounds reach thousands at small δ and would flatten everything else
+    top = float(max(probes["d_min"].max(), reference or 0.0)) * 1.05
+    views = [rrb.TimeSeriesView(origin=f"/{key}", name=title,
+                                axis_y=rrb.ScalarAxis(range=(0.0, top)))
+             for title, key in panels]
     rec = rr.RecordingStream("erosion-mpc-min-width")
     rec.save(path, default_blueprint=rrb.Blueprint(rrb.Grid(*views), collapse_panels=True))
     rec.send_recording_name(name)
     for bound in bounds:
         for key in ("narrowest", "max_width", "crossing_width"):
+            # points as well as lines: a bound that fits at one δ only still shows
             rec.log(f"{key}/{bound}", rr.SeriesLines(names=bound, colors=colours[bound]),
+                    rr.SeriesPoints(names=bound, colors=colours[bound], marker_sizes=3.0),
                     static=True)
         rec.log(f"probes/{bound}/feasible", rr.SeriesPoints(
             names=f"{bound}: feasible", colors=colours[bound], markers="circle",
