@@ -44,7 +44,7 @@ def test_verdicts_follow_the_rows_and_a_broken_model_fails(tmp_path):
             lipschitz_checked_steps=87000),
     ])
     text = "\n".join(section(rows))
-    assert ("our tube feasible at δ = 1e-05 | feasible (a verified plan at t = 0; noise-free) | "
+    assert ("our tube feasible at δ = 1e-05 | a verified plan at t = 0 (noise-free) | "
             "**holds**" in text)
     assert "per-time bound infeasible for δ <= 0.02 | δ = 0.02: infeasible | **holds**" in text
     assert "look-ahead point (exact L): Monte Carlo safe at δ = 1e-3 | 3000/3000" in text

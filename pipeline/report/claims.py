@@ -89,8 +89,8 @@ def _liu_feasible(rows: pd.DataFrame) -> Verdict:
     run = runs.iloc[0]
     ok = bool(feasible(runs).iloc[0])
     why = f" ({run['setup_error']})" if run["setup_error"] else ""
-    text = (f"{'feasible' if ok else 'infeasible'}{why} (a verified plan at t = 0; "
-            f"{int(run.get('fallback_count', 0))} fallbacks); "
+    verdict = "feasible: a verified plan" if ok else "infeasible: no verified plan"
+    text = (f"{verdict} at t = 0{why}; {int(run.get('fallback_count', 0))} fallbacks; "
             f"2 max reach = {2 * float(run['max_reach']):.3g} vs d_min = 1.04")
     return Verdict(text, "holds" if ok else "fails")
 

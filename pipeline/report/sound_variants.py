@@ -100,9 +100,8 @@ def section(rows: pd.DataFrame) -> list[str]:
     for delta in (1e-3, 1e-5):
         if delta in ours:
             lines.append(f"| look-ahead unicycle, d_min = 1.04: our tube feasible at δ = "
-                         f"{delta:g} | {'feasible' if ours[delta] else 'infeasible'} (a "
-                         f"verified plan at t = 0; noise-free) | "
-                         f"**{'holds' if ours[delta] else 'fails'}** |")
+                         f"{delta:g} | {'a' if ours[delta] else 'no'} verified plan at t = 0 "
+                         f"(noise-free) | **{'holds' if ours[delta] else 'fails'}** |")
     small = {d: f for d, f in kohler.items() if d <= 0.02 + 1e-12}
     if small:
         text = "; ".join(f"δ = {d:g}: {'feasible' if f else 'infeasible'}"
