@@ -82,6 +82,8 @@ reproduce: $(STAMP)
 	$(RUN) -m experiment=feasibility bound=liu,kohler,kohler_union $(FEASIBILITY_GRID) hydra.sweep.dir=$(OUT)/sweeps/feasibility hydra.callbacks.gather.out_dir=$(OUT)
 	$(RUN) experiment=min_width hydra.run.dir=$(OUT)/min_width min_width.table=$(OUT)/min_width.parquet
 	cp $(OUT)/min_width/min_width.md results/paper/min_width.md
+	$(RUN) experiment=min_width scenario=unicycle_lookahead_gap hydra.run.dir=$(OUT)/min_width_lookahead min_width.table=$(OUT)/min_width_lookahead.parquet
+	cp $(OUT)/min_width_lookahead/min_width.md results/paper/min_width_lookahead.md
 	$(MAKE) --no-print-directory claims-runs CLAIMS_UNICYCLE_N=$(CLAIMS_UNICYCLE_N) CLAIMS_QUADROTOR_N=$(CLAIMS_QUADROTOR_N) "CLAIMS_QUADROTOR_COMBOS=$(CLAIMS_QUADROTOR_COMBOS)"
 	$(MAKE) --no-print-directory soundness-runs SOUNDNESS_UNICYCLE_N=$(SOUNDNESS_UNICYCLE_N) SOUNDNESS_QUADROTOR_N=$(SOUNDNESS_QUADROTOR_N)
 	$(PY) -m pipeline.report.soundness $(OUT)/sweeps/feasibility $(SOUNDNESS_DIR)/sweeps --out $(OUT)/figures
