@@ -320,7 +320,7 @@ def parse(raw: Mapping[str, Any]) -> RunConfig:
     tubes_cfg = _parse_tubes(_get(raw, "tubes", "")) if task == "tubes" else None
     scenario = mpc = None
     noisy = True
-    min_width = _parse_min_width(_get(raw, "min_width", ""), T) if task == "min_width" else None
+    min_width = _parse_min_width(_get(raw, "min_width", "")) if task == "min_width" else None
     if task in ("mpc", "min_width"):
         scenario = parse_scenario(_get(raw, "scenario", ""),
                                   build_system_model(system.name, **system.params))
@@ -357,7 +357,7 @@ def parse(raw: Mapping[str, Any]) -> RunConfig:
                      scenario=scenario, mpc=mpc, noisy=noisy, **extra)
 
 
-def _parse_min_width(raw: Mapping[str, Any], T: int) -> MinWidthConfig:
+def _parse_min_width(raw: Mapping[str, Any]) -> MinWidthConfig:
     names = _get(raw, "bounds", "min_width.")
     if isinstance(names, str) or not isinstance(names, Sequence) or not names:
         raise ParameterError("min_width.bounds", names, "a non-empty list of bounds")

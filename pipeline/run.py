@@ -109,7 +109,7 @@ def run_narrowest(cfg: config.RunConfig, raw: dict, out_dir: Path) -> list[Path]
     start = time.perf_counter()
     bounds_raw = {name: load_group("bound", name) for name in cfg.min_width.bounds}
     results, probes = run_min_width(cfg, raw, bounds_raw, out_dir)
-    reference = 1.04 if cfg.scenario.d_min is not None else None
+    reference = cfg.scenario.d_min  # the scenario's own gap (the paper's 1.04)
     layout = raw["scenario"].get("layout") or {}
     written = [write_table(results, out_dir / "min_width.parquet", MIN_WIDTH_SCHEMA),
                write_table(probes.drop(columns="fresh"), out_dir / "probes.parquet",

@@ -46,7 +46,7 @@ from pipeline.systems import PathConstraints, System
 from pipeline.terminal import HandoverTerminal
 
 __all__ = ["BACKENDS", "Improvement", "Phase1Result", "SetErosionMPC", "Verification",
-           "path_constraints"]
+           "path_constraints", "tightened_path_constraints"]
 
 
 #: Convex-restriction backends by the name ``mpc.backend`` gives.
@@ -135,6 +135,14 @@ def path_constraints(system: System, erosion: Erosion) -> PathConstraints | None
                            label=" and ".join(p.label for p in parts))
 
 
+def tightened_path_constraints(system: System, erosion: Erosion
+                               ) -> tuple[PathConstraints | None, np.ndarray | None]:
+    """:func:`path_constraints` and their right-hand sides tightened by the tube at every
+    time, ``(T + 1, R)`` (both None without path constraints)."""
+    path = path_constraints(system, erosion)
+    return path, (None if path is None else erosion.tighten(path.G, path.g))
+
+
 class SetErosionMPC:
     """The controller of paper eq. (3) for one system, scenario and tube.
 
@@ -164,10 +172,7 @@ class SetErosionMPC:
         #: The path constraints on the actual state and input (the system's and the tube's
         #: region, :func:`path_constraints`), tightened by the tube
         #: for the nominal: ``G x + H u <= g - r_t · support(G)`` at each t, shape (T + 1, R).
-        self.path = path_constraints(system, erosion)
-        self.path_bounds = None
-        if self.path is not None:
-            self.path_bounds = erosion.tighten(self.path.G, self.path.g)
+        self.path, self.path_bounds = tightened_path_constraints(system, erosion)
         #: The handover set's checks and rows (None for the other terminal kinds).
         self.handover = None
         if isinstance(self.terminal, HandoverTerminal):

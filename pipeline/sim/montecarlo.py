@@ -20,6 +20,7 @@ from pipeline.erosion import Erosion
 from pipeline.lipschitz import visited_ratios
 from pipeline.mpc import Controller, CostSpec, StepStatus
 from pipeline.mpc.handover import Handover
+from pipeline.mpc.scp import tightened_path_constraints
 from pipeline.noise import NoiseModel
 from pipeline.scenarios import Scenario
 from pipeline.sim.rollout import ClosedLoop, closed_loop
@@ -138,7 +139,8 @@ class TrajectoryJudge:
         """The nominal x_T lies in X_f (of the last plan's witness; the handover set at T)."""
         terminal = self.scenario.terminal
         if isinstance(terminal, HandoverTerminal):
-            handover = Handover(terminal, self.system, self.erosion, self.scenario.obstacles)
+            handover = Handover(terminal, self.system, self.erosion, self.scenario.obstacles,
+                                *tightened_path_constraints(self.system, self.erosion))
             return handover.contains(loop.x[-1], loop.steps[-1].witness, loop.u.shape[0],
                                      1e-6)
         return terminal.contains(loop.x[-1], loop.steps[-1].witness, self.erosion.max_reach,

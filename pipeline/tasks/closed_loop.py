@@ -23,7 +23,7 @@ from pipeline.erosion import Erosion
 from pipeline.errors import ParameterError
 from pipeline.metric import metric_tube
 from pipeline.mpc import StabiliserOnly
-from pipeline.mpc.scp import path_constraints
+from pipeline.mpc.scp import path_constraints, tightened_path_constraints
 from pipeline.provenance import git_commit, package_versions
 from pipeline.scenarios import Scenario
 from pipeline.sim.coverage import CHECK_DELTAS, check_coverage, coverage_frame
@@ -158,17 +158,9 @@ def check_terminal_set(system: System, scenario: Scenario, reach: np.ndarray,
             raise ParameterError(field, value,
                                  "a set its terminal input keeps invariant (Assumption 3.1); "
                                  f"{int(np.sum(~inside))} of {inside.size} sampled states left it")
-    bounds = None if erosion is None else path_bounds(system, erosion)
+    bounds = None if erosion is None else tightened_path_constraints(system, erosion)[1]
     if bounds is not None:
         check_terminal_path(system, erosion, terminal, bounds)
-
-
-def path_bounds(system: System, erosion: Erosion) -> np.ndarray | None:
-    """The path constraints' right-hand sides tightened by the tube, (T + 1, R)."""
-    path = path_constraints(system, erosion)
-    if path is None:
-        return None
-    return erosion.tighten(path.G, path.g)
 
 
 def check_terminal_path(system: System, erosion: Erosion, terminal: TerminalSet,
