@@ -419,15 +419,8 @@ class SetErosionMPC:
         guess = self._guess(m)
         witness = self._plan_witness
         if self._plan_u is None and t > 0 and self.settings.first_plan_only:
-            # infeasible at t = 0 (Thm 1): the rest of the run is not searched
-            plans = self.system.rollout(np.stack([x_t, X_t]), guess)
-            return StepResult(u=guess[0].copy(), status=StepStatus.NO_PLAN,
-                              solver_status=SolverStatus.NOT_RUN, iterations=0,
-                              solve_time=0.0, wall_time=time.perf_counter() - start,
-                              horizon=m, plan_u=guess, plan_x=plans[:, 0], plan_z=plans[:, 1],
-                              plan_clearance=float("nan"), objective=float("nan"),
-                              witness=None)
-        if self._plan_u is None:  # no verified plan to start from: find one, then the SCP
+            result = Improvement()  # infeasible at t = 0 (Thm 1): the rest is not searched
+        elif self._plan_u is None:  # no verified plan to start from: find one, then the SCP
             result = self._first_plan(X_t, x_t, t, guess)
         else:
             result = self._improve(X_t, x_t, t, guess, witness)

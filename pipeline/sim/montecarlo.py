@@ -9,6 +9,7 @@ them or in which order. Each worker builds its own controller (and with it its s
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -135,16 +136,22 @@ class TrajectoryJudge:
     erosion: Erosion
     L: float
 
+    @functools.cached_property
+    def _handover(self) -> Handover | None:
+        """The handover set's check (its matrix powers are built once per judge)."""
+        terminal = self.scenario.terminal
+        if not isinstance(terminal, HandoverTerminal):
+            return None
+        return Handover(terminal, self.system, self.erosion, self.scenario.obstacles,
+                        *tightened_path_constraints(self.system, self.erosion))
+
     def _terminal_reached(self, loop: ClosedLoop) -> bool:
         """The nominal x_T lies in X_f (of the last plan's witness; the handover set at T)."""
-        terminal = self.scenario.terminal
-        if isinstance(terminal, HandoverTerminal):
-            handover = Handover(terminal, self.system, self.erosion, self.scenario.obstacles,
-                                *tightened_path_constraints(self.system, self.erosion))
-            return handover.contains(loop.x[-1], loop.steps[-1].witness, loop.u.shape[0],
-                                     1e-6)
-        return terminal.contains(loop.x[-1], loop.steps[-1].witness, self.erosion.max_reach,
-                                 1e-6)
+        witness = loop.steps[-1].witness
+        if self._handover is not None:
+            return self._handover.contains(loop.x[-1], witness, loop.u.shape[0], 1e-6)
+        return self.scenario.terminal.contains(loop.x[-1], witness, self.erosion.max_reach,
+                                               1e-6)
 
     def outcome(self, index: int, loop: ClosedLoop, keep: bool) -> TrajectoryOutcome:
         """Reduce one closed loop to its outcome (errors measured in the tube's norm)."""

@@ -23,14 +23,14 @@ from pipeline.erosion import Erosion
 from pipeline.errors import ParameterError
 from pipeline.metric import metric_tube
 from pipeline.mpc import StabiliserOnly
-from pipeline.mpc.scp import path_constraints, tightened_path_constraints
+from pipeline.mpc.scp import tightened_path_constraints
 from pipeline.provenance import git_commit, package_versions
 from pipeline.scenarios import Scenario
 from pipeline.sim.coverage import CHECK_DELTAS, check_coverage, coverage_frame
 from pipeline.sim.montecarlo import TrajectoryJudge, TrajectoryOutcome, run_trajectories
 from pipeline.sim.rollout import ClosedLoop, closed_loop
 from pipeline.sim.statistics import clopper_pearson
-from pipeline.systems import System
+from pipeline.systems import PathConstraints, System
 from pipeline.terminal import BallTerminal, HandoverTerminal, HoverTerminal, TerminalSet
 
 __all__ = [
@@ -158,17 +158,18 @@ def check_terminal_set(system: System, scenario: Scenario, reach: np.ndarray,
             raise ParameterError(field, value,
                                  "a set its terminal input keeps invariant (Assumption 3.1); "
                                  f"{int(np.sum(~inside))} of {inside.size} sampled states left it")
-    bounds = None if erosion is None else tightened_path_constraints(system, erosion)[1]
-    if bounds is not None:
-        check_terminal_path(system, erosion, terminal, bounds)
+    path, bounds = (None, None) if erosion is None else tightened_path_constraints(system,
+                                                                                 erosion)
+    if path is not None:
+        check_terminal_path(terminal, path, bounds)
 
 
-def check_terminal_path(system: System, erosion: Erosion, terminal: TerminalSet,
+def check_terminal_path(terminal: TerminalSet, path: PathConstraints,
                         path_bounds: np.ndarray) -> None:
     """The terminal input keeps the path constraints everywhere in X_f, at every time.
 
     The fallback of Thm 1a appends the terminal input at a state of X_f, so X_f must lie in
-    the path constraints (tightened by the tube, ``path_bounds`` (T + 1, R)) at every time.
+    ``path`` (tightened by the tube: ``path_bounds``, (T + 1, R)) at every time.
     Exact by support functions: a ball ``‖p - c‖ <= ρ`` with rows on the position,
     ``sup a·p = a·c + ρ‖a‖``; the hover set's ellipsoids ``(x - ĥ)ᵀP(x - ĥ) <= c`` with rows
     off the position (where ĥ is 0), ``sup a·x = sqrt(c aᵀP⁻¹a)``, for every hover point.
@@ -178,7 +179,6 @@ def check_terminal_path(system: System, erosion: Erosion, terminal: TerminalSet,
     ParameterError
         Naming the terminal set's size field.
     """
-    path = path_constraints(system, erosion)
     G, position = path.G, list(terminal.position)
     limit = path_bounds.min(axis=0)
     if isinstance(terminal, BallTerminal):
