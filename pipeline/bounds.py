@@ -277,14 +277,18 @@ class CertifiedMetricBound:
     name: str = "liu_certified"
 
     def parse_options(self, raw: Mapping[str, Any], T: int) -> dict[str, Any]:
-        """``liu``'s options, ``metric`` settings, ``box`` and ``grid`` (the θ spacing)."""
-        options = _parse_formula_options("liu", raw, T, extra=("metric", "box", "grid"))
+        """``liu``'s options, ``metric`` settings, ``box``, ``grid`` (the certificate's θ
+        spacing) and ``fit_spacing`` (the θ spacing of the vertices the metric is fitted on)."""
+        options = _parse_formula_options("liu", raw, T,
+                                         extra=("metric", "box", "grid", "fit_spacing"))
         options["metric"] = parse_metric_settings(raw.get("metric") or {})
         if raw.get("box") is None:
             raise ParameterError("bound.box", None, "{low: [...], high: [...]}")
         options["box"] = raw["box"]
         options["grid"] = check_range("bound.grid", raw.get("grid", 1e-3), low=0.0,
                                       low_open=True)
+        options["fit_spacing"] = check_range("bound.fit_spacing", raw.get("fit_spacing", 0.1),
+                                             low=0.0, low_open=True)
         return options
 
     def resolve(self, request: BoundRequest, options: Mapping[str, Any]) -> ResolvedBound:
@@ -295,14 +299,19 @@ class CertifiedMetricBound:
                                  "(liu_certified needs a system that certifies a metric on a "
                                  "box: the quadrotor)")
         low, high = _parse_box(options["box"], system.n)
-        liu_options = {k: v for k, v in options.items() if k not in ("metric", "box", "grid")}
+        liu_options = {k: v for k, v in options.items()
+                       if k not in ("metric", "box", "grid", "fit_spacing")}
         settings = options.get("metric") or MetricSettings()
         # the Jacobian of a certifying system does not depend on unbounded coordinates
         fit_low = [0.0 if v is None else v for v in low]
         fit_high = [0.0 if v is None else v for v in high]
+        # fitted where the certificate seeks the supremum (its vertices on a coarse θ grid)
+        states, _ = system.certificate_states(low, high, options["fit_spacing"])
+        vertices = system.jac_x(states, np.zeros(system.p))
         candidates = fit_metrics(system, fit_low, fit_high, settings, seed=request.seed,
                                  cache=request.metric_cache,
-                                 cache_key={**dict(request.system_key), "certified": True})
+                                 cache_key={**dict(request.system_key), "certified": True},
+                                 fit_jacobians=vertices)
         certified = []
         for metric in candidates:
             certificate = system.certify_contraction(metric.M, low, high, options["grid"])

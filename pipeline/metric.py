@@ -199,7 +199,8 @@ def sample_jacobians(system: System, low: Sequence[float], high: Sequence[float]
 
 def fit_metrics(system: System, low: Sequence[float], high: Sequence[float],
                 settings: MetricSettings, seed: int, cache: MetricCache | None = None,
-                cache_key: dict | None = None) -> list[Metric]:
+                cache_key: dict | None = None,
+                fit_jacobians: np.ndarray | None = None) -> list[Metric]:
     """One checked metric per κ in ``settings.conditions`` over the box and all of U.
 
     Parameters
@@ -213,18 +214,25 @@ def fit_metrics(system: System, low: Sequence[float], high: Sequence[float],
         Where fits are stored and re-used for the same key and code version.
     cache_key : dict, optional
         What identifies the system beyond its name (its config); needed to use ``cache``.
+    fit_jacobians : (N, n, n) array, optional
+        The Jacobians to fit on instead of ``settings.states`` random states: where the
+        supremum is known to be attained (a certifying system's vertices), a few dozen of
+        them fit better than thousands of random ones.
     """
     key = None
     if cache is not None and cache_key is not None:
         key = hashlib.sha256(json.dumps(
             {"system": system.name, "key": cache_key, "low": list(low), "high": list(high),
              "settings": dataclasses.asdict(settings), "seed": seed,
+             "fit": None if fit_jacobians is None else hashlib.sha256(
+                 np.ascontiguousarray(fit_jacobians).tobytes()).hexdigest(),
              "code": code_version("metric.py", "systems")},
             sort_keys=True, default=str).encode()).hexdigest()[:16]
         stored = cache.load(key)
         if stored is not None:
             return stored
-    fit = sample_jacobians(system, low, high, settings.states, seed)
+    fit = (sample_jacobians(system, low, high, settings.states, seed)
+           if fit_jacobians is None else np.asarray(fit_jacobians, dtype=float))
     check = sample_jacobians(system, low, high, settings.check_states, seed + 1)
     metrics = [_fit_and_check(fit, check, kappa, settings) for kappa in settings.conditions]
     if key is not None:

@@ -130,7 +130,8 @@ def parse_scenario(raw: Mapping[str, Any], system: System) -> Scenario:
 def _parse_terminal(raw: Any, system: System, goal: np.ndarray,
                     obstacles: list[Obstacle]) -> TerminalSet:
     kinds = ("{kind: ball, radius: r > 0}, {kind: hover, level: c > 0} (quadrotor) or "
-             "{kind: handover, samples: K >= 2, weight: w >= 0} (quadrotor)")
+             "{kind: handover, samples: K >= 2, weight: w >= 0, task_cost: c >= 0, "
+             "trust: > 0} (quadrotor)")
     if not isinstance(raw, Mapping) or raw.get("kind", "ball") not in ("ball", "hover",
                                                                       "handover"):
         raise ParameterError("scenario.terminal", raw, kinds)
@@ -141,7 +142,12 @@ def _parse_terminal(raw: Any, system: System, goal: np.ndarray,
         samples = check_range("scenario.terminal.samples", raw.get("samples", 64), low=2,
                               integer=True)
         weight = check_range("scenario.terminal.weight", raw.get("weight", 0.0), low=0.0)
-        return HandoverTerminal(system.gain, goal, system.u_low, system.u_high, samples, weight)
+        task_cost = check_range("scenario.terminal.task_cost", raw.get("task_cost", 0.0),
+                                low=0.0)
+        trust = check_range("scenario.terminal.trust", raw.get("trust", 0.25), low=0.0,
+                            low_open=True)
+        return HandoverTerminal(system.gain, goal, system.u_low, system.u_high, samples, weight,
+                                task_cost=task_cost, trust=trust)
     if raw.get("kind", "ball") == "ball":
         radius = check_range("scenario.terminal.radius", raw.get("radius"), low=0.0,
                              low_open=True)

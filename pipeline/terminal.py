@@ -183,14 +183,25 @@ class HandoverTerminal(TerminalSet):
         Cost ``weight ‖h - goal‖²`` on the hover point in the MPC's objective: it moves the
         point the stabiliser finishes at toward the goal as far as safety allows.
     position : indices of the position coordinates.
+    task_cost : float
+        Weight c of the task's cost-to-go in the MPC's objective: the stage cost of the
+        continuation from the plan's end until T (its terminal cost at T), ``c`` times, so
+        that the 20-step plan sees the rest of the finite task (0: off). With it the hover
+        point may lie beyond the goal: the stabiliser then arrives sooner.
+    trust : float
+        Trust region of the hover point in a subproblem, ``‖h - h̄‖∞ <= trust`` at the full
+        input trust region (shrunk with it): the rows are linear in h only near h̄.
     """
 
     kind = "handover"
 
     def __init__(self, gain: np.ndarray, goal: np.ndarray, u_low: np.ndarray,
                  u_high: np.ndarray, samples: int = 64, weight: float = 0.0,
-                 position: tuple[int, int] = (0, 1)) -> None:
+                 position: tuple[int, int] = (0, 1), task_cost: float = 0.0,
+                 trust: float = np.inf) -> None:
         self.weight = float(weight)
+        self.trust = float(trust)
+        self.task_cost = float(task_cost)
         self.gain = np.asarray(gain, dtype=float)
         self.goal = np.asarray(goal, dtype=float)
         self.u_low, self.u_high = np.asarray(u_low, float), np.asarray(u_high, float)

@@ -168,6 +168,9 @@ class RestrictionSpec:
     #: Rows ``A_x x̃_m + A_h h >= b`` a terminal set gives per solve (the handover set, h its
     #: witness), 0: none.
     n_terminal_rows: int = 0
+    #: Residuals ``C_x z_m + C_h h + c`` whose squares a terminal set adds to the cost per
+    #: solve (the handover set's task cost-to-go), 0: none.
+    n_terminal_cost_rows: int = 0
 
     @property
     def n_path(self) -> int:
@@ -213,6 +216,12 @@ class SubproblemData:
         Right-hand sides of the path constraints at each step (tightened by the tube).
     terminal_rows : ((K, n), (K, 2), (K,)) arrays or None
         ``A_x x̃_m + A_h h >= b``: the handover set linearised (:mod:`pipeline.mpc.handover`).
+    witness_trust : float
+        Trust region of the witness, ``‖h - witness‖∞ <= witness_trust`` (inf: none; the
+        handover set's hover point, whose rows are linearised in it).
+    terminal_cost : ((K, n), (K, 2), (K,)) arrays or None
+        ``‖C_x z_m + C_h h + c‖²`` added to the objective: the task's cost-to-go after the
+        plan, on the cost prediction z (:meth:`pipeline.mpc.handover.Handover.cost_rows`).
     """
 
     z0: np.ndarray
@@ -228,6 +237,8 @@ class SubproblemData:
     terminal_margin: float = 0.0
     path_b: np.ndarray | None = None
     terminal_rows: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+    terminal_cost: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+    witness_trust: float = np.inf
 
 
 @dataclass(frozen=True)

@@ -135,8 +135,24 @@ class ConvexRestriction:
             constraints.append(self.terminal_A_x @ self.x[m]
                                + self.terminal_A_h @ self.terminal.witness_variable
                                >= self.terminal_b - row_slack)
+            # the hover point's trust region, ‖h - h̄‖∞ <= τ
+            self.witness_low = cp.Parameter(2, name="witness_low")
+            self.witness_high = cp.Parameter(2, name="witness_high")
+            constraints += [self.terminal.witness_variable >= self.witness_low,
+                            self.terminal.witness_variable <= self.witness_high]
+        terminal_cost = 0.0
+        self.n_terminal_cost_rows = spec.n_terminal_cost_rows
+        if self.n_terminal_cost_rows:  # ‖C_x z_m + C_h h + c‖² (the task's cost-to-go)
+            k = self.n_terminal_cost_rows
+            self.terminal_C_x = cp.Parameter((k, n), name="terminal_C_x")
+            self.terminal_C_h = cp.Parameter((k, 2), name="terminal_C_h")
+            self.terminal_c = cp.Parameter(k, name="terminal_c")
+            terminal_cost = cp.sum_squares(self.terminal_C_x @ self.z[m]
+                                           + self.terminal_C_h @ self.terminal.witness_variable
+                                           + self.terminal_c)
         self.problem = cp.Problem(cp.Minimize(cost_expression(cost, self.z, self.u, goal)
-                                              + self.terminal.cost + penalty), constraints)
+                                              + self.terminal.cost + terminal_cost + penalty),
+                                  constraints)
 
     def is_dpp(self) -> bool:
         """Whether re-solving with new Parameter values avoids recompilation."""
@@ -161,6 +177,12 @@ class ConvexRestriction:
         if self.n_terminal_rows:
             (self.terminal_A_x.value, self.terminal_A_h.value,
              self.terminal_b.value) = data.terminal_rows
+            trust = min(data.witness_trust, 1e6)
+            self.witness_low.value = np.asarray(data.witness, dtype=float) - trust
+            self.witness_high.value = np.asarray(data.witness, dtype=float) + trust
+        if self.n_terminal_cost_rows:
+            (self.terminal_C_x.value, self.terminal_C_h.value,
+             self.terminal_c.value) = data.terminal_cost
         self.u_ref.value = data.u_ref
         self.trust.value = data.trust
 

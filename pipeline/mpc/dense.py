@@ -129,6 +129,9 @@ class DenseQPRestriction:
         upper = np.full(size, _INF)
         lower[:mp] = np.maximum(self.u_low, u_ref - data.trust)
         upper[:mp] = np.minimum(self.u_high, u_ref + data.trust)
+        if np.isfinite(data.witness_trust):
+            lower[mp:] = np.asarray(data.witness, dtype=float) - data.witness_trust
+            upper[mp:] = np.asarray(data.witness, dtype=float) + data.witness_trust
         rows, row_low, row_high = [], [], []
         if self.n_obstacles:  # normal · x_{k+1}[position] >= offset
             i, j = self.position
@@ -171,6 +174,13 @@ class DenseQPRestriction:
             else:
                 H[mp:, mp:] += 2.0 * _PROXIMAL * np.eye(size - mp)
                 f[mp:] -= 2.0 * _PROXIMAL * np.asarray(data.witness, dtype=float)
+        if data.terminal_cost is not None:  # ‖C_x z_m + C_h h + c‖², z_m = G_z[m] u + d_z[m]
+            C_x, C_h, c = data.terminal_cost
+            A = np.hstack([C_x @ G_z[self.m], C_h])
+            b = c + C_x @ d_z[self.m]
+            H += 2.0 * A.T @ A
+            f += 2.0 * A.T @ b
+            self._constant += float(b @ b)
         self._H, self._f = H, f
         self._bounds = (lower, upper)
         self._rows = (np.ascontiguousarray(np.vstack(rows)) if rows else np.zeros((0, size)),

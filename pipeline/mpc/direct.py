@@ -106,11 +106,27 @@ class DirectRestriction:
             self._terminal_A_x = t.coefficients(rows[:, None], x[m][None, :])
             self._terminal_A_h = t.coefficients(rows[:, None],
                                                 self.terminal.witness_columns[None, :])
+            # the hover point's trust region ‖h - h̄‖∞ <= τ, as h <= h̄ + τ, -h <= τ - h̄
+            h = self.terminal.witness_columns
+            self._witness_high, self._witness_low = t.rows("nonneg", h.size), t.rows("nonneg",
+                                                                                 h.size)
+            t.coefficients(self._witness_high, h, 1.0)
+            t.coefficients(self._witness_low, h, -1.0)
             if soft is not None:
                 slack = t.variable(self.n_terminal_rows)
                 t.coefficients(rows, slack, -1.0)
                 t.coefficients(t.rows("nonneg", slack.size), slack, -1.0)
                 t.linear_cost(slack, soft)
+        # --- the terminal set's cost rows: residuals ρ = C_x z_m + C_h h + c, cost ‖ρ‖²
+        self.n_terminal_cost_rows = k = spec.n_terminal_cost_rows
+        if k:
+            residual = t.variable(k)
+            rows = self._terminal_cost_rows = t.rows("zero", k)
+            t.coefficients(rows, residual, 1.0)
+            self._terminal_C_x = t.coefficients(rows[:, None], z[m][None, :])
+            self._terminal_C_h = t.coefficients(rows[:, None],
+                                                self.terminal.witness_columns[None, :])
+            t.quadratic_cost(residual, 1.0)
         self.program = t.compile()
         self.session = ClarabelSession(self.program, solver_options)
 
@@ -170,6 +186,15 @@ class DirectRestriction:
             prog.set(self._terminal_A_x, -A_x)
             prog.set(self._terminal_A_h, -A_h)
             b[self._terminal_rows] = -lower
+            # a finite bound (Clarabel takes no inf in b): 1e6 m is no restriction at all
+            trust = min(data.witness_trust, 1e6)
+            b[self._witness_high] = np.asarray(data.witness) + trust
+            b[self._witness_low] = trust - np.asarray(data.witness)
+        if self.n_terminal_cost_rows:
+            C_x, C_h, c = data.terminal_cost
+            prog.set(self._terminal_C_x, -C_x)
+            prog.set(self._terminal_C_h, -C_h)
+            b[self._terminal_cost_rows] = c
         self.terminal.load(prog, data.witness, data.inflation, data.terminal_margin)
 
     def reset(self) -> None:

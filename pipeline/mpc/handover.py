@@ -47,12 +47,23 @@ class Handover:
     obstacles : sequence of Obstacle
     path : PathConstraints or None
         With ``path_bounds`` (T + 1, R), the tightened rows every continuation state keeps.
+    stage_weights, terminal_weights : (n,) arrays, optional
+        The quadratic cost's diagonals Q and Q_f: the task's cost-to-go
+        (``terminal.task_cost``, :meth:`cost_rows`) weighs the continuation with them;
+        without them there is no cost (``n_cost_rows = 0``: a membership check).
     """
 
     def __init__(self, terminal: HandoverTerminal, system: System, erosion: Erosion,
                  obstacles: Sequence[Obstacle], path: PathConstraints | None = None,
-                 path_bounds: np.ndarray | None = None) -> None:
+                 path_bounds: np.ndarray | None = None,
+                 stage_weights: np.ndarray | None = None,
+                 terminal_weights: np.ndarray | None = None) -> None:
         self.terminal, self.system, self.erosion = terminal, system, erosion
+        #: (Q, Q_f) of the task's cost-to-go; None: no cost (membership checks only)
+        self.weights = None
+        if terminal.task_cost and stage_weights is not None and terminal_weights is not None:
+            self.weights = (np.asarray(stage_weights, dtype=float),
+                            np.asarray(terminal_weights, dtype=float))
         self.obstacles = tuple(obstacles)
         self.path, self.path_bounds = path, path_bounds
         self.T = erosion.radii.shape[0] - 1
@@ -71,6 +82,8 @@ class Handover:
         #: Rows of the subproblem: per sampled time one per obstacle and path row, then
         #: the input box of u_f.
         self.n_rows = terminal.samples * (len(self.obstacles) + n_path) + 2 * system.p
+        #: Residuals of the task's cost-to-go (one per sampled time and state; 0: no cost).
+        self.n_cost_rows = terminal.samples * n if self.weights is not None else 0
 
     def continuation(self, state: np.ndarray, witness: np.ndarray, time: int) -> np.ndarray:
         """The nominal under ``u_f(h)`` from ``state`` at ``time`` to T, (T - time + 1, n)."""
@@ -116,14 +129,43 @@ class Handover:
         """Whether ``state ∈ X_f,time(h)``, checked at every time of the exact continuation."""
         return self.violation(state, witness, time) <= tol
 
+    def _sampled(self, reference: np.ndarray, witness: np.ndarray, time: int
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The sampled times, the reference's continuation there, ∂x_s/∂x and ∂x_s/∂h."""
+        states = self.continuation(reference, witness, time)
+        times = np.round(np.linspace(time, self.T, self.terminal.samples)).astype(int)
+        return (times, states[times - time], self._powers[times - time],
+                self._shift[times - time])
+
+    def cost_rows(self, reference: np.ndarray, witness: np.ndarray, time: int
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The task's cost-to-go from ``time`` as ``‖C_x x + C_h h + c‖²`` (``n_cost_rows``).
+
+        ``c · (Σ_s (x_s - g)ᵀ Q (x_s - g) + (x_T - g)ᵀ Q_f (x_T - g))`` over the continuation
+        x_s of the plan's end x under the hover point h, the sum over the sampled times with
+        trapezoid weights (they add up to the steps left), each x_s linearised about the
+        reference as in :meth:`rows`: a cost, so the linearisation costs optimality only.
+        """
+        times, anchor, moved, shift = self._sampled(reference, witness, time)
+        q, q_f = self.weights
+        spans = np.diff(times).astype(float)
+        steps = np.concatenate([[0.0], spans]) / 2 + np.concatenate([spans, [0.0]]) / 2
+        weights = self.terminal.task_cost * (steps[:, None] * q[None])
+        weights[-1] += self.terminal.task_cost * q_f
+        root = np.sqrt(weights)                                        # (K, n)
+        C_x = (root[:, :, None] * moved).reshape(-1, self.system.n)
+        C_h = (root[:, :, None] * shift).reshape(-1, 2)
+        # x_s ≈ anchor + D (x - x̄) + S (h - h̄)
+        offset = anchor - self.terminal.goal[None] - np.einsum("kij,j->ki", moved, reference) \
+            - np.einsum("kic,c->ki", shift, np.asarray(witness, dtype=float))
+        return C_x, C_h, (root * offset).ravel()
+
     def rows(self, reference: np.ndarray, witness: np.ndarray, time: int
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``A_x x + A_h h >= b`` (``n_rows`` rows): X_f,time linearised about the reference
         state and hover point."""
-        states = self.continuation(reference, witness, time)
-        times = np.round(np.linspace(time, self.T, self.terminal.samples)).astype(int)
-        anchor = states[times - time]                          # Φ_s(x̄, h̄), (K, n)
-        moved, shift = self._powers[times - time], self._shift[times - time]
+        # anchor: Φ_s(x̄, h̄), (K, n)
+        times, anchor, moved, shift = self._sampled(reference, witness, time)
         witness = np.asarray(witness, dtype=float)
         blocks = []  # (A_x, A_h, b) of each kind of row
 

@@ -48,8 +48,9 @@ class RealTimeMPC(SetErosionMPC):
         data = self._subproblem(X_t, x_t, t, centre, cfg.trust_radius, rollouts, witness,
                                 backoff=cfg.rti_backoff)
         for attempt in range(1 + cfg.rti_retries):
-            problem.set(dataclasses.replace(
-                data, trust=cfg.trust_radius * cfg.rti_retry_shrink**attempt))
+            trust = cfg.trust_radius * cfg.rti_retry_shrink**attempt
+            problem.set(dataclasses.replace(data, trust=trust,
+                                            witness_trust=self.witness_trust(trust)))
             status = problem.solve()
             result = result.counting(status, problem.solve_time)
             if status != SolverStatus.OPTIMAL:

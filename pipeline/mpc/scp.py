@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.erosion import Erosion, as_erosion
+from pipeline.errors import ParameterError
 from pipeline.mpc.base import (
     Linearisation,
     Restriction,
@@ -176,8 +177,16 @@ class SetErosionMPC:
         #: The handover set's checks and rows (None for the other terminal kinds).
         self.handover = None
         if isinstance(self.terminal, HandoverTerminal):
-            self.handover = Handover(self.terminal, system, erosion, scenario.obstacles,
-                                     self.path, self.path_bounds)
+            quadratic = settings.cost.kind == "quadratic"
+            if self.terminal.task_cost and not quadratic:
+                raise ParameterError("scenario.terminal.task_cost", self.terminal.task_cost,
+                                     "0 unless mpc.cost.kind is quadratic (the cost-to-go "
+                                     "weighs the continuation with its q and q_terminal)")
+            self.handover = Handover(
+                self.terminal, system, erosion, scenario.obstacles, self.path,
+                self.path_bounds,
+                stage_weights=np.asarray(settings.cost.q) if quadratic else None,
+                terminal_weights=np.asarray(settings.cost.q_terminal) if quadratic else None)
         if settings.backend not in BACKENDS:
             raise ValueError(f"mpc.backend {settings.backend!r} is not one of "
                              f"{', '.join(BACKENDS)}")
@@ -211,7 +220,8 @@ class SetErosionMPC:
             soft=cfg.phase1_penalty if soft else None,
             path_G=None if self.path is None else self.path.G,
             path_H=None if self.path is None else self.path.H,
-            n_terminal_rows=0 if self.handover is None else self.handover.n_rows)
+            n_terminal_rows=0 if self.handover is None else self.handover.n_rows,
+            n_terminal_cost_rows=0 if self.handover is None else self.handover.n_cost_rows)
 
     def reset(self) -> None:
         """Forget the previous plan and the solvers' state (start of a new trajectory)."""
@@ -292,18 +302,27 @@ class SetErosionMPC:
         if backoff and offsets is not None:
             offsets = offsets + backoff  # unit normals: the obstacle grows by `backoff`
         path_b = None if self.path is None else self.path_bounds[t:t + m] - backoff
-        terminal_rows = None
+        terminal_rows = terminal_cost = None
         if self.handover is not None:
             A_x, A_h, lower = self.handover.rows(plan_x[-1], witness, t + m)
             # backed off only as far as the reference allows: the shifted plan (verified)
             # stays feasible for the subproblem however close its continuation runs
             room = np.maximum(A_x @ plan_x[-1] + A_h @ np.asarray(witness) - lower, 0.0)
             terminal_rows = (A_x, A_h, lower + np.minimum(backoff, room))
+            if self.handover.n_cost_rows:  # the cost-to-go of the cost prediction z
+                terminal_cost = self.handover.cost_rows(rollouts[-1, 1], witness, t + m)
         return SubproblemData(z0=X_t, x0=x_t, lin_z=lin_z, lin_x=lin_x, normals=normals,
                               offsets=offsets, u_ref=guess, trust=trust, witness=witness,
                               inflation=self.terminal_inflation + backoff,
                               terminal_margin=backoff, path_b=path_b,
-                              terminal_rows=terminal_rows)
+                              terminal_rows=terminal_rows, terminal_cost=terminal_cost,
+                              witness_trust=self.witness_trust(trust))
+
+    def witness_trust(self, trust: float) -> float:
+        """The handover point's trust region at the inputs' ``trust`` (shrunk with it)."""
+        if self.handover is None:
+            return np.inf
+        return self.terminal.trust * trust / self.settings.trust_radius
 
     def _phase1(self, X_t: np.ndarray, x_t: np.ndarray, t: int, guess: np.ndarray,
                 witness: np.ndarray | None) -> Phase1Result:

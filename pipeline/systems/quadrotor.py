@@ -149,17 +149,14 @@ class PlanarQuadrotor(System):
         # the stabiliser's linear feedback enters through the input matrix
         return jac - self._B @ self.gain
 
-    def certify_contraction(self, M: np.ndarray, low: Sequence[float | None],
-                            high: Sequence[float | None], spacing: float) -> dict[str, float]:
-        """A certified bound on ``sup ‖M^{1/2} ∂f/∂x M^{-1/2}‖₂`` over a box of states, all u.
+    def certificate_states(self, low: Sequence[float | None], high: Sequence[float | None],
+                           spacing: float) -> tuple[np.ndarray, float]:
+        """The states where the box's contraction supremum is sought, and the θ step.
 
         ``∂f/∂x`` does not depend on p or u, and for fixed θ it is affine in (v_x, v_z, θ̇):
         the contraction, a norm of an affine map, is convex there and peaks at the box's 8
-        (v, θ̇) vertices. Over θ, a grid of the given spacing leaves every θ within h/2 of a
-        grid point, and ``‖∂J/∂θ‖₂ <= ‖∂J/∂θ‖_F = η sqrt(v_x² + v_z² + 2 + g²)``, so between
-        grid points the contraction grows by at most ``sqrt(cond M) η sqrt(v̄_x² + v̄_z² + 2 +
-        g²) h/2``. Returns ``L`` (grid maximum plus that margin), ``grid_max``, ``margin``
-        and ``jacobians`` (how many were evaluated).
+        (v, θ̇) vertices. Returns those vertices on a θ grid of at most ``spacing`` (p = 0),
+        shape (8 · grid points, 6), and the grid's actual step h.
 
         Raises
         ------
@@ -175,11 +172,29 @@ class PlanarQuadrotor(System):
                                      "(the certificate needs θ, v_x, v_z and θ̇ bounded)")
         steps = max(1, int(np.ceil((high[2] - low[2]) / spacing)))
         thetas = np.linspace(low[2], high[2], steps + 1)
-        h = (high[2] - low[2]) / steps
         corners = np.array(list(itertools.product(*[(low[i], high[i]) for i in (3, 4, 5)])))
         states = np.zeros((thetas.size * len(corners), 6))
         states[:, 2] = np.repeat(thetas, len(corners))
         states[:, 3:] = np.tile(corners, (thetas.size, 1))
+        return states, (high[2] - low[2]) / steps
+
+    def certify_contraction(self, M: np.ndarray, low: Sequence[float | None],
+                            high: Sequence[float | None], spacing: float) -> dict[str, float]:
+        """A certified bound on ``sup ‖M^{1/2} ∂f/∂x M^{-1/2}‖₂`` over a box of states, all u.
+
+        The supremum over (v, θ̇) is attained at the box's vertices
+        (:meth:`certificate_states`). Over θ, a grid of step h leaves every θ within h/2 of a
+        grid point, and ``‖∂J/∂θ‖₂ <= ‖∂J/∂θ‖_F = η sqrt(v_x² + v_z² + 2 + g²)``, so between
+        grid points the contraction grows by at most ``sqrt(cond M) η sqrt(v̄_x² + v̄_z² + 2 +
+        g²) h/2``. Returns ``L`` (grid maximum plus that margin), ``grid_max``, ``margin``
+        and ``jacobians`` (how many were evaluated).
+
+        Raises
+        ------
+        ParameterError
+            If θ, v_x, v_z or θ̇ is unbounded in the box.
+        """
+        states, h = self.certificate_states(low, high, spacing)
         jacobians = self.jac_x(states, np.zeros(2))
         w, v = np.linalg.eigh(M)
         root, inverse_root = (v * np.sqrt(w)) @ v.T, (v / np.sqrt(w)) @ v.T

@@ -21,7 +21,7 @@ scenario:
   # X_f,s(h): the LQR about ĥ from the plan's end stays safe and in the box until T (checked
   # exactly on the continuation; `samples` times of it linearised in the subproblem); `weight`
   # on ‖h - goal‖² moves the hover point toward the goal as far as that allows
-  terminal: {kind: handover, samples: 64, weight: 50.0}
+  terminal: {kind: handover, samples: 64, weight: 0.0, task_cost: 1.0}
 mpc:
   horizon: 20
   cost:
