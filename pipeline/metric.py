@@ -24,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Protocol
@@ -123,7 +124,11 @@ def contraction_metric(jacobians: np.ndarray, max_condition: float = 1e4,
         mid = 0.5 * (low + high)
         L2.value = mid**2
         try:
-            problem.solve(solver=cp.CLARABEL)
+            with warnings.catch_warnings():
+                # an inaccurate solution counts as infeasible below: CVXPY's warning says
+                # nothing the bisection does not handle
+                warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+                problem.solve(solver=cp.CLARABEL)
             ok = problem.status == cp.OPTIMAL
         except cp.error.SolverError:
             ok = False

@@ -89,3 +89,29 @@ def test_region_rows_are_the_same_on_the_dense_and_the_sparse_backends(load_conf
     # Clarabel's interior point stops within its gap tolerance of DAQP's active-set optimum
     np.testing.assert_allclose(plans[0].plan_u, plans[1].plan_u, atol=1e-3)
     assert plans[0].objective == pytest.approx(plans[1].objective, rel=1e-5)
+
+
+def test_the_metric_is_fitted_on_the_certificates_vertices(load_config):
+    """Where the supremum is attained: every fitted candidate contracts on those vertices as
+    the fit said, and the selected one certifies L_M below 1.0002 on the scenario's box (the
+    fit on random states certified 1.00062 there at the same tolerance)."""
+    from pipeline.metric import MetricSettings, fit_metrics
+    cfg = load_config("scenario=quadrotor_certified", "T=300")
+    system = _quadrotor(load_config)
+    box = cfg.bound.options["box"]
+    states, step = system.certificate_states(box["low"], box["high"], 0.1)
+    assert states.shape == (7 * 8, 6) and step == pytest.approx(0.1)
+    vertices = system.jac_x(states, np.zeros(2))
+    settings = MetricSettings(states=1, check_states=50, conditions=(100.0,), tol=1e-5,
+                              rounds=0, cache=None)
+    low = [0.0 if v is None else v for v in box["low"]]
+    high = [0.0 if v is None else v for v in box["high"]]
+    (metric,) = fit_metrics(system, low, high, settings, seed=0, fit_jacobians=vertices)
+    assert metric.fit_samples == 0 or metric.fit_samples >= vertices.shape[0]
+    assert _contractions(metric.M, vertices).max() <= metric.L + 1e-12
+    certificate = system.certify_contraction(metric.M, box["low"], box["high"], 1e-3)
+    assert certificate["L"] < 1.0002
+    # at the paper's T = 2000 the least-eroding candidate is that one (at T = 300 a smaller
+    # cond(M) with a larger L_M erodes less)
+    model = build_model(load_config("scenario=quadrotor_certified"))
+    assert model.L < 1.0002 and model.metric.max_condition == 100.0

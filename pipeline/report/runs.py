@@ -9,7 +9,7 @@ import pandas as pd
 
 from pipeline.sinks.parquet import read_table
 
-__all__ = ["METRIC", "METRIC_BOUND", "feasible", "load_runs"]
+__all__ = ["METRIC", "METRIC_BOUND", "config_value", "feasible", "load_runs"]
 
 METRIC = "metric"  # the Lipschitz choice of liu_metric runs
 #: The bound of the contraction-metric tube, as the runs tables name it.
@@ -36,6 +36,11 @@ def load_runs(root: str | Path) -> pd.DataFrame:
     # asked for, not run: a setup error records 0 trajectories
     rows["requested_trajectories"] = rows["cfg.sim.n_trajectories"].map(_decoded).astype(int)
     return rows
+
+
+def config_value(value):
+    """A ``cfg.*`` column's value decoded (they hold the resolved config as JSON text)."""
+    return _decoded(value)
 
 
 def _decoded(value):

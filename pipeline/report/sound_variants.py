@@ -28,7 +28,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline.report.plots import save_figure
-from pipeline.report.runs import feasible, load_runs
+from pipeline.report.runs import config_value, feasible, load_runs
 from pipeline.sinks.parquet import read_table
 
 __all__ = ["VARIANTS", "coverage_of", "figure", "main", "section"]
@@ -93,7 +93,7 @@ def section(rows: pd.DataFrame) -> list[str]:
              "eta_squared noise. `unicycle_lookahead`: the look-ahead point's error is exactly "
              "linear (L = 1 - ηk = 0.96, no sampling; noise σ_q² = (1 + ℓ²)σ² plus a bias "
              "ℓσ²/2 per step; obstacles inflated by ℓ + r_q). `quadrotor_certified`: the "
-             "metric's L_M certified on the box θ ±0.3, v ±1.3, θ̇ ±1.2 (grid + margin), the "
+             f"metric's L_M certified on the box {_box_text(rows)} (grid + margin), the "
              "nominal kept in the box shrunk by the tube. README: which guarantee holds where.",
              "", "| claim | measured | verdict |", "|---|---|---|"]
     ours, kohler = _feasibility(rows, "liu"), _feasibility(rows, "kohler")
@@ -120,6 +120,8 @@ def section(rows: pd.DataFrame) -> list[str]:
                      f"feasible {float(run['feasible_rate']):.3f}; fallbacks "
                      f"{int(run['fallback_count'])} | **{verdict}** |")
         lines.append(_step_check(label, run))
+        if label == "quadrotor, certified box":
+            lines.append(_task_check(label, run))
     stabiliser = _runs(rows, "unicycle_lookahead", "unicycle_lookahead_gap", "liu", noisy=True,
                        controller="stabiliser")
     if not stabiliser.empty:
@@ -154,6 +156,43 @@ def section(rows: pd.DataFrame) -> list[str]:
             lines.append(f"| {label} | " + " | ".join(cells) + " |")
         lines.append("")
     return lines
+
+
+#: How close to the goal a trajectory's final position must be for the task to count as done.
+GOAL_TOLERANCE = 0.1
+
+
+def goal_distances(run: pd.Series) -> np.ndarray:
+    """Each trajectory's distance ‖p_T - goal‖ at T (from its trajectories.parquet)."""
+    path = Path(run["run_dir"]) / "trajectories.parquet"
+    if not path.exists():
+        return np.zeros(0)
+    goal = np.asarray(config_value(run["cfg.scenario.goal"]), dtype=float)[:2]
+    finals = np.array([np.asarray(p[-1], dtype=float) for p in read_table(path)["positions"]])
+    return np.linalg.norm(finals - goal, axis=1)
+
+
+def _task_check(label: str, run: pd.Series) -> str:
+    distances = goal_distances(run)
+    if not distances.size:
+        return f"| {label}: the task reaches the goal by T | not recorded | **not run** |"
+    done = int(np.sum(distances <= GOAL_TOLERANCE))
+    return (f"| {label}: the task reaches the goal by T (‖p_T‖ <= {GOAL_TOLERANCE:g}) | "
+            f"{done}/{distances.size} trajectories; ‖p_T‖ median {np.median(distances):.3f}, "
+            f"max {distances.max():.3f} | **{'holds' if done == distances.size else 'fails'}** |")
+
+
+def _box_text(rows: pd.DataFrame) -> str:
+    """The certified box of the certified quadrotor's runs, as the config gives it."""
+    runs = rows[rows["bound"] == "liu_certified"]
+    if runs.empty or "cfg.bound.box.low" not in runs:
+        return "of its config"
+    low = config_value(runs["cfg.bound.box.low"].iloc[0])
+    high = config_value(runs["cfg.bound.box.high"].iloc[0])
+    names = ("p_x", "p_z", "θ", "v_x", "v_z", "θ̇")
+    return ", ".join(f"{name} ∈ [{lo:g}, {hi:g}]" for name, lo, hi in zip(names, low, high,
+                                                                         strict=True)
+                     if lo is not None and hi is not None)
 
 
 def _step_check(label: str, run: pd.Series) -> str:

@@ -1,12 +1,12 @@
 # @package _global_
 # The quadrotor scenario of quadrotor_obstacle.yaml with a guarantee that holds where its
-# trajectories go (issue 14): bound=liu_certified certifies the metric's L_M on the box
-# θ ±0.3, v ±1.3, θ̇ ±1.2 (pipeline/conf/bound/liu_certified.yaml), and the MPC keeps the
-# nominal in that box shrunk by the tube's shadow, so the actual state stays in it. The
-# terminal set is the handover set (pipeline/mpc/handover.py): the plan must end where the
-# LQR about a hover point h (chosen by the MPC) keeps the nominal in the eroded safe set and
-# the shrunk box until T. The hover ellipsoid would have to fit the shrunk box (level 6.5
-# instead of 400) and held the plan so near hover that the quadrotor crawled.
+# trajectories go (issue 14): bound=liu_certified certifies the metric's L_M on a box
+# (pipeline/conf/bound/liu_certified.yaml), and the MPC keeps the nominal in that box shrunk
+# by the tube's shadow, so the actual state stays in it. The terminal set is the handover set
+# (pipeline/mpc/handover.py): the plan must end where the LQR about a hover point h (chosen by
+# the MPC) keeps the nominal in the eroded safe set and the shrunk box until T. The hover
+# ellipsoid would have to fit the shrunk box and held the plan so near hover that the
+# quadrotor crawled. The task's cost-to-go lets the 20-step plan see the rest of the task.
 defaults:
   - override /system: quadrotor
   - override /bound: liu_certified
@@ -19,9 +19,11 @@ scenario:
   obstacles:
     - {kind: circle, center: [-1.25, 0.3], radius: 0.15}
   # X_f,s(h): the LQR about ĥ from the plan's end stays safe and in the box until T (checked
-  # exactly on the continuation; `samples` times of it linearised in the subproblem); `weight`
-  # on ‖h - goal‖² moves the hover point toward the goal as far as that allows
-  terminal: {kind: handover, samples: 64, weight: 0.0, task_cost: 1.0}
+  # exactly on the continuation; `samples` times of it linearised in the subproblem).
+  # task_cost: c times the quadratic cost (q, and q_terminal at T) of that continuation until
+  # T joins the objective, so the hover point may lie beyond the goal and the task ends there
+  # by T; `trust`: ‖h - h̄‖∞ per subproblem (m); `weight` on ‖h - goal‖² (0: none)
+  terminal: {kind: handover, samples: 64, weight: 0.0, task_cost: 1.0, trust: 0.25}
 mpc:
   horizon: 20
   cost:
