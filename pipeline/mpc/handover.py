@@ -16,6 +16,11 @@ reference at ``samples`` times, moved by the stabiliser's linearisation at the g
 system whose dynamics do not depend on the position (the quadrotor) the stabiliser about ĥ is
 the one about the goal shifted by ĥ, so ``x_s ≈ Φ_s(x̄, h̄) + D_s (x - x̄) + (I - D_s) E (h - h̄)``
 with ``D_s = A_cl^{s - t}``. Only a plan whose exact continuation passes is applied.
+
+With ``task_cost`` the same linearisation gives the objective the rest of the finite task
+(:meth:`Handover.cost_rows`): the continuation's quadratic stage cost until T and its
+terminal cost there, so a 20-step plan on a 2000-step task chooses where the stabiliser
+takes over by what the whole task costs, and the hover point may lie beyond the goal.
 """
 
 from __future__ import annotations

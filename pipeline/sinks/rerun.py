@@ -4,7 +4,8 @@ One ``RecordingStream`` per run, saved to a ``.rrd`` file, on a ``step`` timelin
 
 - ``world/obstacles/j`` the true obstacles (static) and ``world/inflated/j`` their inflation
   by the tube radius at each step;
-- ``world/terminal`` the terminal set; ``world/stabiliser_nominal`` the nominal under the
+- ``world/goal`` the goal; ``world/terminal`` the terminal set (the handover set: its hover
+  point); ``world/stabiliser_nominal`` the nominal under the
   stabiliser alone; ``world/nominal`` and ``world/actual`` the trajectories
   so far; ``world/plan/nominal`` (x̃) and ``world/plan/measured`` (z) the step's predictions;
   ``world/tube`` the tube circle around the nominal state;
@@ -44,7 +45,7 @@ UI_THICK, UI_LINE, UI_THIN, UI_POINT = -2.5, -1.5, -1.0, -4.0
 
 #: Entity paths every closed-loop recording contains (for tests and tools).
 ENTITY_PATHS = (
-    "world/terminal", "world/stabiliser_nominal", "world/nominal", "world/actual",
+    "world/goal", "world/terminal", "world/stabiliser_nominal", "world/nominal", "world/actual",
     "world/plan/nominal", "world/plan/measured", "world/tube",
     "metrics/stage_cost", "metrics/r_t", "metrics/clearance_actual",
     "metrics/clearance_nominal_inflated", "metrics/solve_time_ms",
@@ -134,6 +135,9 @@ def log_closed_loop(path: str | Path, *, scenario: Scenario, radii: np.ndarray,
                 static=True)
     shadow = erosion.unit_shadow_outline()
     terminal = scenario.terminal
+    goal = np.asarray(scenario.goal, dtype=float)
+    rec.log("world/goal", rr.Points2D([goal[[i, j]]], colors=TERMINAL, radii=UI_POINT,
+                                      labels=["goal"]), static=True)
     if terminal.kind == "ball":  # fixed; a hover set follows the plan's hover point below
         rec.log("world/terminal", rr.LineStrips2D([terminal.outline(None)], colors=TERMINAL,
                                                    radii=UI_THICK), static=True)
@@ -169,7 +173,12 @@ def log_closed_loop(path: str | Path, *, scenario: Scenario, radii: np.ndarray,
             rec.log("world/plan/measured", rr.LineStrips2D([step.plan_z[:, [i, j]]],
                                                             colors=PLAN_MEASURED, radii=UI_LINE))
             rec.log("metrics/solve_time_ms", rr.Scalars(step.solve_time * 1e3))
-            if terminal.kind != "ball":
+            if terminal.kind == "handover" and step.witness is not None:
+                # the handover set's picture is where its stabiliser takes the plan: ĥ
+                rec.log("world/terminal", rr.Points2D([np.asarray(step.witness, dtype=float)],
+                                                      colors=TERMINAL, radii=UI_POINT,
+                                                      labels=["hover point h"]))
+            elif terminal.kind != "ball":
                 rec.log("world/terminal", rr.LineStrips2D([terminal.outline(step.witness)],
                                                            colors=TERMINAL, radii=UI_THIN))
         rec.log("metrics/r_t", rr.Scalars(radii[t]))
