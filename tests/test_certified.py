@@ -93,8 +93,8 @@ def test_region_rows_are_the_same_on_the_dense_and_the_sparse_backends(load_conf
 
 def test_the_metric_is_fitted_on_the_certificates_vertices(load_config):
     """Where the supremum is attained: every fitted candidate contracts on those vertices as
-    the fit said, and the selected one certifies L_M below 1.0002 on the scenario's box (the
-    fit on random states certified 1.00062 there at the same tolerance)."""
+    the fit said, and it certifies L_M below 1.00018 on the scenario's box (1.000163; the fit
+    on 200 random states of the box, κ = 100, same tolerance, certified 1.000190 there)."""
     from pipeline.metric import MetricSettings, fit_metrics
     cfg = load_config("scenario=quadrotor_certified", "T=300")
     system = _quadrotor(load_config)
@@ -110,8 +110,8 @@ def test_the_metric_is_fitted_on_the_certificates_vertices(load_config):
     assert metric.fit_samples == 0 or metric.fit_samples >= vertices.shape[0]
     assert _contractions(metric.M, vertices).max() <= metric.L + 1e-12
     certificate = system.certify_contraction(metric.M, box["low"], box["high"], 1e-3)
-    assert certificate["L"] < 1.0002
+    assert certificate["L"] < 1.00018
     # at the paper's T = 2000 the least-eroding candidate is that one (at T = 300 a smaller
     # cond(M) with a larger L_M erodes less)
     model = build_model(load_config("scenario=quadrotor_certified"))
-    assert model.L < 1.0002 and model.metric.max_condition == 100.0
+    assert model.L < 1.00018 and model.metric.max_condition == 100.0
