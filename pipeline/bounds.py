@@ -317,13 +317,13 @@ class CertifiedMetricBound:
             certificate = system.certify_contraction(metric.M, low, high, options["grid"])
             certified.append((dataclasses.replace(metric, L=certificate["L"]), certificate))
         certificates = {id(m): c for m, c in certified}
+        region = (np.array([-np.inf if v is None else v for v in low]),
+                  np.array([np.inf if v is None else v for v in high]))
 
         def tube_of(metric: Metric) -> tubes.Tube:
             tube = metric_tube(metric, request.sigma, system.n, request.T, request.delta,
                                **liu_options)
             certificate = certificates[id(metric)]
-            region = (np.array([-np.inf if v is None else v for v in low]),
-                      np.array([np.inf if v is None else v for v in high]))
             params = {**tube.params, "certified": True,
                       "certificate_grid_max": certificate["grid_max"],
                       "certificate_margin": certificate["margin"],

@@ -19,7 +19,6 @@ import traceback
 from pathlib import Path
 
 import hydra
-import numpy as np
 import pandas as pd
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
@@ -118,7 +117,8 @@ def run_narrowest(cfg: config.RunConfig, raw: dict, out_dir: Path) -> list[Path]
                                      reference=reference, layout=layout),
                log_min_width(results, probes, out_dir / "min_width.rrd",
                              name=f"min_width {cfg.scenario.name}", reference=reference)]
-    written.append(_write_markdown(results, out_dir / "min_width.md", reference))
+    written.append(write_text(out_dir / "min_width.md",
+                              min_width_figure.markdown(results, reference)))
     if cfg.min_width.table:
         write_table(results, cfg.min_width.table, MIN_WIDTH_SCHEMA)
         print(f"wrote {cfg.min_width.table}")
@@ -130,29 +130,6 @@ def run_narrowest(cfg: config.RunConfig, raw: dict, out_dir: Path) -> list[Path]
           f"{time.perf_counter() - start:.1f} s")
     print(results.to_string(index=False))
     return written
-
-
-def _write_markdown(results: pd.DataFrame, path: Path, reference: float | None) -> Path:
-    """The bisections as a markdown table (narrowest widths per bound and δ)."""
-    deltas = sorted(results["delta"].unique(), reverse=True)
-    lines = ["# Narrowest gap width per bound (bisection, `experiment=min_width`)", "",
-             "Noise-free MPC in the gap scenario; feasible = a verified plan at t = 0 (Thm 1). "
-             "Each cell: narrowest feasible width (2 max_t reach_t; 2 reach at the crossing "
-             "step). —: none up to the bracket's cap.", "",
-             "| bound | " + " | ".join(f"δ = {d:g}" for d in deltas) + " |",
-             "|---|" + "---|" * len(deltas)]
-    for bound, group in results.groupby("bound", sort=False):
-        cells = []
-        for d in deltas:
-            row = group[np.isclose(group["delta"], d, rtol=1e-9, atol=0.0)].iloc[0]
-            value = f"{row.narrowest:.3f}" if np.isfinite(row.narrowest) else "—"
-            cells.append(f"{value} ({row.max_width:.3g}; {row.crossing_width:.3g})")
-        lines.append(f"| {bound} | " + " | ".join(cells) + " |")
-    if reference is not None:
-        fits = min_width_figure.stops_fitting(results, reference)
-        lines += ["", f"Against d_min = {reference:g}: "
-                  + "; ".join(f"{b} {t}" for b, t in fits.items()) + "."]
-    return write_text(path, "\n".join(lines) + "\n")
 
 
 def _failure_row(out_dir: Path, raw: dict, job: dict[str, str], status: str,

@@ -107,7 +107,7 @@ def test_the_metric_is_fitted_on_the_certificates_vertices(load_config):
     low = [0.0 if v is None else v for v in box["low"]]
     high = [0.0 if v is None else v for v in box["high"]]
     (metric,) = fit_metrics(system, low, high, settings, seed=0, fit_jacobians=vertices)
-    assert metric.fit_samples == 0 or metric.fit_samples >= vertices.shape[0]
+    assert metric.fit_samples == vertices.shape[0]  # rounds = 0: fitted on exactly those
     assert _contractions(metric.M, vertices).max() <= metric.L + 1e-12
     certificate = system.certify_contraction(metric.M, box["low"], box["high"], 1e-3)
     assert certificate["L"] < 1.00018

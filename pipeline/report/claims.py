@@ -20,6 +20,7 @@ import pandas as pd
 
 from pipeline.report import sound_variants
 from pipeline.report.runs import METRIC, METRIC_BOUND, feasible, load_runs
+from pipeline.report.tables import delta_table
 from pipeline.sinks.atomic import write_text
 
 __all__ = ["CLAIMS", "Verdict", "evaluate", "load_runs", "main", "markdown"]
@@ -252,22 +253,18 @@ def soundness(rows: pd.DataFrame, delta: float = 1e-3) -> list[str]:
         deltas = sorted(sweep["delta"].unique(), reverse=True)
         lines += [f"Unicycle: smallest feasible gap width d_min on the grid "
                   f"{', '.join(f'{d:g}' for d in grid)} (noise-free MPC, feasible: a "
-                  "verified plan at t = 0; — none on the grid)", "",
-                  "| Lipschitz | " + " | ".join(f"δ = {d:g}" for d in deltas) + " |",
-                  "|---|" + "---|" * len(deltas)]
-        for choice in ("paper", "estimated", METRIC):
-            group = sweep[sweep["lipschitz_choice"] == choice]
-            if group.empty:
-                continue
-            cells = []
-            for d in deltas:
-                at = group[np.isclose(group["delta"], d)]
-                ok = at[feasible(at).to_numpy()]["d_min"]
-                # the grid's smallest gap fitting says only "this narrow or narrower"
-                smallest = "" if not len(ok) else ("≤ " if ok.min() <= grid[0] else "")
-                cells.append("not run" if at.empty else f"{smallest}{ok.min():g}" if len(ok)
-                             else "—")
-            lines.append(f"| {choice} | " + " | ".join(cells) + " |")
+                  "verified plan at t = 0; — none on the grid)", ""]
+
+        def smallest(at: pd.DataFrame) -> str:
+            ok = at[feasible(at).to_numpy()]["d_min"]
+            # the grid's smallest gap fitting says only "this narrow or narrower"
+            below = "" if not len(ok) else ("≤ " if ok.min() <= grid[0] else "")
+            return "not run" if at.empty else f"{below}{ok.min():g}" if len(ok) else "—"
+
+        choices = [(c, sweep[sweep["lipschitz_choice"] == c]) for c in ("paper", "estimated",
+                                                                         METRIC)]
+        lines += delta_table("Lipschitz", deltas, [(c, g) for c, g in choices if not g.empty],
+                             smallest)
         lines.append("")
     return lines
 

@@ -21,8 +21,9 @@ import numpy as np
 import pandas as pd
 
 from pipeline.report.plots import save_figure
+from pipeline.report.tables import delta_table
 
-__all__ = ["layout_note", "plot", "stops_fitting"]
+__all__ = ["layout_note", "markdown", "plot", "stops_fitting"]
 
 COLOURS = {"liu": "tab:blue", "kohler": "tab:red", "kohler_union": "tab:purple"}
 
@@ -43,6 +44,28 @@ def stops_fitting(results: pd.DataFrame, width: float) -> dict[str, str]:
             out[bound] = (f"fits down to δ = {deltas[last]:g}, not at {deltas[last + 1]:g}"
                           if last + 1 < len(deltas) else f"fits down to {deltas[last]:g}")
     return out
+
+
+def markdown(results: pd.DataFrame, reference: float | None = None) -> str:
+    """The bisections as a markdown table (narrowest widths per bound and δ), and against
+    ``reference`` (the scenario's d_min) the δ at which each bound stops fitting it."""
+    deltas = sorted(results["delta"].unique(), reverse=True)
+
+    def cell(at: pd.DataFrame) -> str:
+        row = at.iloc[0]
+        value = f"{row.narrowest:.3f}" if np.isfinite(row.narrowest) else "—"
+        return f"{value} ({row.max_width:.3g}; {row.crossing_width:.3g})"
+
+    lines = ["# Narrowest gap width per bound (bisection, `experiment=min_width`)", "",
+             "Noise-free MPC in the gap scenario; feasible = a verified plan at t = 0 (Thm 1). "
+             "Each cell: narrowest feasible width (2 max_t reach_t; 2 reach at the crossing "
+             "step). —: none up to the bracket's cap.", ""]
+    lines += delta_table("bound", deltas, results.groupby("bound", sort=False), cell)
+    if reference is not None:
+        fits = stops_fitting(results, reference)
+        lines += ["", f"Against d_min = {reference:g}: "
+                  + "; ".join(f"{b} {t}" for b, t in fits.items()) + "."]
+    return "\n".join(lines) + "\n"
 
 
 def layout_note(layout: Mapping[str, Any]) -> str:

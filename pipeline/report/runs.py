@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from pipeline.sinks.parquet import read_table
+from pipeline.sinks.parquet import read_table, thm1_feasible
 
 __all__ = ["METRIC", "METRIC_BOUND", "config_value", "feasible", "load_runs"]
 
@@ -28,22 +28,18 @@ def load_runs(root: str | Path) -> pd.DataFrame:
         frames.append(frame)
     rows = pd.concat(frames, ignore_index=True)
     # the cfg.* columns hold the resolved config values as JSON text
-    rows["reading"] = rows["cfg.noise.reading"].map(_decoded)
-    rows["lipschitz_choice"] = rows["cfg.lipschitz"].map(_decoded).astype(str)
+    rows["reading"] = rows["cfg.noise.reading"].map(config_value)
+    rows["lipschitz_choice"] = rows["cfg.lipschitz"].map(config_value).astype(str)
     # the metric tube brings its own L_M: its runs form their own Lipschitz choice
     rows.loc[rows["bound"] == METRIC_BOUND, "lipschitz_choice"] = METRIC
-    rows["noisy"] = rows["cfg.sim.noise"].map(_decoded).astype(bool)
+    rows["noisy"] = rows["cfg.sim.noise"].map(config_value).astype(bool)
     # asked for, not run: a setup error records 0 trajectories
-    rows["requested_trajectories"] = rows["cfg.sim.n_trajectories"].map(_decoded).astype(int)
+    rows["requested_trajectories"] = rows["cfg.sim.n_trajectories"].map(config_value).astype(int)
     return rows
 
 
 def config_value(value):
     """A ``cfg.*`` column's value decoded (they hold the resolved config as JSON text)."""
-    return _decoded(value)
-
-
-def _decoded(value):
     if isinstance(value, str):
         try:
             return json.loads(value)
@@ -52,9 +48,5 @@ def _decoded(value):
     return value
 
 
-def feasible(rows: pd.DataFrame) -> pd.Series:
-    """Feasibility as Thm 1 defines it: a verified plan at t = 0 (``feasible``); tables
-    written before that column existed give the stricter "no fallback at any step"."""
-    if "feasible" in rows:
-        return rows["feasible"].fillna(rows["feasible_every_step"]).astype(bool)
-    return rows["feasible_every_step"].astype(bool)
+#: Feasibility as Thm 1 defines it, per runs row (:func:`pipeline.sinks.parquet.thm1_feasible`).
+feasible = thm1_feasible

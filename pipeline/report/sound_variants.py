@@ -29,6 +29,7 @@ import pandas as pd
 
 from pipeline.report.plots import save_figure
 from pipeline.report.runs import config_value, feasible, load_runs
+from pipeline.report.tables import at_delta, delta_table
 from pipeline.sinks.parquet import read_table
 
 __all__ = ["VARIANTS", "coverage_of", "figure", "main", "section"]
@@ -59,8 +60,8 @@ def _runs(rows: pd.DataFrame, system: str, scenario: str, bound: str, *, noisy: 
 def _monte_carlo(rows: pd.DataFrame, label: str) -> pd.Series | None:
     system, scenario, bound = VARIANTS[label]
     runs = _runs(rows, system, scenario, bound, noisy=True)
-    at_delta = np.isclose(runs["delta"].astype(float), 1e-3, rtol=1e-9, atol=0.0)
-    runs = runs[at_delta & (runs["n_trajectories"] > 1)]
+    runs = at_delta(runs, 1e-3)
+    runs = runs[runs["n_trajectories"] > 1]
     return None if runs.empty else runs.sort_values("n_trajectories").iloc[-1]
 
 
@@ -139,23 +140,19 @@ def section(rows: pd.DataFrame) -> list[str]:
         lines += ["Coverage of each choice's tube by its own Monte Carlo's error paths "
                   "(trajectories leaving the tube at some t; two-sided 95% Clopper-Pearson; "
                   "**violated** when the interval lies above δ; the tube holds for any shared "
-                  "input, so one closed loop tests it at every δ):", "",
-                  "| choice | " + " | ".join(f"δ = {d:g}" for d in deltas) + " |",
-                  "|---|" + "---|" * len(deltas)]
-        for label, group in coverage.groupby("choice", sort=False):
-            cells = []
-            for d in deltas:
-                at = group[np.isclose(group["delta"], d, rtol=1e-9, atol=0.0)]
-                if at.empty:
-                    cells.append("not run")
-                    continue
-                r = at.iloc[0]
-                cells.append(f"{int(r['misses'])}/{int(r['n_trajectories'])} "
-                             f"({float(r['miss_ci_low']):.3g}–{float(r['miss_ci_high']):.3g}) "
-                             f"**{r['verdict']}**")
-            lines.append(f"| {label} | " + " | ".join(cells) + " |")
+                  "input, so one closed loop tests it at every δ):", ""]
+        lines += delta_table("choice", deltas, coverage.groupby("choice", sort=False),
+                             _coverage_cell)
         lines.append("")
     return lines
+
+
+def _coverage_cell(at: pd.DataFrame) -> str:
+    if at.empty:
+        return "not run"
+    r = at.iloc[0]
+    return (f"{int(r['misses'])}/{int(r['n_trajectories'])} "
+            f"({float(r['miss_ci_low']):.3g}–{float(r['miss_ci_high']):.3g}) **{r['verdict']}**")
 
 
 #: How close to the goal a trajectory's final position must be for the task to count as done.

@@ -27,6 +27,7 @@ __all__ = [
     "read_table",
     "runs_schema",
     "sweep_schema",
+    "thm1_feasible",
     "write_table",
 ]
 
@@ -324,3 +325,12 @@ def write_table(frame: pd.DataFrame, path: str | os.PathLike, schema: pa.Schema,
 def read_table(path: str | os.PathLike) -> pd.DataFrame:
     """Read a table written by :func:`write_table`."""
     return pq.read_table(path).to_pandas()
+
+
+def thm1_feasible(rows: pd.DataFrame) -> pd.Series:
+    """Feasibility as Thm 1 defines it, per runs row: a verified plan at t = 0
+    (``feasible``); rows written before that column existed give the stricter "no fallback
+    at any step" (``feasible_every_step``)."""
+    if "feasible" in rows:
+        return rows["feasible"].fillna(rows["feasible_every_step"]).astype(bool)
+    return rows["feasible_every_step"].astype(bool)

@@ -26,6 +26,7 @@ import rerun.blueprint as rrb
 
 from pipeline.erosion import Erosion
 from pipeline.scenarios import Scenario
+from pipeline.sinks.parquet import thm1_feasible
 
 __all__ = ["ENTITY_PATHS", "log_closed_loop", "log_min_width", "recorded_entity_paths"]
 
@@ -230,8 +231,7 @@ def log_sweep(rows, path: str | Path, name: str, widths=None) -> Path:
             # sequence = 100·log10(1/δ): the timeline runs from large to small δ
             rec.set_time("minus_log10_delta_x100", sequence=round(-100.0 * float(np.log10(delta))))
             rec.log(f"sweep/feasible_fraction/{bound}",
-                    rr.Scalars(float((at_delta["feasible"] if "feasible" in at_delta else
-                                      at_delta["feasible_every_step"]).astype(bool).mean())))
+                    rr.Scalars(float(thm1_feasible(at_delta).mean())))
             cost = at_delta["total_cost"].astype(float)
             if cost.notna().any():
                 rec.log(f"sweep/mean_cost/{bound}", rr.Scalars(float(cost.mean())))

@@ -434,6 +434,8 @@ def _coverage(cfg: RunConfig, model: Model, outcomes: list[TrajectoryOutcome]
     if len(outcomes) < 2:
         return None
     errors = np.stack([o.error_path for o in outcomes])
+    # an estimated L is the run's (sampling it again at each δ would give the same number)
+    fixed = replace(cfg, lipschitz=model.L) if cfg.lipschitz == "estimated" else cfg
     checks = []
     for delta in sorted({*CHECK_DELTAS, cfg.delta}, reverse=True):
         if model.metric is not None:
@@ -441,7 +443,7 @@ def _coverage(cfg: RunConfig, model: Model, outcomes: list[TrajectoryOutcome]
             tube = metric_tube(model.metric, model.noise.sigma, model.system.n, cfg.T, delta,
                                **options)
         else:
-            tube = resolve_bound(at_delta(cfg, delta), model.system, model.noise.sigma).tube
+            tube = resolve_bound(at_delta(fixed, delta), model.system, model.noise.sigma).tube
         checks.append(check_coverage(errors, tube, cfg.bound.name))
     return coverage_frame(checks)
 

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from pipeline.sinks.parquet import read_table
+from pipeline.sinks.parquet import read_table, thm1_feasible
 from pipeline.tasks import jobstore
 
 __all__ = ["gather", "required_width", "summary", "sweep_status"]
@@ -85,8 +85,7 @@ def required_width(rows: pd.DataFrame) -> pd.DataFrame:
     """
     rows = rows.copy()
     # Thm 1: a verified plan at t = 0 (older tables: no fallback at any step)
-    rows["thm1_feasible"] = (rows["feasible"].fillna(rows["feasible_every_step"])
-                             if "feasible" in rows else rows["feasible_every_step"]).astype(bool)
+    rows["thm1_feasible"] = thm1_feasible(rows)
 
     def smallest(group: pd.DataFrame) -> float:
         ok = group.loc[group["thm1_feasible"], "d_min"]
