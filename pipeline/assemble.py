@@ -23,7 +23,6 @@ from pipeline.noise import NoiseModel
 from pipeline.noise import build as build_noise_model
 from pipeline.sinks.metric_cache import metric_cache
 from pipeline.systems import System
-from pipeline.systems import build as build_system_model
 
 __all__ = ["ControllerFactory", "Model", "at_delta", "build_controller_factory", "build_model",
            "build_noise", "build_system", "resolve_bound"]
@@ -31,7 +30,7 @@ __all__ = ["ControllerFactory", "Model", "at_delta", "build_controller_factory",
 
 def build_system(cfg: SystemConfig) -> System:
     """The :class:`~pipeline.systems.System` a config describes."""
-    return build_system_model(cfg.name, **cfg.params)
+    return cfg.build()
 
 
 def build_noise(cfg: NoiseConfig, system: SystemConfig, n: int) -> tuple[NoiseModel, str]:

@@ -350,8 +350,8 @@ def register(bound: Bound) -> Bound:
 
 
 def available() -> tuple[str, ...]:
-    """Names of the bounds a run can erode with."""
-    return tuple(sorted(_REGISTRY))
+    """Names of the bounds a run can erode with (formulas registered since included)."""
+    return tuple(sorted(set(_REGISTRY) | set(tubes.available())))
 
 
 def get(name: str) -> Bound:
@@ -362,8 +362,13 @@ def get(name: str) -> Bound:
     ParameterError
         Naming the field ``bound`` and the registered names.
     """
+    if name not in _REGISTRY and name in tubes.available():
+        # a formula registered after this module was imported (a user's plugin module)
+        register(FormulaBound(name))
     if name not in _REGISTRY:
-        raise ParameterError("bound", name, f"one of {', '.join(available())}")
+        raise ParameterError("bound", name, f"one of {', '.join(available())} (a bound of "
+                             "your own: register it with @pipeline.tubes.register in a module "
+                             "listed under plugins)")
     return _REGISTRY[name]
 
 

@@ -1,8 +1,11 @@
 """The one composition helper: Hydra composes the packaged configs into a :class:`RunConfig`.
 
-The configs ship inside the package (``pipeline/conf``, found with :mod:`importlib.resources`),
-so an installed erosion-mpc finds them wherever it runs. The entry point, the bench, the reports
-and the tests all compose through here::
+The configs live in ``conf/`` of the checkout and ship inside the package as ``pipeline.conf``
+(``pyproject.toml`` maps the one to the other), so an installed erosion-mpc finds them wherever
+it runs. A user's own conf dir joins them through Hydra's search path
+(``hydra.searchpath=[file:///path/to/conf]``, or ``pkg://their_package.conf``): its systems,
+scenarios, bounds and experiments are options of the same groups. The entry point, the
+bench, the reports and the tests all compose through here::
 
     from pipeline.compose import load
     cfg = load("scenario=unicycle_gap", "delta=1e-5")
@@ -10,7 +13,8 @@ and the tests all compose through here::
 
 from __future__ import annotations
 
-from importlib import resources
+import importlib.util
+import re
 from pathlib import Path
 from typing import Any
 
@@ -21,36 +25,69 @@ from pipeline import config
 from pipeline.errors import ParameterError
 
 __all__ = ["CONF_DIR", "GROUPS", "check_group_choices", "compose_raw", "group_options", "load",
-           "load_group"]
+           "load_group", "search_dirs"]
 
 #: The packaged config directory (a real directory: Hydra reads it by path).
-CONF_DIR = Path(str(resources.files("pipeline").joinpath("conf")))
+CONF_DIR = Path(importlib.util.find_spec("pipeline.conf").origin).parent
 #: Config groups a command line picks an option of (``system=quadrotor``).
 GROUPS = ("system", "noise", "bound", "experiment", "scenario")
 
 
-def group_options(group: str) -> list[str]:
-    """The options of a config group (``system`` -> ``["linear", "quadrotor", "unicycle"]``)."""
-    return sorted(p.stem for p in (CONF_DIR / group).glob("*.yaml"))
+def search_dirs(overrides: list[str]) -> list[Path]:
+    """The conf dirs a ``hydra.searchpath=[...]`` override adds (``file://`` and ``pkg://``).
+
+    Raises
+    ------
+    ParameterError
+        For an entry that is neither, or a ``pkg://`` package that does not import.
+    """
+    dirs = []
+    for arg in overrides:
+        key, sep, value = arg.partition("=")
+        if not sep or key.lstrip("+") != "hydra.searchpath":
+            continue
+        for entry in filter(None, (e.strip(" '\"") for e in value.strip("[]").split(","))):
+            scheme, _, where = entry.partition("://")
+            if scheme == "file":
+                dirs.append(Path(where))
+            elif scheme == "pkg":
+                spec = importlib.util.find_spec(where) if re.fullmatch(
+                    r"[A-Za-z_][\w.]*", where) else None
+                if spec is None or spec.submodule_search_locations is None:
+                    raise ParameterError("hydra.searchpath", entry,
+                                         "pkg://PACKAGE with an importable package")
+                dirs.extend(Path(p) for p in spec.submodule_search_locations)
+            else:
+                raise ParameterError("hydra.searchpath", entry,
+                                     "file:///absolute/dir or pkg://package.conf entries")
+    return dirs
+
+
+def group_options(group: str, extra_dirs: list[Path] | tuple[Path, ...] = ()) -> list[str]:
+    """The options of a config group (``system`` -> ``["linear", "quadrotor", ...]``), the
+    packaged ones and those of ``extra_dirs`` (a user's conf dirs)."""
+    return sorted({p.stem for d in (CONF_DIR, *extra_dirs) for p in (d / group).glob("*.yaml")})
 
 
 def check_group_choices(argv: list[str]) -> None:
     """Reject an unknown config-group option (``system=foo``) in one line, before Hydra.
 
     Hydra's own message for this spans many lines; sweep values (``bound=liu,kohler``) are
-    checked one by one; sweep functions such as ``choice(...)`` are left to Hydra.
+    checked one by one; sweep functions such as ``choice(...)`` are left to Hydra. The options
+    of the conf dirs on ``hydra.searchpath`` count.
 
     Raises
     ------
     ParameterError
         Naming the group and its options.
     """
+    extra = search_dirs(argv)
     for arg in argv:
         key, sep, value = arg.partition("=")
         if not sep or key.lstrip("+") not in GROUPS or "(" in value:
             continue
         group = key.lstrip("+")
-        options = group_options(group)
+        options = group_options(group, extra)
         for choice in value.split(","):
             if choice not in options:
                 raise ParameterError(group, choice, f"one of {', '.join(options)}")
@@ -75,8 +112,13 @@ def load(*overrides: str) -> config.RunConfig:
     return config.parse(compose_raw(*overrides))
 
 
-def load_group(group: str, option: str) -> dict[str, Any]:
-    """One option file of a config group as plain data (e.g. ``("system", "unicycle")``)."""
-    if option not in group_options(group):
-        raise ParameterError(group, option, f"one of {', '.join(group_options(group))}")
-    return OmegaConf.to_container(OmegaConf.load(CONF_DIR / group / f"{option}.yaml"))
+def load_group(group: str, option: str,
+               extra_dirs: list[Path] | tuple[Path, ...] = ()) -> dict[str, Any]:
+    """One option file of a config group as plain data (e.g. ``("system", "unicycle")``),
+    the packaged one first, then the user's conf dirs ``extra_dirs`` (Hydra's order: the
+    primary config dir, then ``hydra.searchpath`` in list order)."""
+    for directory in (CONF_DIR, *extra_dirs):
+        path = directory / group / f"{option}.yaml"
+        if path.is_file():
+            return OmegaConf.to_container(OmegaConf.load(path))
+    raise ParameterError(group, option, f"one of {', '.join(group_options(group, extra_dirs))}")

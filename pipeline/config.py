@@ -10,6 +10,7 @@ is usable from a notebook without Hydra.
 
 from __future__ import annotations
 
+import importlib
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -21,8 +22,8 @@ from pipeline import bounds, tubes
 from pipeline.errors import ParameterError, check_range, check_vector
 from pipeline.mpc import BACKENDS, SCHEMES, CostSpec, MPCSettings
 from pipeline.scenarios import Scenario, parse_scenario
-from pipeline.systems import SYSTEMS
-from pipeline.systems import build as build_system_model
+from pipeline.systems import DeclaredSystem, System, from_config, is_declaration
+from pipeline.systems.declared import DECLARATION_KEYS
 
 __all__ = [
     "BoundConfig",
@@ -31,20 +32,26 @@ __all__ = [
     "SystemConfig",
     "TubesConfig",
     "flatten",
+    "load_plugins",
     "parse",
     "parse_system",
 ]
 
 TASKS = ("tubes", "mpc", "min_width")
+#: Keys of a ``system`` block that are not its dynamics (``lipschitz``: the system's default
+#: Lipschitz choice, which the run's top-level ``lipschitz`` reads).
+_SYSTEM_RUN_KEYS = ("name", "T", "x0", "noise_variance", "lipschitz_region", "report_regions",
+                    "lipschitz", "_target_")
 CONTROLLERS = ("mpc", "stabiliser")
 NOISE_READINGS = ("literal", "eta_squared")
 
 
 @dataclass(frozen=True)
 class SystemConfig:
-    """Which system, with which parameters."""
+    """Which system, with which parameters: a registered class, a user's ``_target_`` class
+    or a declaration (states, inputs and expressions)."""
 
-    #: Registered system name (``unicycle``, ``quadrotor``, ``linear``).
+    #: The system's name (a registered class's: ``unicycle``, ``quadrotor``, ``linear``).
     name: str
     #: The system's default horizon (the paper's).
     T: int
@@ -60,10 +67,25 @@ class SystemConfig:
     #: Further boxes the Lipschitz report samples, ``(label, low, high)`` (e.g. one that
     #: holds a singularity, to show it).
     report_regions: tuple[tuple[str, tuple[float, ...], tuple[float, ...]], ...] = ()
+    #: A declared system's declaration (:mod:`pipeline.systems.declared`), else None.
+    declaration: Mapping[str, Any] | None = None
+    #: A user's class (``_target_``, a dotted path to a System subclass), else None.
+    target: str | None = None
 
     def cache_key(self) -> dict[str, Any]:
-        """What identifies this system in caches: its name and parameters."""
-        return {"name": self.name, "params": dict(self.params)}
+        """What identifies this system in caches: its name and parameters (and its
+        declaration or class, if any)."""
+        key: dict[str, Any] = {"name": self.name, "params": dict(self.params)}
+        if self.declaration is not None:
+            key["declaration"] = dict(self.declaration)
+        if self.target is not None:
+            key["target"] = self.target
+        return key
+
+    def build(self) -> System:
+        """The :class:`~pipeline.systems.System` this describes."""
+        return from_config(self.name, self.params, declaration=self.declaration,
+                           target=self.target)
 
 
 @dataclass(frozen=True)
@@ -205,18 +227,42 @@ def _optional(value: Any, check) -> Any:
 
 
 def parse_system(raw: Mapping[str, Any]) -> SystemConfig:
-    """Validate the ``system`` block of a config (one file of ``conf/system``)."""
+    """Validate the ``system`` block of a config (one file of ``conf/system``).
+
+    The block names a registered class (``name``), a user's class (``_target_``, Hydra's
+    convention, ``params`` its constructor's arguments) or declares the dynamics
+    (``states``, ``inputs``, ``rate`` or ``next``, ...: :mod:`pipeline.systems.declared`).
+    """
     name = _get(raw, "name", "system.")
-    if name not in SYSTEMS:
-        raise ParameterError("system", name, f"one of {', '.join(sorted(SYSTEMS))}")
-    params = dict(_get(raw, "params", "system."))
+    if not isinstance(name, str) or not name:
+        raise ParameterError("system.name", name, "a non-empty name")
+    target = raw.get("_target_")
+    declaration = None
+    if target is not None and is_declaration(raw):
+        raise ParameterError("system._target_", target, "absent in a declared system (rate "
+                             "or next): a system is a class or a declaration, not both")
+    if is_declaration(raw):
+        unknown = [k for k in raw if k not in (*DECLARATION_KEYS, *_SYSTEM_RUN_KEYS)]
+        if unknown:
+            raise ParameterError(f"system.{unknown[0]}", raw[unknown[0]], "a key of a declared "
+                                 f"system: {', '.join((*_SYSTEM_RUN_KEYS, *DECLARATION_KEYS))}")
+        declaration = {k: raw[k] for k in raw if k in DECLARATION_KEYS or k == "name"}
+        params = dict(raw.get("params") or {})
+    else:
+        params = dict(raw.get("params") or {}) if target is not None else dict(
+            _get(raw, "params", "system."))
     try:
-        system = build_system_model(name, **params)  # validates the parameters
-    except ParameterError as exc:  # name the field by its path in the config
-        raise ParameterError(exc.field.replace("system.", "system.params.", 1), exc.value,
-                             exc.allowed) from None
+        system = from_config(name, params, declaration=declaration, target=target)
+    except ParameterError as exc:  # name a class's argument by its path in the config
+        field = exc.field
+        if declaration is None and field.startswith("system.") and not field.startswith(
+                ("system.params", "system._target_")):
+            field = field.replace("system.", "system.params.", 1)
+        raise ParameterError(field, exc.value, exc.allowed) from None
     T = check_range("system.T", _get(raw, "T", "system."), low=1, integer=True)
     x0 = _vector("system.x0", _get(raw, "x0", "system."), system.n)
+    if isinstance(system, DeclaredSystem):
+        system.check_finite_at(np.asarray(x0))
     variances = _get(raw, "noise_variance", "system.")
     for reading in NOISE_READINGS:
         check_range(f"system.noise_variance.{reading}", _get(variances, reading,
@@ -245,7 +291,8 @@ def parse_system(raw: Mapping[str, Any]) -> SystemConfig:
     return SystemConfig(name=name, T=T, x0=x0, params=params,
                         noise_variance={k: float(variances[k]) for k in NOISE_READINGS},
                         lipschitz_low=low, lipschitz_high=high,
-                        report_regions=tuple(regions))
+                        report_regions=tuple(regions), declaration=declaration,
+                        target=target)
 
 
 def _parse_noise(raw: Mapping[str, Any]) -> NoiseConfig:
@@ -292,14 +339,42 @@ def _parse_tubes(raw: Mapping[str, Any]) -> TubesConfig:
                        delta_points=points, empirical_samples=samples, reference_width=reference)
 
 
+def load_plugins(names: Any) -> tuple[str, ...]:
+    """Import the user's modules a config lists under ``plugins`` (they register bounds with
+    :func:`pipeline.tubes.register` or :func:`pipeline.bounds.register` when imported).
+
+    Raises
+    ------
+    ParameterError
+        For a list that is not one of module names, or a module that does not import.
+    """
+    names = names or []
+    if isinstance(names, str) or not isinstance(names, Sequence):
+        raise ParameterError("plugins", names, "a list of importable module names")
+    for i, name in enumerate(names):
+        if not isinstance(name, str) or not all(p.isidentifier() for p in name.split(".")):
+            raise ParameterError(f"plugins[{i}]", name, "a dotted module name (my_pkg.bounds)")
+        try:
+            importlib.import_module(name)
+        except (ImportError, SyntaxError) as error:
+            raise ParameterError(f"plugins[{i}]", name,
+                                 f"an importable module ({type(error).__name__}: {error})"
+                                 ) from None
+    return tuple(names)
+
+
 def parse(raw: Mapping[str, Any]) -> RunConfig:
     """Validate a composed config (plain mapping, e.g. ``OmegaConf.to_container``).
+
+    The modules under ``plugins`` are imported first, so that the bounds they register are
+    known when the bound is validated.
 
     Raises
     ------
     ParameterError
         On the first invalid value, naming the field, the value and what is allowed.
     """
+    load_plugins(raw.get("plugins"))
     # a scenario means the closed loop, unless an experiment names the task
     task = raw.get("task") or ("mpc" if raw.get("scenario") else "tubes")
     if task not in TASKS:
@@ -322,8 +397,7 @@ def parse(raw: Mapping[str, Any]) -> RunConfig:
     noisy = True
     min_width = _parse_min_width(_get(raw, "min_width", "")) if task == "min_width" else None
     if task in ("mpc", "min_width"):
-        scenario = parse_scenario(_get(raw, "scenario", ""),
-                                  build_system_model(system.name, **system.params))
+        scenario = parse_scenario(_get(raw, "scenario", ""), system.build())
         mpc = _parse_mpc(_get(raw, "mpc", ""), len(system.x0), T)
         sim = _get(raw, "sim", "")
         noisy = sim.get("noise", True)

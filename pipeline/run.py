@@ -13,6 +13,7 @@ stays local: an invalid value or a raising solver is recorded in the job's ``run
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
 import traceback
@@ -195,7 +196,13 @@ def main(cfg: DictConfig) -> None:
 
 
 def cli() -> None:
-    """Console entry point (also ``python -m pipeline.run``)."""
+    """Console entry point: ``erosion-mpc [overrides]``, the same as ``python -m pipeline.run``.
+
+    As under ``python -m``, the working directory is importable, so a ``_target_`` class or a
+    ``plugins`` module of the user's next to their configs is found.
+    """
+    if "" not in sys.path and os.getcwd() not in sys.path:
+        sys.path.insert(0, os.getcwd())
     try:
         check_group_choices(sys.argv[1:])
     except ParameterError as error:

@@ -1,19 +1,29 @@
-"""Systems by name: ``build(name, **params)`` returns a :class:`System`."""
+"""Systems: the hand-written classes by name, a user's class by ``_target_``, or declared.
+
+``build(name, **params)`` constructs a registered class; :func:`from_config` also takes a
+declaration (a ``system`` block with ``rate:`` or ``next:``,
+:mod:`pipeline.systems.declared`) or a ``_target_`` naming any subclass of :class:`System`
+in the user's own module (Hydra's convention; ``params`` are its constructor's arguments).
+"""
 
 from __future__ import annotations
 
+import importlib
 import inspect
+from collections.abc import Mapping
 from typing import Any
 
 from pipeline.errors import ParameterError
 from pipeline.systems.base import ErrorModel, PathConstraints, System, wrap_angle
+from pipeline.systems.declared import DeclaredSystem, is_declaration
 from pipeline.systems.linear import Linear
 from pipeline.systems.quadrotor import PlanarQuadrotor
 from pipeline.systems.unicycle import Unicycle
 from pipeline.systems.unicycle_lookahead import UnicycleLookahead
 
-__all__ = ["SYSTEMS", "ErrorModel", "Linear", "PathConstraints", "PlanarQuadrotor", "System",
-           "Unicycle", "UnicycleLookahead", "build", "wrap_angle"]
+__all__ = ["SYSTEMS", "DeclaredSystem", "ErrorModel", "Linear", "PathConstraints",
+           "PlanarQuadrotor", "System", "Unicycle", "UnicycleLookahead", "build", "from_config",
+           "is_declaration", "locate_class", "wrap_angle"]
 
 SYSTEMS: dict[str, type[System]] = {
     "linear": Linear,
@@ -24,10 +34,62 @@ SYSTEMS: dict[str, type[System]] = {
 
 
 def build(name: str, **params: Any) -> System:
-    """Construct the system ``name`` from its parameters (as found in ``conf/system``)."""
+    """Construct the registered system ``name`` from its parameters (``conf/system``)."""
     if name not in SYSTEMS:
-        raise ParameterError("system", name, f"one of {', '.join(sorted(SYSTEMS))}")
-    cls = SYSTEMS[name]
+        raise ParameterError("system", name, f"one of {', '.join(sorted(SYSTEMS))}, a "
+                             "declared system (states, inputs, rate or next) or a _target_ "
+                             "class")
+    return _construct(SYSTEMS[name], name, params)
+
+
+def locate_class(target: Any) -> type[System]:
+    """The :class:`System` subclass a ``_target_`` names (``my_pkg.robots.Bicycle``).
+
+    Raises
+    ------
+    ParameterError
+        If it does not import, or is not a subclass of :class:`System`.
+    """
+    allowed = "the dotted path of a subclass of pipeline.systems.System"
+    if not isinstance(target, str) or "." not in target:
+        raise ParameterError("system._target_", target, allowed)
+    module_name, _, attribute = target.rpartition(".")
+    try:
+        module = importlib.import_module(module_name)
+    except (ImportError, SyntaxError) as error:
+        raise ParameterError("system._target_", target,
+                             f"{allowed} (cannot import {module_name}: {error})") from None
+    cls = getattr(module, attribute, None)
+    if cls is None:
+        raise ParameterError("system._target_", target,
+                             f"{allowed} (module {module_name} has no {attribute})")
+    if not (isinstance(cls, type) and issubclass(cls, System)):
+        raise ParameterError("system._target_", target,
+                             f"{allowed} ({attribute} is a {type(cls).__name__}, not a System)")
+    if inspect.isabstract(cls):
+        raise ParameterError("system._target_", target, f"{allowed} ({attribute} is abstract: "
+                             f"{', '.join(sorted(cls.__abstractmethods__))} not implemented)")
+    return cls
+
+
+def from_config(name: str, params: Mapping[str, Any], *,
+                declaration: Mapping[str, Any] | None = None,
+                target: str | None = None) -> System:
+    """The system of a ``system`` block: declared, a ``_target_`` class, or registered.
+
+    Raises
+    ------
+    ParameterError
+        Naming the field (``system._target_``, ``system.rate.v``, ``system.params.k``).
+    """
+    if declaration is not None:
+        return DeclaredSystem(dict(declaration))
+    if target is not None:
+        return _construct(locate_class(target), target, params)
+    return build(name, **params)
+
+
+def _construct(cls: type[System], name: str, params: Mapping[str, Any]) -> System:
     accepted = inspect.signature(cls).parameters
     for key in params:
         if key not in accepted:
@@ -36,4 +98,10 @@ def build(name: str, **params: Any) -> System:
     for key, parameter in accepted.items():
         if parameter.default is inspect.Parameter.empty and key not in params:
             raise ParameterError(f"system.{key}", None, f"a value (required by {name})")
-    return cls(**params)
+    try:
+        return cls(**params)
+    except ParameterError:
+        raise
+    except (TypeError, ValueError) as error:  # a user's class refusing its arguments
+        raise ParameterError("system.params", dict(params),
+                             f"arguments {name} accepts ({error})") from None

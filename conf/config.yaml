@@ -13,6 +13,9 @@ defaults:
   # presets that override all of the above (e.g. experiment=feasibility for a sweep)
   - optional experiment: null
 
+# Modules of your own imported before the config is validated: the bounds they register
+# (@pipeline.tubes.register("mine")) become choices of bound= and tubes.compare (docs/own_system.md).
+plugins: []
 # Seed of every random number in a run.
 seed: 0
 # Failure probability δ of the guarantee, in (0, 1).
@@ -21,7 +24,8 @@ delta: 1.0e-3
 T: ${system.T}
 # Lipschitz constant L of f in x: paper | estimated | a number >= 0 (THEORY section 6).
 # bound=liu_metric brings its own (the L_M of a fitted contraction metric) and ignores this.
-lipschitz: paper
+# A system's block may name its default (a system with no paper value: lipschitz: estimated).
+lipschitz: ${oc.select:system.lipschitz,paper}
 # A job whose output dir already holds complete, unaltered results of the same resolved
 # config (done.json, pipeline/jobstore.py) is skipped; force=true recomputes it.
 force: false

@@ -1,0 +1,18 @@
+"""Systems declared in a config: states, inputs, parameters and expressions, no class.
+
+:mod:`~pipeline.systems.declared.expressions` parses an expression against a whitelist into
+CasADi symbols, :mod:`~pipeline.systems.declared.declaration` turns a ``system`` block into
+the closed-loop dynamics (an LQR stabiliser from the symbolic linearisation, if asked for),
+and :class:`~pipeline.systems.declared.system.DeclaredSystem` evaluates them, with exact
+Jacobians, through compiled CasADi functions.
+"""
+
+from pipeline.systems.declared.declaration import (
+    DECLARATION_KEYS,
+    Declaration,
+    declare,
+    is_declaration,
+)
+from pipeline.systems.declared.system import DeclaredSystem
+
+__all__ = ["DECLARATION_KEYS", "Declaration", "DeclaredSystem", "declare", "is_declaration"]

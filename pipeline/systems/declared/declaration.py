@@ -1,0 +1,317 @@
+"""A system declared in a config: names, expressions and a stabiliser, into symbolic dynamics.
+
+A declaration is the ``system`` block of a config (``conf/system/*.yaml``) with keys::
+
+    name: bicycle
+    states: [p_x, p_y, theta, v]          # the state's coordinates, in order
+    inputs: [accel, steer]                # the inputs u (the MPC's decision), in order
+    angles: [theta]                       # angle coordinates, wrapped into (-π, π]
+    params: {wheelbase: 0.5}              # named constants (system.params.X=... overrides)
+    definitions: {speed: v * cos(theta)}  # optional intermediate expressions, in order
+    rate: {p_x: ..., ...}                 # continuous dynamics ẋ = g(x, u), one per state,
+    eta: 0.1                              #   with the step η and an
+    integrator: euler                     #   integrator (euler, as the paper, or rk4)
+    # or   next: {p_x: ..., ...}          # discrete dynamics x⁺ = f(x, u) directly
+    input_box: {low: [...], high: [...]}  # or u_max: 2.0 (the box ‖u‖∞ <= u_max)
+    goal: [0, 0, 0, 0]                    # where the stabiliser steers (default the origin)
+    stabiliser: {kind: lqr, q: [...], r: [...]}   # optional; or write it into the expressions
+    body: [p_x, p_y]                      # optional: the point that avoids the obstacles
+
+With ``stabiliser: {kind: lqr}`` the declared inputs are corrections about the goal's
+equilibrium (``f(goal, 0) = goal`` is checked) and the system the MPC sees is
+``f(x, u - K (x - goal))``, K the discrete LQR gain of the symbolic linearisation at the goal
+(the paper's quadrotor: hover feed-forward inside the expressions, plus the LQR). The
+expressions are parsed by :mod:`pipeline.systems.declared.expressions` (a whitelist, never
+``eval``); :class:`Declaration` holds the resulting CasADi expressions of the closed loop.
+"""
+
+from __future__ import annotations
+
+import keyword
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from scipy.linalg import solve_discrete_are
+
+from pipeline.errors import ParameterError, check_range, check_vector
+from pipeline.systems.declared import expressions
+
+__all__ = ["DECLARATION_KEYS", "Declaration", "declare", "is_declaration"]
+
+#: The keys that make a ``system`` block a declaration (besides the run's T, x0, ...).
+DECLARATION_KEYS = ("states", "inputs", "angles", "params", "definitions", "rate", "next",
+                    "eta", "integrator", "input_box", "u_max", "goal", "stabiliser", "body",
+                    "plane_names", "paper_lipschitz")
+#: Keys every system block may carry that are not part of the dynamics.
+_RUN_KEYS = ("name", "T", "x0", "noise_variance", "lipschitz_region", "report_regions")
+INTEGRATORS = ("euler", "rk4")
+
+
+def is_declaration(raw: Mapping[str, Any]) -> bool:
+    """Whether a ``system`` block declares its dynamics (rather than naming a class)."""
+    return "rate" in raw or "next" in raw
+
+
+@dataclass(frozen=True)
+class Declaration:
+    """The closed-loop dynamics ``x⁺ = f(x, u)`` of a declared system, as CasADi expressions.
+
+    Attributes
+    ----------
+    name : str
+    state_names, input_names : tuple of str
+    angle_indices : tuple of int
+    x, u : casadi.SX
+        The state (n) and input (p) symbols.
+    successor : casadi.SX
+        ``f(x, u)`` before the angles are wrapped (n), the stabiliser included.
+    fields : tuple of str
+        The config field each successor coordinate comes from (for error messages).
+    u_low, u_high : numpy.ndarray
+    goal : numpy.ndarray
+    gain, riccati : numpy.ndarray or None
+        The LQR gain K (p, n) and Riccati matrix P of ``stabiliser: {kind: lqr}``.
+    body : casadi.SX or None
+        The obstacle-avoiding point's expressions (2), None: the first two coordinates.
+    plane_names : tuple of str or None
+    paper_lipschitz : float or None
+    source : dict
+        The declaration as given (plain data: what rebuilds it in another process).
+    """
+
+    name: str
+    state_names: tuple[str, ...]
+    input_names: tuple[str, ...]
+    angle_indices: tuple[int, ...]
+    x: ca.SX
+    u: ca.SX
+    successor: ca.SX
+    fields: tuple[str, ...]
+    u_low: np.ndarray
+    u_high: np.ndarray
+    goal: np.ndarray
+    gain: np.ndarray | None
+    riccati: np.ndarray | None
+    body: ca.SX | None
+    plane_names: tuple[str, str] | None
+    paper_lipschitz: float | None
+    source: dict
+
+
+def _names(raw: Any, field: str, *, allow_empty: bool = False) -> tuple[str, ...]:
+    allowed = "a list of distinct identifiers (letters, digits, _)"
+    if isinstance(raw, str) or not isinstance(raw, Sequence) or (not raw and not allow_empty):
+        raise ParameterError(field, raw, allowed)
+    names = tuple(raw)
+    for name in names:
+        if (not isinstance(name, str) or not name.isidentifier() or keyword.iskeyword(name)
+                or name in expressions.FUNCTIONS or name in expressions.CONSTANTS):
+            raise ParameterError(field, list(raw), f"{allowed}, none a keyword, a function or "
+                                                   f"a constant name ({name!r})")
+    if len(set(names)) != len(names):
+        raise ParameterError(field, list(raw), allowed)
+    return names
+
+
+def _per_state(raw: Any, field: str, states: tuple[str, ...]) -> list[tuple[str, Any]]:
+    """``(field, expression)`` per state, from a mapping state -> expression or a list."""
+    allowed = (f"{len(states)} expressions, one per state ({', '.join(states)}), as a mapping "
+               "state: expression or a list in state order")
+    if isinstance(raw, Mapping):
+        if set(raw) != set(states):
+            missing = [s for s in states if s not in raw]
+            extra = [k for k in raw if k not in states]
+            raise ParameterError(field, dict(raw), f"{allowed}; missing: {missing or 'none'}, "
+                                                   f"unknown: {extra or 'none'}")
+        return [(f"{field}.{s}", raw[s]) for s in states]
+    if isinstance(raw, str) or not isinstance(raw, Sequence) or len(raw) != len(states):
+        given = len(raw) if isinstance(raw, Sequence) and not isinstance(raw, str) else raw
+        raise ParameterError(field, given if isinstance(given, int) else raw,
+                             f"{allowed} ({given} given)" if isinstance(given, int)
+                             else allowed)
+    return [(f"{field}[{i}]", e) for i, e in enumerate(raw)]
+
+
+def _integrate(rate: ca.Function, x: ca.SX, v: ca.SX, eta: float, integrator: str) -> ca.SX:
+    if integrator == "euler":
+        return x + eta * rate(x, v)
+    k1 = rate(x, v)
+    k2 = rate(x + eta / 2 * k1, v)
+    k3 = rate(x + eta / 2 * k2, v)
+    k4 = rate(x + eta * k3, v)
+    return x + eta / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def _chart_difference(a: ca.SX, b: ca.SX | np.ndarray, angles: tuple[int, ...]) -> ca.SX:
+    d = a - b
+    return ca.vertcat(*[expressions.FUNCTIONS["wrap"][1](d[i]) if i in angles else d[i]
+                        for i in range(d.shape[0])])
+
+
+def declare(raw: Mapping[str, Any]) -> Declaration:
+    """Parse a declaration (module docstring) into its closed-loop expressions.
+
+    Raises
+    ------
+    ParameterError
+        On the first invalid field, named by its path (``system.rate.v``, ``system.params.k``).
+    """
+    unknown = [k for k in raw if k not in DECLARATION_KEYS and k not in _RUN_KEYS]
+    if unknown:
+        raise ParameterError(f"system.{unknown[0]}", raw[unknown[0]],
+                             "one of the declaration's keys: "
+                             + ", ".join((*_RUN_KEYS, *DECLARATION_KEYS)))
+    name = raw.get("name")
+    if not isinstance(name, str) or not name:
+        raise ParameterError("system.name", name, "a non-empty name")
+    states = _names(raw.get("states"), "system.states")
+    inputs = _names(raw.get("inputs"), "system.inputs")
+    params_raw = raw.get("params") or {}
+    if not isinstance(params_raw, Mapping):
+        raise ParameterError("system.params", params_raw, "a mapping name: number")
+    params = {}
+    for key, value in params_raw.items():
+        _names([key], f"system.params.{key}")
+        params[key] = check_range(f"system.params.{key}", value)  # finite numbers only
+    taken = [*states, *inputs]
+    clash = [k for k in params if k in taken]
+    if clash or len(set(taken)) != len(taken):
+        raise ParameterError("system.params" if clash else "system.inputs", clash or list(inputs),
+                             "names distinct from each other and from the states and inputs")
+    angles = _names(raw.get("angles") or [], "system.angles", allow_empty=True)
+    if any(a not in states for a in angles):
+        raise ParameterError("system.angles", list(angles), f"state names ({', '.join(states)})")
+    angle_indices = tuple(states.index(a) for a in angles)
+
+    if ("rate" in raw) == ("next" in raw):
+        raise ParameterError("system.rate", raw.get("rate"),
+                             "exactly one of rate (with eta and integrator) or next")
+    continuous = "rate" in raw
+    eta = None
+    if continuous or raw.get("eta") is not None:
+        eta = check_range("system.eta", raw.get("eta"), low=0.0, low_open=True)
+    integrator = raw.get("integrator", "euler")
+    if continuous and integrator not in INTEGRATORS:
+        raise ParameterError("system.integrator", integrator, f"one of {', '.join(INTEGRATORS)}")
+    if not continuous and "integrator" in raw:
+        raise ParameterError("system.integrator", integrator, "absent with next (discrete "
+                             "dynamics are not integrated)")
+
+    x = ca.SX.sym("x", len(states))
+    v = ca.SX.sym("u", len(inputs))
+    symbols: dict[str, Any] = {k: ca.SX(val) for k, val in params.items()}
+    if eta is not None:
+        if "eta" in symbols or "eta" in taken:
+            raise ParameterError("system.params.eta", params.get("eta"),
+                                 "no name 'eta' besides the step eta")
+        symbols["eta"] = ca.SX(eta)
+    symbols.update({s: x[i] for i, s in enumerate(states)})
+    symbols.update({s: v[i] for i, s in enumerate(inputs)})
+    definitions = raw.get("definitions") or {}
+    if not isinstance(definitions, Mapping):
+        raise ParameterError("system.definitions", definitions, "a mapping name: expression")
+    for key, text in definitions.items():
+        _names([key], f"system.definitions.{key}")
+        if key in symbols:
+            raise ParameterError(f"system.definitions.{key}", text,
+                                 "a new name (not a state, input, parameter or earlier "
+                                 "definition)")
+        symbols[key] = expressions.build(text, symbols, f"system.definitions.{key}")
+
+    kind = "rate" if continuous else "next"
+    per_state = _per_state(raw[kind], f"system.{kind}", states)
+    fields = tuple(f for f, _ in per_state)
+    dynamics = ca.vertcat(*[expressions.build(text, symbols, f) for f, text in per_state])
+    if continuous:
+        rate = ca.Function("rate", [x, v], [dynamics])
+        open_loop = _integrate(rate, x, v, eta, integrator)
+    else:
+        open_loop = dynamics
+
+    u_low, u_high = _input_box(raw, len(inputs))
+    goal = (np.zeros(len(states)) if raw.get("goal") is None
+            else check_vector("system.goal", raw["goal"], len(states)))
+    gain = riccati = None
+    successor = open_loop
+    stabiliser = raw.get("stabiliser")
+    if stabiliser is not None:
+        gain, riccati = _lqr(stabiliser, x, v, open_loop, goal, angle_indices, len(states),
+                             len(inputs))
+        feedback = -ca.mtimes(ca.DM(gain), _chart_difference(x, goal, angle_indices))
+        successor = ca.substitute(open_loop, v, v + feedback)
+
+    body = None
+    if raw.get("body") is not None:
+        body_raw = raw["body"]
+        if isinstance(body_raw, str) or not isinstance(body_raw, Sequence) or len(body_raw) != 2:
+            raise ParameterError("system.body", body_raw, "2 expressions of the state (the "
+                                 "point that must avoid the obstacles)")
+        body = ca.vertcat(*[expressions.build(e, symbols, f"system.body[{i}]")
+                            for i, e in enumerate(body_raw)])
+        if ca.depends_on(body, v):
+            raise ParameterError("system.body", list(body_raw), "expressions of the state only")
+    plane = raw.get("plane_names")
+    if plane is not None and (isinstance(plane, str) or len(plane) != 2):
+        raise ParameterError("system.plane_names", plane, "2 axis names")
+    paper_l = raw.get("paper_lipschitz")
+    return Declaration(
+        name=name, state_names=states, input_names=inputs, angle_indices=angle_indices, x=x,
+        u=v, successor=successor, fields=fields, u_low=u_low, u_high=u_high, goal=goal,
+        gain=gain, riccati=riccati, body=body,
+        plane_names=None if plane is None else (str(plane[0]), str(plane[1])),
+        paper_lipschitz=None if paper_l is None else check_range("system.paper_lipschitz",
+                                                                 paper_l, low=0.0),
+        source={k: raw[k] for k in raw if k in DECLARATION_KEYS or k == "name"})
+
+
+def _input_box(raw: Mapping[str, Any], p: int) -> tuple[np.ndarray, np.ndarray]:
+    if ("input_box" in raw) == ("u_max" in raw):
+        raise ParameterError("system.input_box", raw.get("input_box"),
+                             "exactly one of input_box: {low: [...], high: [...]} or u_max")
+    if "u_max" in raw:
+        u_max = check_range("system.u_max", raw["u_max"], low=0.0, low_open=True)
+        return np.full(p, -u_max), np.full(p, u_max)
+    box = raw["input_box"]
+    if not isinstance(box, Mapping):
+        raise ParameterError("system.input_box", box, "{low: [...], high: [...]}")
+    low = check_vector("system.input_box.low", box.get("low"), p)
+    high = check_vector("system.input_box.high", box.get("high"), p)
+    if np.any(low >= high):
+        raise ParameterError("system.input_box", {"low": low.tolist(), "high": high.tolist()},
+                             "low < high in every input")
+    return low, high
+
+
+def _lqr(raw: Any, x: ca.SX, v: ca.SX, open_loop: ca.SX, goal: np.ndarray,
+         angles: tuple[int, ...], n: int, p: int) -> tuple[np.ndarray, np.ndarray]:
+    """The discrete LQR about the goal of the symbolic linearisation ``(A, B)`` there."""
+    allowed = "{kind: lqr, q: [n positive weights], r: [p positive weights]}"
+    if not isinstance(raw, Mapping) or raw.get("kind") != "lqr":
+        raise ParameterError("system.stabiliser", raw, allowed)
+    q = check_vector("system.stabiliser.q", raw.get("q"), n)
+    r = check_vector("system.stabiliser.r", raw.get("r"), p)
+    for key, weights in (("q", q), ("r", r)):
+        if np.any(weights <= 0):
+            raise ParameterError(f"system.stabiliser.{key}", weights.tolist(),
+                                 "positive weights")
+    at = ca.Function("at", [x, v], [open_loop, ca.jacobian(open_loop, x),
+                                    ca.jacobian(open_loop, v)])
+    after, A, B = (np.asarray(m, dtype=float) for m in at(goal, np.zeros(p)))
+    drift = after.ravel() - goal
+    for i in angles:
+        drift[i] = math.remainder(drift[i], 2 * math.pi)
+    if not np.all(np.isfinite(drift)) or np.linalg.norm(drift) > 1e-9 * (1 + np.linalg.norm(goal)):
+        raise ParameterError("system.goal", goal.tolist(),
+                             "an equilibrium of the declared dynamics at u = 0 (the LQR's "
+                             f"inputs are corrections about it): f(goal, 0) - goal = "
+                             f"{np.round(drift, 6).tolist()}")
+    try:
+        P = solve_discrete_are(A, B, np.diag(q), np.diag(r))
+    except (np.linalg.LinAlgError, ValueError) as error:
+        raise ParameterError("system.stabiliser", dict(raw), "weights for which the Riccati "
+                             f"equation at the goal has a stabilising solution ({error})") from None
+    return np.linalg.solve(np.diag(r) + B.T @ P @ B, B.T @ P @ A), P
