@@ -1,6 +1,6 @@
 """The run schema: typed, documented settings, validated before any work starts.
 
-Hydra composes ``pipeline/conf/`` (:mod:`pipeline.compose`); :func:`parse` turns the composed
+Hydra composes ``conf/`` (:mod:`pipeline.compose`); :func:`parse` turns the composed
 mapping into frozen dataclasses and checks every value, raising
 :class:`~pipeline.errors.ParameterError` (one line: field, value, allowed range). Nothing here
 runs anything: :mod:`pipeline.assemble` builds a run's objects from a :class:`RunConfig`.

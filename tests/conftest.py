@@ -2,6 +2,13 @@
 
 from __future__ import annotations
 
+import os
+import shutil
+import subprocess
+import sysconfig
+import venv
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy.stats import binom
@@ -42,3 +49,41 @@ def load_config():
 def compose_config():
     """``compose_config(*overrides) -> dict``: the resolved config as plain data."""
     return compose_raw
+
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(scope="session")
+def non_editable_install(tmp_path_factory):
+    """erosion-mpc installed from the tracked files into a fresh venv (no editable link).
+
+    Returns ``(env_dir, environment, work)``: the venv, the environment to run it in (its
+    ``bin`` first on PATH, no PYTHONPATH) and an empty working directory outside the checkout.
+    The dependencies come from this test's environment, as a plain path: its .pth files
+    (among them the editable install of the checkout) are not run there.
+    """
+    root = tmp_path_factory.mktemp("install")
+    source = root / "source"
+    files = subprocess.run(["git", "ls-files", "-z"], cwd=REPO, capture_output=True, text=True,
+                           check=True).stdout.split("\0")
+    for name in filter(None, files):
+        if (REPO / name).is_file():
+            target = source / name
+            target.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(REPO / name, target)
+    env_dir = root / "env"
+    venv.EnvBuilder(with_pip=True).create(env_dir)
+    python = env_dir / "bin" / "python"
+    subprocess.run([python, "-m", "pip", "install", "--quiet", "--no-deps", str(source)],
+                   check=True, timeout=600)
+    site = Path(sysconfig.get_paths()["purelib"])
+    fresh_site = Path(subprocess.run(
+        [python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+        capture_output=True, text=True, check=True).stdout.strip())
+    (fresh_site / "zz_dependencies.pth").write_text(f"{site}\n")
+    work = root / "elsewhere"
+    work.mkdir()
+    environment = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    environment["PATH"] = f"{env_dir / 'bin'}{os.pathsep}{environment.get('PATH', '')}"
+    return env_dir, environment, work

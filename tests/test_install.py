@@ -2,11 +2,7 @@
 
 from __future__ import annotations
 
-import os
-import shutil
 import subprocess
-import sysconfig
-import venv
 from pathlib import Path
 
 import pytest
@@ -14,40 +10,35 @@ import pytest
 REPO = Path(__file__).resolve().parent.parent
 
 
+def _package_list() -> list[str]:
+    import tomllib
+
+    return tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"]
+
+
+def test_the_package_list_holds_every_package_of_the_checkout() -> None:
+    # pyproject.toml lists the packages (conf/ installs as pipeline.conf): a new subpackage
+    # must be added there, or a non-editable install would miss it
+    found = {".".join(p.parent.relative_to(REPO).parts)
+             for p in (REPO / "pipeline").rglob("__init__.py")}
+    found |= {"pipeline.conf", "hydra_plugins.erosion_mpc_slurm"}
+    assert set(_package_list()) == found
+
+
 @pytest.mark.slow
-def test_a_non_editable_install_runs_outside_the_checkout(tmp_path: Path) -> None:
-    # the tracked files only, copied out: the build sees what a clone would, and writes
-    # nothing into the checkout
-    source = tmp_path / "source"
-    files = subprocess.run(["git", "ls-files", "-z"], cwd=REPO, capture_output=True, text=True,
-                           check=True).stdout.split("\0")
-    for name in filter(None, files):
-        target = source / name
-        target.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy2(REPO / name, target)
-    env_dir = tmp_path / "env"
-    venv.EnvBuilder(with_pip=True).create(env_dir)
+def test_a_non_editable_install_runs_outside_the_checkout(non_editable_install) -> None:
+    env_dir, environment, work = non_editable_install
     python = env_dir / "bin" / "python"
-    subprocess.run([python, "-m", "pip", "install", "--quiet", "--no-deps", str(source)],
-                   check=True, timeout=600)
-    # the dependencies come from this test's environment, as a plain path: its .pth files
-    # (among them the editable install of the checkout) are not run there
-    site = Path(sysconfig.get_paths()["purelib"])
-    fresh_site = Path(subprocess.run(
-        [python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-        capture_output=True, text=True, check=True).stdout.strip())
-    (fresh_site / "zz_dependencies.pth").write_text(f"{site}\n")
-    work = tmp_path / "elsewhere"
-    work.mkdir()
-    environment = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     where = subprocess.run([python, "-c", "import pipeline; print(pipeline.__file__)"],
                            cwd=work, capture_output=True, text=True, check=True,
                            env=environment).stdout.strip()
     assert Path(where).is_relative_to(env_dir), where
-    run = subprocess.run([python, "-m", "pipeline.run", "delta=1e-2",
-                          "tubes.empirical_samples=2000", "hydra.run.dir=out"],
-                         cwd=work, capture_output=True, text=True, timeout=600,
-                         env=environment)
-    assert run.returncode == 0, run.stderr[-2000:]
-    assert (work / "out" / "summary.parquet").is_file()
-    assert (work / "out" / "tubes.png").is_file()
+    for command in ([python, "-m", "pipeline.run"], [env_dir / "bin" / "erosion-mpc"]):
+        out = f"out_{len(command)}"
+        run = subprocess.run([*command, "delta=1e-2", "tubes.empirical_samples=2000",
+                              f"hydra.run.dir={out}"],
+                             cwd=work, capture_output=True, text=True, timeout=600,
+                             env=environment)
+        assert run.returncode == 0, run.stderr[-2000:]
+        assert (work / out / "summary.parquet").is_file()
+        assert (work / out / "tubes.png").is_file()

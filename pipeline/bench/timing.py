@@ -36,8 +36,9 @@ from pipeline.sim.montecarlo import TrajectoryJudge, run_trajectories
 from pipeline.sim.rollout import closed_loop
 from pipeline.sinks.atomic import write_text
 
-__all__ = ["SYSTEMS", "agreement", "agreement_markdown", "kinds_for", "load", "main", "make",
-           "markdown", "monte_carlo", "run", "run_scaling", "time_controller"]
+__all__ = ["DECLARED", "DECLARED_KINDS", "SYSTEMS", "agreement", "agreement_markdown",
+           "kinds_for", "load", "main", "make", "markdown", "monte_carlo", "run", "run_scaling",
+           "time_controller"]
 
 #: The benched scenarios: their overrides, and whether ``--quad-steps`` caps their length
 #: (the quadrotor's 2000 steps are more than a timing needs).
@@ -45,6 +46,15 @@ SYSTEMS = {
     "unicycle": (("scenario=unicycle_gap",), False),
     "quadrotor": (("scenario=quadrotor_obstacle",), True),
 }
+#: The paper's systems declared in YAML (CasADi), benched on the same scenarios beside the
+#: hand-written classes (numba kernels): declared name -> (hand-written name, overrides).
+DECLARED = {
+    "unicycle_declared": ("unicycle", ("scenario=unicycle_gap", "system=unicycle_declared")),
+    "quadrotor_declared": ("quadrotor", ("scenario=quadrotor_obstacle",
+                                         "system=quadrotor_declared")),
+}
+#: The fast paths the declared rows time (each beside the same path of the hand-written class).
+DECLARED_KINDS = ("rti", "rti-daqp")
 
 
 def load(*overrides: str):
@@ -211,6 +221,13 @@ def run(quad_steps: int, mc_n: int, mc_reference_n: int, workers: int) -> dict:
                                   for k in kinds}
         print(name, {k: round(v["step_ms_median"], 2)
                      for k, v in results["steps"][name].items()}, flush=True)
+    for name, (hand, overrides) in DECLARED.items():
+        cfg, model, radii = load(*overrides)
+        steps = min(cfg.T, quad_steps) if SYSTEMS[hand][1] else cfg.T
+        results["steps"][name] = {k: time_controller(k, cfg, model, radii, steps)
+                                  for k in kinds_for(cfg) if k in DECLARED_KINDS}
+        print(name, {k: round(v["step_ms_median"], 2)
+                     for k, v in results["steps"][name].items()}, flush=True)
     cfg, model, radii = load(*SYSTEMS["unicycle"][0])
     results["monte_carlo"].append(monte_carlo(cfg, radii, mc_n, workers, "rti"))
     results["monte_carlo"].append(monte_carlo(cfg, radii, mc_n, workers, "scp"))
@@ -265,6 +282,13 @@ def markdown(results: dict) -> str:
             ratio = per_kind[slower]["step_ms_median"] / per_kind[faster]["step_ms_median"]
             lines.append(f"| {system} | speed-up {faster} vs {slower} | | {ratio:.1f}x "
                          "| | | | | | | |")
+        if system in DECLARED:  # declared (CasADi) against hand-written (numba), same run
+            hand = results["steps"].get(DECLARED[system][0], {})
+            for kind, r in per_kind.items():
+                if kind in hand:
+                    ratio = r["step_ms_median"] / hand[kind]["step_ms_median"]
+                    lines.append(f"| {system} | {kind}: declared / hand-written | | "
+                                 f"{ratio:.2f}x | | | | | | | |")
     lines += ["", "Monte Carlo (noisy closed loops, parallel worker processes):", "",
               "| system | controller | N | workers | wall s | s per trajectory (per worker) | "
               "safe | fallbacks/steps | peak MiB per worker |", "|---" * 9 + "|"]
