@@ -26,7 +26,7 @@ from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
 
 from pipeline import config
-from pipeline.compose import CONF_DIR, check_group_choices, load_group
+from pipeline.compose import CONF_DIR, check_group_choices, load_group, search_dirs
 from pipeline.config import flatten
 from pipeline.errors import ParameterError
 from pipeline.report import min_width as min_width_figure
@@ -107,7 +107,9 @@ def run_mpc(cfg: config.RunConfig, raw: dict, out_dir: Path,
 def run_narrowest(cfg: config.RunConfig, raw: dict, out_dir: Path) -> list[Path]:
     """The narrowest-gap experiment: probes, the result table, Fig. 1(d) and its recording."""
     start = time.perf_counter()
-    bounds_raw = {name: load_group("bound", name) for name in cfg.min_width.bounds}
+    # a bound of the user's conf dir (hydra.searchpath) is read from there
+    user_dirs = search_dirs([f"hydra.searchpath=[{','.join(HydraConfig.get().searchpath)}]"])
+    bounds_raw = {name: load_group("bound", name, user_dirs) for name in cfg.min_width.bounds}
     results, probes = run_min_width(cfg, raw, bounds_raw, out_dir)
     reference = cfg.scenario.d_min  # the scenario's own gap (the paper's 1.04)
     layout = raw["scenario"].get("layout") or {}
