@@ -90,7 +90,7 @@ reproduce: $(STAMP)
 	$(MAKE) --no-print-directory sound-runs UNICYCLE_MPC_N=$(UNICYCLE_MPC_N) QUADROTOR_MPC_N=$(QUADROTOR_MPC_N)
 	$(PY) -m pipeline.report.claims $(OUT)/unicycle_mpc $(OUT)/unicycle_stabiliser $(OUT)/quadrotor_mpc $(OUT)/quadrotor_stabiliser $(OUT)/sweeps/feasibility $(CLAIMS_DIR) $(SOUNDNESS_DIR) $(SOUND_DIR) --out $(CLAIMS_TABLE) --command "$(CLAIMS_COMMAND)"
 
-# Issue 7: the paper's L (unsound), the estimated Euclidean L and the contraction-metric tube
+# The Lipschitz choices: the paper's L (unsound), the estimated Euclidean L and the contraction-metric tube
 # (bound=liu_metric) side by side, eta_squared noise. The feasibility sweeps of the other two
 # choices (the paper's L is the main sweep), the paper's scenarios under the metric tube, and
 # the tube coverage of every choice under MPC feedback in the obstacle-free variant of each
@@ -113,7 +113,7 @@ soundness-runs: $(STAMP)
 	$(RUN) $(FREE_QUADROTOR) bound=liu lipschitz=estimated hydra.run.dir=$(SOUNDNESS_DIR)/free/quadrotor_estimated
 	$(RUN) $(FREE_QUADROTOR) bound=liu_metric hydra.run.dir=$(SOUNDNESS_DIR)/free/quadrotor_metric
 
-# Issue 14: the sound variants. The look-ahead unicycle (its q-error exactly linear) in the
+# The sound variants. The look-ahead unicycle (its q-error exactly linear) in the
 # paper's gap at the main unicycle run's N, the stabiliser alone beside it, the gap's
 # feasibility for our tube and the per-time bound, and the quadrotor with its metric
 # certified on a box at the main quadrotor run's N; then the coverage figure of the four

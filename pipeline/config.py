@@ -23,7 +23,7 @@ from pipeline.errors import ParameterError, check_range, check_vector
 from pipeline.mpc import BACKENDS, SCHEMES, CostSpec, MPCSettings
 from pipeline.scenarios import Scenario, parse_scenario
 from pipeline.systems import DeclaredSystem, System, from_config, is_declaration
-from pipeline.systems.declared import DECLARATION_KEYS
+from pipeline.systems.declared import RUN_KEYS
 
 __all__ = [
     "BoundConfig",
@@ -38,10 +38,6 @@ __all__ = [
 ]
 
 TASKS = ("tubes", "mpc", "min_width")
-#: Keys of a ``system`` block that are not its dynamics (``lipschitz``: the system's default
-#: Lipschitz choice, which the run's top-level ``lipschitz`` reads).
-_SYSTEM_RUN_KEYS = ("name", "T", "x0", "noise_variance", "lipschitz_region", "report_regions",
-                    "lipschitz", "_target_")
 CONTROLLERS = ("mpc", "stabiliser")
 NOISE_READINGS = ("literal", "eta_squared")
 
@@ -242,11 +238,8 @@ def parse_system(raw: Mapping[str, Any]) -> SystemConfig:
         raise ParameterError("system._target_", target, "absent in a declared system (rate "
                              "or next): a system is a class or a declaration, not both")
     if is_declaration(raw):
-        unknown = [k for k in raw if k not in (*DECLARATION_KEYS, *_SYSTEM_RUN_KEYS)]
-        if unknown:
-            raise ParameterError(f"system.{unknown[0]}", raw[unknown[0]], "a key of a declared "
-                                 f"system: {', '.join((*_SYSTEM_RUN_KEYS, *DECLARATION_KEYS))}")
-        declaration = {k: raw[k] for k in raw if k in DECLARATION_KEYS or k == "name"}
+        # the dynamics' keys (and any unknown one, which the declaration refuses by name)
+        declaration = {k: v for k, v in raw.items() if k == "name" or k not in RUN_KEYS}
         params = dict(raw.get("params") or {})
     else:
         params = dict(raw.get("params") or {}) if target is not None else dict(

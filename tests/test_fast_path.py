@@ -1,4 +1,4 @@
-"""The direct Clarabel path gives the CVXPY reference's answers (issue 5: "same answers")."""
+"""The direct Clarabel path gives the CVXPY reference's answers."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""A Monte Carlo split into shards merges into the run a single job gives (issue 13, item 5)."""
+"""A Monte Carlo split into shards merges into the run a single job gives."""
 
 from __future__ import annotations
 

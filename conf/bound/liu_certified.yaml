@@ -1,4 +1,4 @@
-# The liu tube in a contraction metric certified on a box (issue 14): metrics are fitted on
+# The liu tube in a contraction metric certified on a box: metrics are fitted on
 # Jacobians over the box, then each one's L_M is certified over the whole box and all of U by
 # the system (the quadrotor: ∂f/∂x is independent of p and u and affine in (v, θ̇) for fixed
 # θ, so the (v, θ̇) vertices on a θ grid plus a Lipschitz-in-θ margin bound the supremum).

@@ -1,4 +1,4 @@
-# The liu tube in the norm of a contraction metric M (issue 7, pipeline/metric.py): the
+# The liu tube in the norm of a contraction metric M (pipeline/metric.py): the
 # Jacobians ∂f/∂x sampled over system.lipschitz_region and all of U contract by L_M in
 # ‖e‖_M = sqrt(eᵀMe), the noise is σ_M = sqrt(λ_max(M)) σ, and the tube is the ellipsoid
 # {eᵀMe <= r_t²}: obstacles are inflated by its shadow on the positions. It replaces the

@@ -1,5 +1,5 @@
 # @package _global_
-# The paper's Fig. 1(d), measured (issue 15): for each (bound, δ) the narrowest gap width the
+# The paper's Fig. 1(d), measured: for each (bound, δ) the narrowest gap width the
 # MPC gets through, by bisection. A probe is a noise-free run of the gap scenario at one width;
 # it is feasible as Thm 1 defines it: a verified plan at t = 0 (its fallbacks, solver misses,
 # are kept beside it). Every probe is a job keyed by its config under probes/<hash>/: a killed

@@ -1,6 +1,6 @@
 # @package _global_
 # The quadrotor scenario of quadrotor_obstacle.yaml with a guarantee that holds where its
-# trajectories go (issue 14): bound=liu_certified certifies the metric's L_M on a box
+# trajectories go: bound=liu_certified certifies the metric's L_M on a box
 # (pipeline/conf/bound/liu_certified.yaml), and the MPC keeps the nominal in that box shrunk
 # by the tube's shadow, so the actual state stays in it. The terminal set is the handover set
 # (pipeline/mpc/handover.py): the plan must end where the LQR about a hover point h (chosen by

@@ -211,7 +211,7 @@ CHOICES = {
 
 
 def soundness(rows: pd.DataFrame, delta: float = 1e-3) -> list[str]:
-    """The section comparing the three Lipschitz choices (issue 7), eta_squared noise.
+    """The section comparing the three Lipschitz choices, eta_squared noise.
 
     Per system and choice: L, the erosion depth ``2 max reach`` at δ, the MPC in the paper's
     scenario at δ (noise-free run, else the Monte Carlo), the tube's coverage under MPC

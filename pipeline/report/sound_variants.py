@@ -1,4 +1,4 @@
-"""The paper's examples beside their sound variants (issue 14): claims, coverage, per-step checks.
+"""The paper's examples beside their sound variants: claims, coverage, per-step checks.
 
 Four choices, eta_squared noise, δ = 1e-3 unless a claim says otherwise:
 
@@ -90,7 +90,7 @@ def section(rows: pd.DataFrame) -> list[str]:
     if "unicycle_lookahead" not in set(rows["system"]) and not (
             rows["bound"] == "liu_certified").any():
         return []
-    lines = ["## The sound variants (issue 14)", "",
+    lines = ["## The sound variants", "",
              "eta_squared noise. `unicycle_lookahead`: the look-ahead point's error is exactly "
              "linear (L = 1 - ηk = 0.96, no sampling; noise σ_q² = (1 + ℓ²)σ² plus a bias "
              "ℓσ²/2 per step; obstacles inflated by ℓ + r_q). `quadrotor_certified`: the "

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# A one-node Slurm cluster on this machine, for `make test-slurm` (issue 13: the Slurm
+# A one-node Slurm cluster on this machine, for `make test-slurm` (the Slurm
 # launcher tested against a real Slurm). Debian packages: slurm-wlm munge slurmdbd
 # mariadb-server libpmix-dev. Everything it starts is tracked by PID under $SLURM_TEST_DIR
 # and stopped by `cluster.sh stop`; the configs are generated there, /etc is not touched

@@ -9,10 +9,12 @@ Jacobians, through compiled CasADi functions.
 
 from pipeline.systems.declared.declaration import (
     DECLARATION_KEYS,
+    RUN_KEYS,
     Declaration,
     declare,
     is_declaration,
 )
 from pipeline.systems.declared.system import DeclaredSystem
 
-__all__ = ["DECLARATION_KEYS", "Declaration", "DeclaredSystem", "declare", "is_declaration"]
+__all__ = ["DECLARATION_KEYS", "RUN_KEYS", "Declaration", "DeclaredSystem", "declare",
+           "is_declaration"]

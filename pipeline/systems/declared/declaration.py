@@ -40,14 +40,16 @@ from scipy.linalg import solve_discrete_are
 from pipeline.errors import ParameterError, check_range, check_vector
 from pipeline.systems.declared import expressions
 
-__all__ = ["DECLARATION_KEYS", "Declaration", "declare", "is_declaration"]
+__all__ = ["DECLARATION_KEYS", "RUN_KEYS", "Declaration", "declare", "is_declaration"]
 
 #: The keys that make a ``system`` block a declaration (besides the run's T, x0, ...).
 DECLARATION_KEYS = ("states", "inputs", "angles", "params", "definitions", "rate", "next",
                     "eta", "integrator", "input_box", "u_max", "goal", "stabiliser", "body",
                     "plane_names", "paper_lipschitz")
-#: Keys every system block may carry that are not part of the dynamics.
-_RUN_KEYS = ("name", "T", "x0", "noise_variance", "lipschitz_region", "report_regions")
+#: Keys every system block may carry that are not part of the dynamics (``lipschitz``: the
+#: system's default Lipschitz choice, which the run's top-level ``lipschitz`` reads).
+RUN_KEYS = ("name", "T", "x0", "noise_variance", "lipschitz_region", "report_regions",
+            "lipschitz", "_target_")
 INTEGRATORS = ("euler", "rk4")
 
 
@@ -71,6 +73,8 @@ class Declaration:
         ``f(x, u)`` before the angles are wrapped (n), the stabiliser included.
     fields : tuple of str
         The config field each successor coordinate comes from (for error messages).
+    texts : tuple
+        The declared expression of each of those fields.
     u_low, u_high : numpy.ndarray
     goal : numpy.ndarray
     gain, riccati : numpy.ndarray or None
@@ -91,6 +95,7 @@ class Declaration:
     u: ca.SX
     successor: ca.SX
     fields: tuple[str, ...]
+    texts: tuple[Any, ...]
     u_low: np.ndarray
     u_high: np.ndarray
     goal: np.ndarray
@@ -129,10 +134,7 @@ def _per_state(raw: Any, field: str, states: tuple[str, ...]) -> list[tuple[str,
                                                    f"unknown: {extra or 'none'}")
         return [(f"{field}.{s}", raw[s]) for s in states]
     if isinstance(raw, str) or not isinstance(raw, Sequence) or len(raw) != len(states):
-        given = len(raw) if isinstance(raw, Sequence) and not isinstance(raw, str) else raw
-        raise ParameterError(field, given if isinstance(given, int) else raw,
-                             f"{allowed} ({given} given)" if isinstance(given, int)
-                             else allowed)
+        raise ParameterError(field, raw, allowed)
     return [(f"{field}[{i}]", e) for i, e in enumerate(raw)]
 
 
@@ -160,11 +162,11 @@ def declare(raw: Mapping[str, Any]) -> Declaration:
     ParameterError
         On the first invalid field, named by its path (``system.rate.v``, ``system.params.k``).
     """
-    unknown = [k for k in raw if k not in DECLARATION_KEYS and k not in _RUN_KEYS]
+    unknown = [k for k in raw if k not in DECLARATION_KEYS and k not in RUN_KEYS]
     if unknown:
         raise ParameterError(f"system.{unknown[0]}", raw[unknown[0]],
-                             "one of the declaration's keys: "
-                             + ", ".join((*_RUN_KEYS, *DECLARATION_KEYS)))
+                             "a key of a declared system: "
+                             + ", ".join((*RUN_KEYS, *DECLARATION_KEYS)))
     name = raw.get("name")
     if not isinstance(name, str) or not name:
         raise ParameterError("system.name", name, "a non-empty name")
@@ -225,6 +227,7 @@ def declare(raw: Mapping[str, Any]) -> Declaration:
     kind = "rate" if continuous else "next"
     per_state = _per_state(raw[kind], f"system.{kind}", states)
     fields = tuple(f for f, _ in per_state)
+    texts = tuple(t for _, t in per_state)
     dynamics = ca.vertcat(*[expressions.build(text, symbols, f) for f, text in per_state])
     if continuous:
         rate = ca.Function("rate", [x, v], [dynamics])
@@ -260,7 +263,7 @@ def declare(raw: Mapping[str, Any]) -> Declaration:
     paper_l = raw.get("paper_lipschitz")
     return Declaration(
         name=name, state_names=states, input_names=inputs, angle_indices=angle_indices, x=x,
-        u=v, successor=successor, fields=fields, u_low=u_low, u_high=u_high, goal=goal,
+        u=v, successor=successor, fields=fields, texts=texts, u_low=u_low, u_high=u_high, goal=goal,
         gain=gain, riccati=riccati, body=body,
         plane_names=None if plane is None else (str(plane[0]), str(plane[1])),
         paper_lipschitz=None if paper_l is None else check_range("system.paper_lipschitz",

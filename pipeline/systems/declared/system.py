@@ -104,7 +104,6 @@ class DeclaredSystem(System):
 
     def __init__(self, declaration: dict[str, Any]) -> None:
         model = declare(declaration)
-        self._source = model.source
         self._model = model
         self.name = model.name
         self.state_names = model.state_names
@@ -139,7 +138,7 @@ class DeclaredSystem(System):
 
     def __reduce__(self) -> tuple:
         # CasADi functions are rebuilt from the declaration (plain data) in another process
-        return (type(self), (dict(self._source),))
+        return (type(self), (dict(self._model.source),))
 
     # --- evaluation ---------------------------------------------------------------------------
 
@@ -218,17 +217,7 @@ class DeclaredSystem(System):
         for i in range(self.n):
             if not (np.isfinite(value[i]) and np.all(np.isfinite(jx[i]))
                     and np.all(np.isfinite(ju[i]))):
-                where = self._model.fields[i]
-                raise ParameterError(where, _text(self._source, where),
+                raise ParameterError(self._model.fields[i], self._model.texts[i],
                                      f"an expression finite, with finite derivatives, at "
                                      f"{field} = {x0.tolist()}, u = 0 (it gives {value[i]})")
 
-
-def _text(source: dict, field: str) -> Any:
-    """The declared text of ``field`` (``system.rate.v`` or ``system.next[2]``)."""
-    path = field.removeprefix("system.")
-    key, _, rest = path.partition(".")
-    if rest:
-        return source[key][rest]
-    key, _, index = path.partition("[")
-    return source[key][int(index.rstrip("]"))]
