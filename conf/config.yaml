@@ -22,10 +22,16 @@ seed: 0
 delta: 1.0e-3
 # Horizon T (steps); defaults to the system's paper horizon.
 T: ${system.T}
-# Lipschitz constant L of f in x: paper | estimated | a number >= 0 (THEORY section 6).
+# Lipschitz constant L of f in x: paper | estimated | certified | a number >= 0 (THEORY
+# sections 6 and 13).
 # bound=liu_metric brings its own (the L_M of a fitted contraction metric) and ignores this.
 # A system's block may name its default (a system with no paper value: lipschitz: estimated).
 lipschitz: ${oc.select:system.lipschitz,paper}
+# lipschitz: certified proves L on system.lipschitz_region (pipeline/certify): branch and
+# bound stops once within `tol` of the largest sampled value, or after `budget` sub-boxes
+certificate:
+  tol: 1.0e-4
+  budget: 20000
 # A job whose output dir already holds complete, unaltered results of the same resolved
 # config (done.json, pipeline/jobstore.py) is skipped; force=true recomputes it.
 force: false

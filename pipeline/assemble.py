@@ -75,7 +75,7 @@ def resolve_bound(cfg: RunConfig, system: System, sigma: float) -> bounds.Resolv
     request = bounds.BoundRequest(
         system=system, sigma=sigma, T=cfg.T, delta=cfg.delta, lipschitz=cfg.lipschitz,
         region=(cfg.system.lipschitz_low, cfg.system.lipschitz_high), seed=cfg.seed,
-        system_key=cfg.system.cache_key(), metric_cache=cache)
+        system_key=cfg.system.cache_key(), metric_cache=cache, certificate=cfg.certificate)
     return bounds.get(cfg.bound.name).resolve(request, cfg.bound.options)
 
 

@@ -24,7 +24,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from pipeline import lipschitz, tubes
+from pipeline import certify, lipschitz, tubes
 from pipeline.errors import ParameterError, check_range
 from pipeline.metric import (
     Metric,
@@ -55,7 +55,7 @@ class BoundRequest:
     delta : float
         Failure probability.
     lipschitz : str or float
-        The run's ``lipschitz`` choice (``paper``, ``estimated`` or a number).
+        The run's ``lipschitz`` choice (``paper``, ``estimated``, ``certified`` or a number).
     region : (low, high)
         The state box Lipschitz constants and metrics are sampled over.
     seed : int
@@ -64,6 +64,8 @@ class BoundRequest:
         What identifies the system beyond its name (its config), for caches.
     metric_cache : MetricCache or None
         Where fitted metrics are kept between runs.
+    certificate : CertificateSettings
+        When ``lipschitz: certified`` stops refining its bound.
     """
 
     system: System
@@ -75,6 +77,8 @@ class BoundRequest:
     seed: int
     system_key: Mapping[str, Any] = field(default_factory=dict)
     metric_cache: MetricCache | None = None
+    certificate: certify.CertificateSettings = field(
+        default_factory=certify.CertificateSettings)
 
     def estimate_lipschitz(self) -> lipschitz.LipschitzEstimate:
         """The sampled Lipschitz estimate over the region."""
@@ -157,11 +161,31 @@ class FormulaBound:
         model = request.system.error_model(request.sigma)
         if model is not None:
             return self._resolve_exact(request, options, model)
+        if request.lipschitz == "certified":
+            return self._resolve_certified(request, options)
         L, source = lipschitz.resolve(request.lipschitz, request.system,
                                       request.estimate_lipschitz)
         tube = tubes.compute(self.name, L=L, sigma=request.sigma, n=request.system.n,
                              T=request.T, delta=request.delta, **options)
         return ResolvedBound(tube=tube, L=L, lipschitz_source=source)
+
+    def _resolve_certified(self, request: BoundRequest, options: Mapping[str, Any]
+                           ) -> ResolvedBound:
+        """L certified on the system's Lipschitz region; the tube carries that region, so
+        the MPC keeps the nominal in it shrunk by the tube and the actual state stays where
+        L holds."""
+        system = request.system
+        low, high = request.region
+        certificate = certify.certify_system(system, low, high, field="system.lipschitz_region",
+                                             settings=request.certificate)
+        tube = tubes.compute(self.name, L=certificate.L, sigma=request.sigma, n=system.n,
+                             T=request.T, delta=request.delta, **options)
+        params = {**tube.params, **_certificate_params(certificate)}
+        tube = dataclasses.replace(tube, params=params,
+                                   region=certify.certified_region(system, low, high))
+        return ResolvedBound(tube=tube, L=certificate.L,
+                             lipschitz_source=f"certified on the Lipschitz region: "
+                                              f"{certificate.summary()}")
 
     def _resolve_exact(self, request: BoundRequest, options: Mapping[str, Any],
                        model: ErrorModel) -> ResolvedBound:
@@ -177,6 +201,13 @@ class FormulaBound:
         tube = tubes.with_bias(centred, L=model.L, bias=model.bias,
                                coordinates=model.coordinates, margin=model.margin)
         return ResolvedBound(tube=tube, L=model.L, lipschitz_source=model.source)
+
+
+def _certificate_params(certificate: certify.Certificate) -> dict[str, Any]:
+    """What a tube records of the certificate behind its L."""
+    return {"certified": True, "certificate_sampled": certificate.sampled,
+            "certificate_boxes": certificate.boxes,
+            "certificate_converged": certificate.converged}
 
 
 def parse_metric_settings(raw: Mapping[str, Any]) -> MetricSettings:
@@ -264,23 +295,34 @@ def _parse_box(raw: Any, n: int) -> tuple[tuple[float | None, ...], tuple[float 
 
 @dataclass(frozen=True)
 class CertifiedMetricBound:
-    """``liu_metric`` on a box where the system certifies the metric's contraction.
+    """``liu_metric`` on a box where each candidate metric's contraction is certified.
 
-    The metrics are fitted on the box (``bound.box``); each candidate's L is then the
-    system's certified supremum over the whole box and all of U
-    (``system.certify_contraction``, e.g. a grid plus a Lipschitz margin), not a sampled
-    maximum. The tube carries the box as its region: the MPC keeps the nominal inside the box
-    shrunk by the tube's shadow, so the actual state stays where L holds (f extends off the
-    box with the same L, Kirszbraun, so the tube argument is unchanged).
+    The metrics are fitted on Jacobians where the contraction is hardest on the box
+    (``bound.box``); each candidate's L is then a certified supremum over the whole box and
+    all of U, not a sampled maximum:
+
+    - for a declared system, by the generic certificate (:mod:`pipeline.certify`: vertex
+      enumeration where the Jacobian is affine, branch and bound on interval enclosures
+      elsewhere, until within ``bound.tol`` of the sampled value or ``bound.budget``
+      sub-boxes), fitted on the worst sub-boxes of the Euclidean certificate;
+    - for a hand-written class with ``certify_contraction`` (the quadrotor), by its own
+      derivation (a vertex grid plus a Lipschitz margin, ``bound.grid``), fitted on its
+      vertices at ``bound.fit_spacing``.
+
+    The tube carries the box as its region: the MPC keeps the nominal inside the box shrunk
+    by the tube's shadow, so the actual state stays where L holds (f extends off the box
+    with the same L, Kirszbraun, so the tube argument is unchanged).
     """
 
     name: str = "liu_certified"
 
+    _OWN = ("metric", "box", "grid", "fit_spacing", "tol", "budget")
+
     def parse_options(self, raw: Mapping[str, Any], T: int) -> dict[str, Any]:
-        """``liu``'s options, ``metric`` settings, ``box``, ``grid`` (the certificate's θ
-        spacing) and ``fit_spacing`` (the θ spacing of the vertices the metric is fitted on)."""
-        options = _parse_formula_options("liu", raw, T,
-                                         extra=("metric", "box", "grid", "fit_spacing"))
+        """``liu``'s options, ``metric`` settings, ``box``; ``tol`` and ``budget`` (the
+        generic certificate); ``grid`` and ``fit_spacing`` (a hand-written certificate's θ
+        spacings of its grid and of the vertices the metric is fitted on)."""
+        options = _parse_formula_options("liu", raw, T, extra=self._OWN)
         options["metric"] = parse_metric_settings(raw.get("metric") or {})
         if raw.get("box") is None:
             raise ParameterError("bound.box", None, "{low: [...], high: [...]}")
@@ -289,53 +331,77 @@ class CertifiedMetricBound:
                                       low_open=True)
         options["fit_spacing"] = check_range("bound.fit_spacing", raw.get("fit_spacing", 0.1),
                                              low=0.0, low_open=True)
+        options["certificate"] = certify.CertificateSettings.parse(
+            {k: raw[k] for k in ("tol", "budget") if raw.get(k) is not None}, "bound")
         return options
 
     def resolve(self, request: BoundRequest, options: Mapping[str, Any]) -> ResolvedBound:
         """Fit on the box, certify every candidate, keep the least-eroding one at δ."""
         system = request.system
-        if not hasattr(system, "certify_contraction"):
+        hand_written = hasattr(system, "certify_contraction")
+        if not (hand_written or certify.supports(system)):
             raise ParameterError("bound", self.name, f"a bound {system.name} supports "
-                                 "(liu_certified needs a system that certifies a metric on a "
-                                 "box: the quadrotor)")
+                                 "(liu_certified needs a declared system, or a class that "
+                                 "certifies a metric on a box: the quadrotor)")
         low, high = _parse_box(options["box"], system.n)
         liu_options = {k: v for k, v in options.items()
-                       if k not in ("metric", "box", "grid", "fit_spacing")}
+                       if k not in (*self._OWN, "certificate")}
         settings = options.get("metric") or MetricSettings()
-        # the Jacobian of a certifying system does not depend on unbounded coordinates
+        # the Jacobian does not depend on the unbounded coordinates (else: refused below)
         fit_low = [0.0 if v is None else v for v in low]
         fit_high = [0.0 if v is None else v for v in high]
-        # fitted where the certificate seeks the supremum (its vertices on a coarse θ grid)
-        states, _ = system.certificate_states(low, high, options["fit_spacing"])
-        vertices = system.jac_x(states, np.zeros(system.p))
+        if hand_written:
+            states, _ = system.certificate_states(low, high, options["fit_spacing"])
+            fit = system.jac_x(states, np.zeros(system.p))
+        else:
+            # fitted where the Euclidean certificate's bound is largest
+            euclidean = certify.certify_system(system, low, high, field="bound.box",
+                                               settings=options["certificate"])
+            fit = system.jac_x(euclidean.worst_states, euclidean.worst_inputs)
         candidates = fit_metrics(system, fit_low, fit_high, settings, seed=request.seed,
                                  cache=request.metric_cache,
                                  cache_key={**dict(request.system_key), "certified": True},
-                                 fit_jacobians=vertices)
+                                 fit_jacobians=fit)
         certified = []
         for metric in candidates:
-            certificate = system.certify_contraction(metric.M, low, high, options["grid"])
-            certified.append((dataclasses.replace(metric, L=certificate["L"]), certificate))
-        certificates = {id(m): c for m, c in certified}
+            if hand_written:
+                result = system.certify_contraction(metric.M, low, high, options["grid"])
+                params = {"certified": True, "certificate_grid_max": result["grid_max"],
+                          "certificate_margin": result["margin"],
+                          "certificate_jacobians": result["jacobians"]}
+                source = (f"certified on the box (grid max {result['grid_max']:.6g} over "
+                          f"{int(result['jacobians'])} Jacobians + margin "
+                          f"{result['margin']:.2g}; cond(M) = {metric.condition:.3g})")
+                L = result["L"]
+            else:
+                result = certify.certify_system(system, low, high, field="bound.box",
+                                                settings=options["certificate"],
+                                                factor=_root(metric.M))
+                params, L = _certificate_params(result), result.L
+                source = (f"certified on the box: {result.summary()}; "
+                          f"cond(M) = {metric.condition:.3g}")
+            certified.append((dataclasses.replace(metric, L=L), params, source))
+        details = {id(m): (p, source) for m, p, source in certified}
         region = (np.array([-np.inf if v is None else v for v in low]),
                   np.array([np.inf if v is None else v for v in high]))
+        if not hand_written:
+            region = certify.certified_region(system, low, high)
 
         def tube_of(metric: Metric) -> tubes.Tube:
             tube = metric_tube(metric, request.sigma, system.n, request.T, request.delta,
                                **liu_options)
-            certificate = certificates[id(metric)]
-            params = {**tube.params, "certified": True,
-                      "certificate_grid_max": certificate["grid_max"],
-                      "certificate_margin": certificate["margin"],
-                      "certificate_jacobians": certificate["jacobians"]}
+            params = {**tube.params, **details[id(metric)][0]}
             return dataclasses.replace(tube, name=self.name, params=params, region=region)
 
-        metric, tube = select_metric([m for m, _ in certified], tube_of)
-        certificate = certificates[id(metric)]
-        source = (f"certified on the box (grid max {certificate['grid_max']:.6g} over "
-                  f"{int(certificate['jacobians'])} Jacobians + margin "
-                  f"{certificate['margin']:.2g}; cond(M) = {metric.condition:.3g})")
-        return ResolvedBound(tube=tube, L=metric.L, lipschitz_source=source, metric=metric)
+        metric, tube = select_metric([m for m, _, _ in certified], tube_of)
+        return ResolvedBound(tube=tube, L=metric.L, lipschitz_source=details[id(metric)][1],
+                             metric=metric)
+
+
+def _root(M: np.ndarray) -> np.ndarray:
+    """The symmetric square root of a positive definite M."""
+    w, v = np.linalg.eigh(M)
+    return (v * np.sqrt(w)) @ v.T
 
 
 _REGISTRY: dict[str, Bound] = {}

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from pipeline import bounds, tubes
+from pipeline.certify import CertificateSettings
 from pipeline.errors import ParameterError, check_range, check_vector
 from pipeline.mpc import BACKENDS, SCHEMES, CostSpec, MPCSettings
 from pipeline.scenarios import Scenario, parse_scenario
@@ -39,6 +40,8 @@ __all__ = [
 
 TASKS = ("tubes", "mpc", "min_width")
 CONTROLLERS = ("mpc", "stabiliser")
+#: The named ``lipschitz`` choices (besides a number).
+LIPSCHITZ_CHOICES = ("paper", "estimated", "certified")
 NOISE_READINGS = ("literal", "eta_squared")
 
 
@@ -163,11 +166,13 @@ class RunConfig:
     seed: int
     delta: float
     T: int
-    #: ``paper``, ``estimated`` or a number >= 0.
+    #: ``paper``, ``estimated``, ``certified`` or a number >= 0.
     lipschitz: str | float
     system: SystemConfig
     noise: NoiseConfig
     bound: BoundConfig
+    #: When ``lipschitz: certified`` stops refining its bound.
+    certificate: CertificateSettings = field(default_factory=CertificateSettings)
     tubes: TubesConfig | None = field(default=None)
     #: The narrowest-gap experiment (task ``min_width``).
     min_width: MinWidthConfig | None = field(default=None)
@@ -377,9 +382,11 @@ def parse(raw: Mapping[str, Any]) -> RunConfig:
                         high_open=True)
     T = check_range("T", _get(raw, "T", ""), low=1, integer=True)
     lipschitz = _get(raw, "lipschitz", "")
-    if not (lipschitz in ("paper", "estimated") or (
+    if not (lipschitz in LIPSCHITZ_CHOICES or (
             isinstance(lipschitz, int | float) and not isinstance(lipschitz, bool))):
-        raise ParameterError("lipschitz", lipschitz, "'paper', 'estimated' or a number >= 0")
+        raise ParameterError("lipschitz", lipschitz,
+                             "'paper', 'estimated', 'certified' or a number >= 0")
+    certificate = CertificateSettings.parse(raw.get("certificate"), "certificate")
     if not isinstance(lipschitz, str):
         lipschitz = check_range("lipschitz", lipschitz, low=0.0)
     system = parse_system(_get(raw, "system", ""))
@@ -420,8 +427,8 @@ def parse(raw: Mapping[str, Any]) -> RunConfig:
     else:
         extra = {}
     return RunConfig(task=task, seed=seed, delta=delta, T=T, lipschitz=lipschitz, system=system,
-                     noise=noise, bound=bound, tubes=tubes_cfg, min_width=min_width,
-                     scenario=scenario, mpc=mpc, noisy=noisy, **extra)
+                     certificate=certificate, noise=noise, bound=bound, tubes=tubes_cfg,
+                     min_width=min_width, scenario=scenario, mpc=mpc, noisy=noisy, **extra)
 
 
 def _parse_min_width(raw: Mapping[str, Any]) -> MinWidthConfig:

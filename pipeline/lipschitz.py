@@ -140,7 +140,8 @@ def resolve(choice: str | float, system: System, estimate_fn=None) -> tuple[floa
             if estimate_fn is None:
                 raise ParameterError("lipschitz.region", None, "a state box to sample over")
             return estimate_fn().max_norm, "estimated (sampled max ‖∂f/∂x‖₂)"
-        raise ParameterError("lipschitz", choice, "'paper', 'estimated' or a number >= 0")
+        raise ParameterError("lipschitz", choice, "'paper', 'estimated', 'certified' or a "
+                             "number >= 0 ('certified' is resolved by the bound)")
     if isinstance(choice, bool) or not isinstance(choice, int | float) or choice < 0:
         raise ParameterError("lipschitz", choice, "'paper', 'estimated' or a number >= 0")
     return float(choice), "given"

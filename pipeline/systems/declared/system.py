@@ -22,6 +22,8 @@ from pipeline.errors import ParameterError
 from pipeline.systems.base import System
 from pipeline.systems.declared.declaration import Declaration, declare
 from pipeline.systems.declared.expressions import FUNCTIONS
+from pipeline.systems.declared.tape import dependence, tape_of
+from pipeline.systems.tape import JacobianTapes
 
 __all__ = ["DeclaredSystem"]
 
@@ -130,6 +132,7 @@ class DeclaredSystem(System):
         self._body = None if model.body is None else _Evaluator(
             ca.Function("body", [x], [dense(model.body)]))
         self._rollouts: dict[int, _Evaluator] = {}
+        self._tapes: JacobianTapes | None = None
 
     @property
     def declaration(self) -> Declaration:
@@ -139,6 +142,19 @@ class DeclaredSystem(System):
     def __reduce__(self) -> tuple:
         # CasADi functions are rebuilt from the declaration (plain data) in another process
         return (type(self), (dict(self._model.source),))
+
+    def jacobian_tapes(self) -> JacobianTapes:
+        """``f`` and ``∂f/∂x`` as instruction tapes, with how the Jacobian depends on each
+        coordinate (what :mod:`pipeline.certify` encloses on a box)."""
+        if self._tapes is None:
+            x, u, f = self._model.x, self._model.u, self._model.successor
+            jacobian = ca.densify(ca.jacobian(f, x))
+            self._tapes = JacobianTapes(
+                successor=tape_of(ca.Function("successor", [x, u], [ca.densify(f)])),
+                jacobian=tape_of(ca.Function("jac_x", [x, u], [jacobian])),
+                dependence=dependence(jacobian, ca.vertcat(x, u)),
+                names=(*self.state_names, *self.input_names))
+        return self._tapes
 
     # --- evaluation ---------------------------------------------------------------------------
 

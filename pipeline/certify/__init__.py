@@ -1,0 +1,114 @@
+"""Certified contraction bounds: ``sup ‖S ∂f/∂x S⁻¹‖₂`` over a box, proved rather than sampled.
+
+:mod:`~pipeline.certify.intervals` evaluates a system's Jacobian tape on intervals, rounded
+outward; :mod:`~pipeline.certify.contraction` turns those enclosures into a certified bound by
+vertex enumeration (coordinates the Jacobian is affine in) and branch and bound (the rest).
+This module ties them to a :class:`~pipeline.systems.System`: ``lipschitz: certified`` (the
+Euclidean L, S = I) and ``bound=liu_certified`` (the L_M of a fitted metric, S = M^½) use it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.certify.contraction import Certificate, CertificateError, certify
+from pipeline.certify.intervals import UnsupportedOperation, enclose
+from pipeline.errors import ParameterError, check_range
+from pipeline.systems import System
+
+__all__ = ["Certificate", "CertificateError", "CertificateSettings", "certified_region",
+           "certify", "certify_system", "enclose", "supports"]
+
+
+@dataclass(frozen=True)
+class CertificateSettings:
+    """When the branch and bound stops.
+
+    Attributes
+    ----------
+    tol : float
+        Stop once the certified bound is within ``tol`` of the largest sampled value.
+    budget : int
+        At most this many sub-boxes (then the bound is still certified, with its gap).
+    """
+
+    tol: float = 1e-4
+    budget: int = 20_000
+
+    @classmethod
+    def parse(cls, raw: object, field: str) -> CertificateSettings:
+        """Validate ``{tol, budget}`` (missing keys: the defaults)."""
+        if raw is None:
+            return cls()
+        if not isinstance(raw, dict) or set(raw) - {"tol", "budget"}:
+            raise ParameterError(field, raw, "{tol: > 0, budget: integer >= 1}")
+        default = cls()
+        return cls(tol=check_range(f"{field}.tol", raw.get("tol", default.tol), low=0.0,
+                                   low_open=True),
+                   budget=check_range(f"{field}.budget", raw.get("budget", default.budget),
+                                      low=1, integer=True))
+
+
+def supports(system: System) -> bool:
+    """Whether ``system`` exposes the symbolic Jacobian a certificate needs."""
+    return callable(getattr(system, "jacobian_tapes", None))
+
+
+def _finite_box(low: Sequence[float | None], high: Sequence[float | None]
+                ) -> tuple[np.ndarray, np.ndarray]:
+    return (np.array([-np.inf if v is None else float(v) for v in low]),
+            np.array([np.inf if v is None else float(v) for v in high]))
+
+
+def certify_system(system: System, low: Sequence[float | None], high: Sequence[float | None],
+                   *, field: str, settings: CertificateSettings = CertificateSettings(),
+                   factor: np.ndarray | None = None, rows: Sequence[int] | None = None
+                   ) -> Certificate:
+    """:func:`certify` on ``system``'s tapes over the state box and all of its U.
+
+    Parameters
+    ----------
+    system : System
+        A system with ``jacobian_tapes()`` (a declared one).
+    low, high : sequences of n floats or None (unbounded)
+    field : str
+        The config field the box came from (named in errors).
+    settings : CertificateSettings
+    factor : array, optional
+        S = M^½ of a metric (identity: the Euclidean L).
+    rows : sequence of int, optional
+        Bound the principal block of these states only.
+
+    Raises
+    ------
+    ParameterError
+        The system has no symbolic Jacobian, or the box cannot be certified (why, in one
+        line: an unbounded coordinate, a jump of f, an operation with no interval extension).
+    """
+    if not supports(system):
+        raise ParameterError(field, "certified", f"a declared system (the certificate needs "
+                             f"a symbolic Jacobian; {system.name} is a hand-written class)")
+    lo, hi = _finite_box(low, high)
+    try:
+        return certify(system.jacobian_tapes(), lo, hi, system.u_low, system.u_high,
+                       factor=factor, rows=rows, tol=settings.tol, budget=settings.budget)
+    except (CertificateError, UnsupportedOperation) as error:
+        raise ParameterError(field, {"low": [None if not np.isfinite(v) else float(v)
+                                             for v in lo],
+                                     "high": [None if not np.isfinite(v) else float(v)
+                                              for v in hi]},
+                             f"a box the certificate can bound for {system.name}: "
+                             f"{error}") from None
+
+
+def certified_region(system: System, low: Sequence[float | None],
+                     high: Sequence[float | None]) -> tuple[np.ndarray, np.ndarray]:
+    """The state box the MPC must keep the actual state in for a certificate to hold: the
+    certified box in every state the Jacobian depends on, unbounded in the others."""
+    lo, hi = _finite_box(low, high)
+    kinds = system.jacobian_tapes().dependence[:system.n]
+    free = np.array([kind == "none" for kind in kinds])
+    return np.where(free, -np.inf, lo), np.where(free, np.inf, hi)

@@ -1,0 +1,321 @@
+"""A certified upper bound on the contraction ``sup ‖S ∂f/∂x S⁻¹‖₂`` over a box of states and U.
+
+With ``S = M^½`` this is the L_M of a contraction metric M; with S = I it is the Euclidean
+Lipschitz constant L (THEORY section 13). The supremum runs over ``x`` in a state box and
+``u`` in the input box, jointly a box ``Z`` in the coordinates ``z = (x, u)``.
+
+How it is bounded
+-----------------
+- **Coordinates the Jacobian ignores** (symbolically: ``∂f/∂x`` does not depend on them, as
+  the quadrotor's on its position) drop out; they may be unbounded.
+- **Vertex coordinates**: where ``∂f/∂x`` is affine in a coordinate for the others fixed,
+  ``z_i ↦ ‖S J S⁻¹‖₂`` is convex (a norm of an affine map), so over an interval its maximum
+  is at an end. Convex in each such coordinate separately, the norm attains its maximum over
+  their box at one of its vertices: all ``2^k`` are enumerated.
+- **Branched coordinates** (the rest): branch and bound on sub-boxes. On a sub-box (at one
+  vertex of the others) the interval enclosure :func:`pipeline.certify.intervals.enclose`
+  gives ``J_mid - R <= J <= J_mid + R`` elementwise, and for any invertible S,
+  ``‖S J S⁻¹‖₂ <= ‖S J_mid S⁻¹‖₂ + ‖ |S| R |S⁻¹| ‖₂`` (``|S E S⁻¹| <= |S| |E| |S⁻¹|``
+  and the 2-norm is monotone on nonnegative matrices). The sub-box whose bound is largest is
+  bisected along its widest coordinate (relative to the box), until every sub-box's bound is
+  within ``tol`` of the largest value seen at a point (the sub-boxes' centres) or the budget
+  of sub-boxes is spent.
+- **Floating point**: the enclosures are rounded outward (:mod:`pipeline.certify.intervals`).
+  The two matrix norms are computed in floating point (a product and an SVD, backward stable
+  with errors of order ``n ε cond(S)`` relative to ``‖ |S| (|J_mid| + R) |S⁻¹| ‖₂``); each
+  bound adds ``1e-12 cond(S)`` times that norm, more than a thousand times those errors.
+
+The bound is a Lipschitz constant of f on the box only where f is continuous there: the
+successor's tape is checked for operations that may jump inside the box (floor, sign, an
+undecided comparison, atan2 across its branch cut) and the certificate refuses them.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.certify.intervals import enclose
+from pipeline.systems.tape import JacobianTapes
+
+__all__ = ["Certificate", "CertificateError", "certify"]
+
+#: at most this many vertices are enumerated; further affine coordinates are branched
+MAX_VERTICES = 256
+#: relative allowance for the floating-point matrix norms, times cond(S)
+_NORM_ALLOWANCE = 1e-12
+
+
+class CertificateError(ValueError):
+    """The box cannot be certified (an unbounded coordinate, a possible jump, no bound)."""
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """A certified bound on ``sup_{Z} ‖S ∂f/∂x S⁻¹‖₂`` and how it was obtained.
+
+    Attributes
+    ----------
+    L : float
+        The certified upper bound (the largest sub-box bound).
+    sampled : float
+        The largest value at a point: a lower bound on the supremum.
+    boxes : int
+        Sub-boxes evaluated.
+    vertices : int
+        Vertices enumerated per sub-box.
+    seconds : float
+    converged : bool
+        Whether ``L - sampled <= tol`` (else the budget was spent first).
+    tol : float
+    branched, at_vertices : tuple[str, ...]
+        The coordinates bisected and those enumerated at their ends.
+    worst_states, worst_inputs : arrays (K, n), (K, p)
+        Where the bound is largest: the centres of the sub-boxes with the largest bounds, at
+        their worst vertex (what a metric is fitted on).
+    """
+
+    L: float
+    sampled: float
+    boxes: int
+    vertices: int
+    seconds: float
+    converged: bool
+    tol: float
+    branched: tuple[str, ...]
+    at_vertices: tuple[str, ...]
+    worst_states: np.ndarray
+    worst_inputs: np.ndarray
+
+    @property
+    def gap(self) -> float:
+        """``L - sampled``: how far the certificate may be above the supremum."""
+        return self.L - self.sampled
+
+    def summary(self) -> str:
+        """One line: the bound, the sampled value, the work."""
+        state = "converged" if self.converged else f"budget spent, gap {self.gap:.3g}"
+        return (f"certified {self.L:.9g} (sampled {self.sampled:.9g}; {self.boxes} sub-boxes × "
+                f"{self.vertices} vertices, {self.seconds:.1f} s, {state})")
+
+
+def _norms(matrices: np.ndarray) -> np.ndarray:
+    """Spectral norms of a batch of finite matrices (..., k, k)."""
+    return np.linalg.norm(matrices, ord=2, axis=(-2, -1))
+
+
+def _factor(S: np.ndarray | None, n: int) -> tuple[np.ndarray, np.ndarray, float]:
+    if S is None:
+        return np.eye(n), np.eye(n), 1.0
+    S = np.asarray(S, dtype=float)
+    inverse = np.linalg.inv(S)
+    return S, inverse, float(np.linalg.cond(S))
+
+
+class _Problem:
+    """The coordinates' roles and the batched bound of a set of sub-boxes."""
+
+    def __init__(self, tapes: JacobianTapes, low: np.ndarray, high: np.ndarray,
+                 rows: np.ndarray, S: np.ndarray, S_inv: np.ndarray, cond: float) -> None:
+        self.tapes = tapes
+        self.rows = rows
+        self.S, self.S_inv = S, S_inv
+        self.abs_S, self.abs_S_inv = np.abs(S), np.abs(S_inv)
+        self.allowance = _NORM_ALLOWANCE * max(cond, 1.0)
+        kinds = tapes.dependence
+        for i, kind in enumerate(kinds):
+            if kind != "none" and not (np.isfinite(low[i]) and np.isfinite(high[i])):
+                raise CertificateError(
+                    f"{tapes.names[i]} is unbounded in the box, and ∂f/∂x depends on it: "
+                    "bound it (the certificate needs every coordinate the Jacobian depends "
+                    "on inside a finite box)")
+        affine = [i for i, k in enumerate(kinds) if k == "affine" and low[i] < high[i]]
+        general = [i for i, k in enumerate(kinds) if k == "general" and low[i] < high[i]]
+        # past MAX_VERTICES, the widest affine coordinates are branched instead
+        keep = int(np.log2(MAX_VERTICES))
+        affine.sort(key=lambda i: high[i] - low[i])
+        general += affine[keep:]
+        self.affine, self.general = affine[:keep], sorted(general)
+        # coordinates the Jacobian ignores (or fixed by the box): one value each
+        finite_low, finite_high = np.isfinite(low), np.isfinite(high)
+        self.base = np.where(finite_low & finite_high, (np.where(finite_low, low, 0.0)
+                                                        + np.where(finite_high, high, 0.0)) / 2,
+                             np.where(finite_low, low, np.where(finite_high, high, 0.0)))
+        for i, kind in enumerate(kinds):
+            if kind != "none":
+                self.base[i] = low[i]
+        self.vertices = np.array(list(itertools.product(
+            *[(low[i], high[i]) for i in self.affine])), dtype=float).reshape(-1, len(affine))
+        self.low, self.high = low, high
+
+    def _inputs(self, box_lo: np.ndarray, box_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(K·V, n + p) interval inputs: each sub-box at each vertex."""
+        count, vertices = box_lo.shape[0], self.vertices.shape[0]
+        lo = np.tile(self.base, (count * vertices, 1))
+        hi = lo.copy()
+        lo[:, self.general] = np.repeat(box_lo, vertices, axis=0)
+        hi[:, self.general] = np.repeat(box_hi, vertices, axis=0)
+        lo[:, self.affine] = np.tile(self.vertices, (count, 1))
+        hi[:, self.affine] = lo[:, self.affine]
+        return lo, hi
+
+    def _matrices(self, flat: np.ndarray) -> np.ndarray:
+        n = self.tapes.jacobian.shape_out[0]
+        # column-major entries -> (…, n, n), then the principal block the bound is about
+        matrices = flat.reshape(-1, n, n).transpose(0, 2, 1)
+        return matrices[:, self.rows][:, :, self.rows]
+
+    def bounds(self, box_lo: np.ndarray, box_hi: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Upper bound per sub-box, the value at its centre, and its worst vertex."""
+        count, vertices = box_lo.shape[0], self.vertices.shape[0]
+        lo, hi = self._inputs(box_lo, box_hi)
+        j_lo, j_hi, _ = enclose(self.tapes.jacobian, lo, hi)
+        j_lo, j_hi = self._matrices(j_lo), self._matrices(j_hi)
+        with np.errstate(invalid="ignore", over="ignore"):
+            mid = (j_lo + j_hi) / 2
+            radius = np.nextafter(np.maximum(j_hi - mid, mid - j_lo), np.inf)
+        # an enclosure with an infinite end bounds nothing: that sub-box's bound is +inf
+        finite = np.isfinite(mid).all(axis=(-2, -1)) & np.isfinite(radius).all(axis=(-2, -1))
+        mid[~finite], radius[~finite] = 0.0, 0.0
+        spread = _norms(self.abs_S @ radius @ self.abs_S_inv)
+        centre = _norms(self.S @ mid @ self.S_inv)
+        scale = _norms(self.abs_S @ (np.abs(mid) + radius) @ self.abs_S_inv)
+        upper = centre + spread + self.allowance * scale
+        upper = np.where(finite & np.isfinite(upper), upper, np.inf).reshape(count, vertices)
+        # the value at the sub-box's centre (a point of the box): a lower bound
+        c_lo, c_hi = self._inputs((box_lo + box_hi) / 2, (box_lo + box_hi) / 2)
+        p_lo, p_hi, _ = enclose(self.tapes.jacobian, c_lo, c_hi)
+        with np.errstate(invalid="ignore", over="ignore"):
+            point = self._matrices((p_lo + p_hi) / 2)
+        defined = np.isfinite(point).all(axis=(-2, -1))
+        point[~defined] = 0.0
+        sampled = np.where(defined, _norms(self.S @ point @ self.S_inv),
+                           -np.inf).reshape(count, vertices)
+        return upper.max(axis=1), sampled.max(axis=1), upper.argmax(axis=1)
+
+    def jumps(self, box_lo: np.ndarray, box_hi: np.ndarray) -> list[str]:
+        """Operations of f that may jump inside the sub-boxes (vertex coordinates whole)."""
+        # the whole box, also where the Jacobian is constant: floor(p) has ∂/∂p = 0 and jumps
+        lo = np.tile(self.low, (box_lo.shape[0], 1))
+        hi = np.tile(self.high, (box_lo.shape[0], 1))
+        lo[:, self.general], hi[:, self.general] = box_lo, box_hi
+        _, _, jumps = enclose(self.tapes.successor, lo, hi)
+        return sorted(name for name, where in jumps.items() if where.any())
+
+    def point(self, centre: np.ndarray, vertex: np.ndarray) -> np.ndarray:
+        z = self.base.copy()
+        z[self.general] = centre
+        z[self.affine] = vertex
+        return z
+
+
+def certify(
+    tapes: JacobianTapes,
+    low: Sequence[float],
+    high: Sequence[float],
+    u_low: Sequence[float],
+    u_high: Sequence[float],
+    *,
+    factor: np.ndarray | None = None,
+    rows: Sequence[int] | None = None,
+    tol: float = 1e-4,
+    budget: int = 20_000,
+    batch: int = 256,
+    worst: int = 200,
+) -> Certificate:
+    """Certify ``sup ‖S ∂f/∂x S⁻¹‖₂`` over the state box ``[low, high]`` and ``[u_low, u_high]``.
+
+    Parameters
+    ----------
+    tapes : JacobianTapes
+        The system's ``f`` and ``∂f/∂x`` (a declared system's ``jacobian_tapes()``).
+    low, high : sequences of n floats
+        The state box; ``±inf`` where unbounded (allowed only where ∂f/∂x does not depend on
+        the coordinate).
+    u_low, u_high : sequences of p floats
+        The input box U.
+    factor : (k, k) array, optional
+        S (``M^½`` for a metric M); the identity when omitted.
+    rows : sequence of int, optional
+        The states whose principal block of ∂f/∂x is bounded (all when omitted).
+    tol : float
+        Stop when every sub-box's bound is within ``tol`` of the largest sampled value.
+    budget : int
+        At most this many sub-boxes are evaluated.
+    batch : int
+        Sub-boxes bisected per round (one vectorised evaluation).
+    worst : int
+        How many of the worst sub-boxes :attr:`Certificate.worst_states` holds.
+
+    Returns
+    -------
+    Certificate
+
+    Raises
+    ------
+    CertificateError
+        A coordinate the Jacobian depends on is unbounded; f may jump inside the box; or the
+        Jacobian has no finite enclosure on the box.
+    """
+    start = time.perf_counter()
+    n = tapes.jacobian.shape_out[0]
+    box_low = np.concatenate([np.asarray(low, dtype=float), np.asarray(u_low, dtype=float)])
+    box_high = np.concatenate([np.asarray(high, dtype=float), np.asarray(u_high, dtype=float)])
+    rows = np.arange(n) if rows is None else np.asarray(rows, dtype=int)
+    S, S_inv, cond = _factor(factor, rows.size)
+    problem = _Problem(tapes, box_low, box_high, rows, S, S_inv, cond)
+    general = problem.general
+    width = np.maximum(box_high[general] - box_low[general], np.finfo(float).tiny)
+    leaves_lo, leaves_hi = box_low[general][None, :], box_high[general][None, :]
+    upper, sampled, worst_vertex = problem.bounds(leaves_lo, leaves_hi)
+    boxes = 1
+    best = float(sampled.max())
+    while general:
+        open_ = np.flatnonzero(upper > best + tol)
+        if open_.size == 0 or boxes + 2 > budget:
+            break
+        take = min(batch, open_.size, (budget - boxes) // 2)
+        chosen = open_[np.argsort(upper[open_])[::-1][:take]]
+        lo, hi = leaves_lo[chosen], leaves_hi[chosen]
+        axis = np.argmax((hi - lo) / width, axis=1)
+        middle = (lo[np.arange(take), axis] + hi[np.arange(take), axis]) / 2
+        left_hi, right_lo = hi.copy(), lo.copy()
+        left_hi[np.arange(take), axis] = middle
+        right_lo[np.arange(take), axis] = middle
+        child_lo, child_hi = np.concatenate([lo, right_lo]), np.concatenate([left_hi, hi])
+        child_upper, child_sampled, child_vertex = problem.bounds(child_lo, child_hi)
+        boxes += child_lo.shape[0]
+        keep = np.ones(leaves_lo.shape[0], dtype=bool)
+        keep[chosen] = False
+        leaves_lo = np.concatenate([leaves_lo[keep], child_lo])
+        leaves_hi = np.concatenate([leaves_hi[keep], child_hi])
+        upper = np.concatenate([upper[keep], child_upper])
+        worst_vertex = np.concatenate([worst_vertex[keep], child_vertex])
+        best = max(best, float(child_sampled.max()))
+    bound = float(upper.max())
+    if not np.isfinite(bound):
+        raise CertificateError(
+            f"∂f/∂x has no finite enclosure on part of the box after {boxes} sub-boxes "
+            "(a division by an interval holding 0, a pole, a domain error): shrink the box")
+    jumping = problem.jumps(leaves_lo, leaves_hi)
+    if jumping:
+        raise CertificateError(
+            f"f may jump inside the box ({', '.join(jumping)} switches there), so no bound "
+            "on its Jacobian bounds its Lipschitz constant: keep the box off the switch "
+            "(for an angle wrapped into (-π, π], off ±π)")
+    order = np.argsort(upper)[::-1][:worst]
+    centres = (leaves_lo[order] + leaves_hi[order]) / 2
+    points = np.array([problem.point(c, problem.vertices[v])
+                       for c, v in zip(centres, worst_vertex[order], strict=True)])
+    p = box_low.size - n
+    return Certificate(
+        L=bound, sampled=best, boxes=boxes, vertices=problem.vertices.shape[0],
+        seconds=time.perf_counter() - start, converged=bound - best <= tol, tol=tol,
+        branched=tuple(tapes.names[i] for i in general),
+        at_vertices=tuple(tapes.names[i] for i in problem.affine),
+        worst_states=points[:, :n].reshape(-1, n), worst_inputs=points[:, n:].reshape(-1, p))
