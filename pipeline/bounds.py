@@ -316,21 +316,22 @@ class CertifiedMetricBound:
 
     name: str = "liu_certified"
 
-    _OWN = ("metric", "box", "grid", "fit_spacing", "tol", "budget")
+    _OWN = ("metric", "box", "grid", "fit_spacing", "tol", "budget", "refits")
 
     def parse_options(self, raw: Mapping[str, Any], T: int) -> dict[str, Any]:
-        """``liu``'s options, ``metric`` settings, ``box``; ``tol`` and ``budget`` (the
-        generic certificate); ``grid`` and ``fit_spacing`` (a hand-written certificate's θ
-        spacings of its grid and of the vertices the metric is fitted on)."""
+        """``liu``'s options, ``metric`` settings, ``box`` (null: the Lipschitz region);
+        ``tol``, ``budget`` and ``refits`` (the generic certificate); ``grid`` and
+        ``fit_spacing`` (a hand-written certificate's θ spacings of its grid and of the
+        vertices the metric is fitted on)."""
         options = _parse_formula_options("liu", raw, T, extra=self._OWN)
         options["metric"] = parse_metric_settings(raw.get("metric") or {})
-        if raw.get("box") is None:
-            raise ParameterError("bound.box", None, "{low: [...], high: [...]}")
-        options["box"] = raw["box"]
+        options["box"] = raw.get("box")
         options["grid"] = check_range("bound.grid", raw.get("grid", 1e-3), low=0.0,
                                       low_open=True)
         options["fit_spacing"] = check_range("bound.fit_spacing", raw.get("fit_spacing", 0.1),
                                              low=0.0, low_open=True)
+        options["refits"] = check_range("bound.refits", raw.get("refits", 1), low=0,
+                                        integer=True)
         options["certificate"] = certify.CertificateSettings.parse(
             {k: raw[k] for k in ("tol", "budget") if raw.get(k) is not None}, "bound")
         return options
@@ -343,44 +344,33 @@ class CertifiedMetricBound:
             raise ParameterError("bound", self.name, f"a bound {system.name} supports "
                                  "(liu_certified needs a declared system, or a class that "
                                  "certifies a metric on a box: the quadrotor)")
-        low, high = _parse_box(options["box"], system.n)
+        if options["box"] is None:
+            # the box the run's Lipschitz constant is sampled over
+            low, high = (tuple(float(v) for v in side) for side in request.region)
+        else:
+            low, high = _parse_box(options["box"], system.n)
         liu_options = {k: v for k, v in options.items()
                        if k not in (*self._OWN, "certificate")}
         settings = options.get("metric") or MetricSettings()
         # the Jacobian does not depend on the unbounded coordinates (else: refused below)
         fit_low = [0.0 if v is None else v for v in low]
         fit_high = [0.0 if v is None else v for v in high]
+
+        def fitted(fit: np.ndarray, conditions: Sequence[float] = settings.conditions
+                   ) -> list[Metric]:
+            return fit_metrics(system, fit_low, fit_high,
+                               dataclasses.replace(settings, conditions=tuple(conditions)),
+                               seed=request.seed,
+                               cache=request.metric_cache,
+                               cache_key={**dict(request.system_key), "certified": True},
+                               fit_jacobians=fit)
+
         if hand_written:
             states, _ = system.certificate_states(low, high, options["fit_spacing"])
-            fit = system.jac_x(states, np.zeros(system.p))
+            certified = [self._hand_certified(system, metric, low, high, options["grid"])
+                         for metric in fitted(system.jac_x(states, np.zeros(system.p)))]
         else:
-            # fitted where the Euclidean certificate's bound is largest
-            euclidean = certify.certify_system(system, low, high, field="bound.box",
-                                               settings=options["certificate"])
-            fit = system.jac_x(euclidean.worst_states, euclidean.worst_inputs)
-        candidates = fit_metrics(system, fit_low, fit_high, settings, seed=request.seed,
-                                 cache=request.metric_cache,
-                                 cache_key={**dict(request.system_key), "certified": True},
-                                 fit_jacobians=fit)
-        certified = []
-        for metric in candidates:
-            if hand_written:
-                result = system.certify_contraction(metric.M, low, high, options["grid"])
-                params = {"certified": True, "certificate_grid_max": result["grid_max"],
-                          "certificate_margin": result["margin"],
-                          "certificate_jacobians": result["jacobians"]}
-                source = (f"certified on the box (grid max {result['grid_max']:.6g} over "
-                          f"{int(result['jacobians'])} Jacobians + margin "
-                          f"{result['margin']:.2g}; cond(M) = {metric.condition:.3g})")
-                L = result["L"]
-            else:
-                result = certify.certify_system(system, low, high, field="bound.box",
-                                                settings=options["certificate"],
-                                                factor=_root(metric.M))
-                params, L = _certificate_params(result), result.L
-                source = (f"certified on the box: {result.summary()}; "
-                          f"cond(M) = {metric.condition:.3g}")
-            certified.append((dataclasses.replace(metric, L=L), params, source))
+            certified = self._generic_certified(system, low, high, options, fitted)
         details = {id(m): (p, source) for m, p, source in certified}
         region = (np.array([-np.inf if v is None else v for v in low]),
                   np.array([np.inf if v is None else v for v in high]))
@@ -396,6 +386,46 @@ class CertifiedMetricBound:
         metric, tube = select_metric([m for m, _, _ in certified], tube_of)
         return ResolvedBound(tube=tube, L=metric.L, lipschitz_source=details[id(metric)][1],
                              metric=metric)
+
+    @staticmethod
+    def _hand_certified(system: System, metric: Metric, low: Sequence[float | None],
+                        high: Sequence[float | None], grid: float
+                        ) -> tuple[Metric, dict[str, Any], str]:
+        result = system.certify_contraction(metric.M, low, high, grid)
+        params = {"certified": True, "certificate_grid_max": result["grid_max"],
+                  "certificate_margin": result["margin"],
+                  "certificate_jacobians": result["jacobians"]}
+        source = (f"certified on the box (grid max {result['grid_max']:.6g} over "
+                  f"{int(result['jacobians'])} Jacobians + margin {result['margin']:.2g}; "
+                  f"cond(M) = {metric.condition:.3g})")
+        return dataclasses.replace(metric, L=result["L"]), params, source
+
+    @staticmethod
+    def _generic_certified(system: System, low: Sequence[float | None],
+                           high: Sequence[float | None], options: Mapping[str, Any],
+                           fitted: Callable[..., list[Metric]]
+                           ) -> list[tuple[Metric, dict[str, Any], str]]:
+        """Per cap κ: fit on the Euclidean certificate's worst points and certify; then refit
+        with that metric's own worst points added (``bound.refits`` times)."""
+        settings = options["certificate"]
+        euclidean = certify.certify_system(system, low, high, field="bound.box",
+                                           settings=settings)
+        first = system.jac_x(euclidean.worst_states, euclidean.worst_inputs)
+        certified = []
+        for kappa in options["metric"].conditions:
+            fit = first
+            for round_ in range(options["refits"] + 1):
+                (metric,) = fitted(fit, (kappa,))
+                result = certify.certify_system(system, low, high, field="bound.box",
+                                                settings=settings, factor=_root(metric.M))
+                if round_ < options["refits"]:
+                    fit = np.concatenate([fit, system.jac_x(result.worst_states,
+                                                            result.worst_inputs)])
+            certified.append((dataclasses.replace(metric, L=result.L),
+                              _certificate_params(result),
+                              f"certified on the box: {result.summary()}; "
+                              f"cond(M) = {metric.condition:.3g}"))
+        return certified
 
 
 def _root(M: np.ndarray) -> np.ndarray:

@@ -1,7 +1,7 @@
 # @package _global_
 # The quadrotor scenario of quadrotor_obstacle.yaml with a guarantee that holds where its
 # trajectories go: bound=liu_certified certifies the metric's L_M on a box
-# (pipeline/conf/bound/liu_certified.yaml), and the MPC keeps the nominal in that box shrunk
+# (conf/bound/liu_certified.yaml), and the MPC keeps the nominal in that box shrunk
 # by the tube's shadow, so the actual state stays in it. The terminal set is the handover set
 # (pipeline/mpc/handover.py): the plan must end where the LQR about a hover point h (chosen by
 # the MPC) keeps the nominal in the eroded safe set and the shrunk box until T. The hover
@@ -10,6 +10,14 @@
 defaults:
   - override /system: quadrotor
   - override /bound: liu_certified
+# the box (p_x, p_z, θ, v_x, v_z, θ̇); null: unbounded (the quadrotor's Jacobian does not
+# depend on the position). Body-frame velocities, asymmetric: the task flies toward +x and
+# -z (from (-1.5, 1) to the origin), and the contraction is hardest at the largest speeds,
+# so the box gives speed only where the task needs it
+bound:
+  box:
+    low: [null, null, -0.3, -0.5, -2.0, -2.0]
+    high: [null, null, 0.3, 2.0, 0.5, 2.0]
 scenario:
   name: quadrotor_certified
   start: [-1.5, 1.0, 0.0, 0.0, 0.0, 0.0]

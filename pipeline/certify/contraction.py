@@ -75,8 +75,8 @@ class Certificate:
     branched, at_vertices : tuple[str, ...]
         The coordinates bisected and those enumerated at their ends.
     worst_states, worst_inputs : arrays (K, n), (K, p)
-        Where the bound is largest: the centres of the sub-boxes with the largest bounds, at
-        their worst vertex (what a metric is fitted on).
+        Where the bound is largest: the (sub-box, vertex) pairs with the largest bounds, at
+        the sub-boxes' centres (what a metric is fitted on).
     """
 
     L: float
@@ -148,8 +148,8 @@ class _Problem:
         for i, kind in enumerate(kinds):
             if kind != "none":
                 self.base[i] = low[i]
-        self.vertices = np.array(list(itertools.product(
-            *[(low[i], high[i]) for i in self.affine])), dtype=float).reshape(-1, len(affine))
+        corners = list(itertools.product(*[(low[i], high[i]) for i in self.affine]))
+        self.vertices = np.array(corners, dtype=float).reshape(len(corners), len(self.affine))
         self.low, self.high = low, high
 
     def _inputs(self, box_lo: np.ndarray, box_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -169,9 +169,8 @@ class _Problem:
         matrices = flat.reshape(-1, n, n).transpose(0, 2, 1)
         return matrices[:, self.rows][:, :, self.rows]
 
-    def bounds(self, box_lo: np.ndarray, box_hi: np.ndarray
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Upper bound per sub-box, the value at its centre, and its worst vertex."""
+    def bounds(self, box_lo: np.ndarray, box_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Upper bound per sub-box and vertex (K, V), and the largest value at the centres."""
         count, vertices = box_lo.shape[0], self.vertices.shape[0]
         lo, hi = self._inputs(box_lo, box_hi)
         j_lo, j_hi, _ = enclose(self.tapes.jacobian, lo, hi)
@@ -196,7 +195,7 @@ class _Problem:
         point[~defined] = 0.0
         sampled = np.where(defined, _norms(self.S @ point @ self.S_inv),
                            -np.inf).reshape(count, vertices)
-        return upper.max(axis=1), sampled.max(axis=1), upper.argmax(axis=1)
+        return upper, sampled.max(axis=1)
 
     def jumps(self, box_lo: np.ndarray, box_hi: np.ndarray) -> list[str]:
         """Operations of f that may jump inside the sub-boxes (vertex coordinates whole)."""
@@ -250,7 +249,8 @@ def certify(
     batch : int
         Sub-boxes bisected per round (one vectorised evaluation).
     worst : int
-        How many of the worst sub-boxes :attr:`Certificate.worst_states` holds.
+        How many of the worst (sub-box, vertex) pairs :attr:`Certificate.worst_states`
+        holds.
 
     Returns
     -------
@@ -272,7 +272,8 @@ def certify(
     general = problem.general
     width = np.maximum(box_high[general] - box_low[general], np.finfo(float).tiny)
     leaves_lo, leaves_hi = box_low[general][None, :], box_high[general][None, :]
-    upper, sampled, worst_vertex = problem.bounds(leaves_lo, leaves_hi)
+    pairs, sampled = problem.bounds(leaves_lo, leaves_hi)
+    upper = pairs.max(axis=1)
     boxes = 1
     best = float(sampled.max())
     while general:
@@ -288,30 +289,36 @@ def certify(
         left_hi[np.arange(take), axis] = middle
         right_lo[np.arange(take), axis] = middle
         child_lo, child_hi = np.concatenate([lo, right_lo]), np.concatenate([left_hi, hi])
-        child_upper, child_sampled, child_vertex = problem.bounds(child_lo, child_hi)
+        child_pairs, child_sampled = problem.bounds(child_lo, child_hi)
         boxes += child_lo.shape[0]
         keep = np.ones(leaves_lo.shape[0], dtype=bool)
         keep[chosen] = False
         leaves_lo = np.concatenate([leaves_lo[keep], child_lo])
         leaves_hi = np.concatenate([leaves_hi[keep], child_hi])
-        upper = np.concatenate([upper[keep], child_upper])
-        worst_vertex = np.concatenate([worst_vertex[keep], child_vertex])
+        pairs = np.concatenate([pairs[keep], child_pairs])
+        upper = pairs.max(axis=1)
         best = max(best, float(child_sampled.max()))
     bound = float(upper.max())
     if not np.isfinite(bound):
         raise CertificateError(
             f"∂f/∂x has no finite enclosure on part of the box after {boxes} sub-boxes "
             "(a division by an interval holding 0, a pole, a domain error): shrink the box")
+    if bound < best:
+        # an enclosure below a value at one of its points: an interval extension is wrong
+        raise CertificateError(f"internal error: a sub-box's bound {bound!r} lies below the "
+                               f"value {best!r} at one of its points")
     jumping = problem.jumps(leaves_lo, leaves_hi)
     if jumping:
         raise CertificateError(
             f"f may jump inside the box ({', '.join(jumping)} switches there), so no bound "
             "on its Jacobian bounds its Lipschitz constant: keep the box off the switch "
             "(for an angle wrapped into (-π, π], off ±π)")
-    order = np.argsort(upper)[::-1][:worst]
-    centres = (leaves_lo[order] + leaves_hi[order]) / 2
+    # the (sub-box, vertex) pairs with the largest bounds, at the sub-boxes' centres
+    order = np.argsort(pairs, axis=None)[::-1][:worst]
+    leaf, vertex = np.unravel_index(order, pairs.shape)
+    centres = (leaves_lo[leaf] + leaves_hi[leaf]) / 2
     points = np.array([problem.point(c, problem.vertices[v])
-                       for c, v in zip(centres, worst_vertex[order], strict=True)])
+                       for c, v in zip(centres, vertex, strict=True)])
     p = box_low.size - n
     return Certificate(
         L=bound, sampled=best, boxes=boxes, vertices=problem.vertices.shape[0],

@@ -41,6 +41,8 @@ _ABS = np.finfo(float).tiny
 #: margin on the tests "does this interval contain a critical point"
 _CRITICAL_MARGIN = 1e-9
 _TWO_PI = 2.0 * math.pi
+#: the smallest positive double: what 0 becomes when rounded outward
+_TINIEST = np.nextafter(0.0, 1.0)
 
 Interval = tuple[np.ndarray, np.ndarray]
 
@@ -79,18 +81,34 @@ def _hull_of(*values: np.ndarray) -> Interval:
 
 # --- arithmetic -----------------------------------------------------------------------------
 
+def _rounded_sum(lo: np.ndarray, hi: np.ndarray) -> Interval:
+    """Ends of a sum or difference, one ulp outward except a zero: a floating-point sum is 0
+    only when the operands cancel exactly (a zero that moved past 0 would make every later
+    division by the interval unbounded)."""
+    lo, hi = _rounded(lo, hi)
+    return np.where(lo == -_TINIEST, 0.0, lo), np.where(hi == _TINIEST, 0.0, hi)
+
+
 def _add(a: Interval, b: Interval) -> Interval:
-    return _rounded(a[0] + b[0], a[1] + b[1])
+    return _rounded_sum(a[0] + b[0], a[1] + b[1])
 
 
 def _sub(a: Interval, b: Interval) -> Interval:
-    return _rounded(a[0] - b[1], a[1] - b[0])
+    return _rounded_sum(a[0] - b[1], a[1] - b[0])
+
+
+def _product(x: np.ndarray, y: np.ndarray) -> Interval:
+    """One product, one ulp outward, but exact where a factor is exactly 0."""
+    with np.errstate(invalid="ignore", over="ignore"):
+        p = x * y
+    zero = (x == 0.0) | (y == 0.0)
+    lo, hi = _rounded(p, p)
+    return np.where(zero, 0.0, lo), np.where(zero, 0.0, hi)
 
 
 def _mul(a: Interval, b: Interval) -> Interval:
-    with np.errstate(invalid="ignore", over="ignore"):
-        lo, hi = _hull_of(a[0] * b[0], a[0] * b[1], a[1] * b[0], a[1] * b[1])
-    return _rounded(lo, hi)
+    ends = [_product(x, y) for x in a for y in b]
+    return _hull_of(*(lo for lo, _ in ends))[0], _hull_of(*(hi for _, hi in ends))[1]
 
 
 def _div(a: Interval, b: Interval) -> Interval:
@@ -322,6 +340,9 @@ _BINARY: dict[str, Callable[[Interval, Interval], Interval]] = {
 #: operations whose value can jump: their outcome undecided on a box means a possible jump
 _STEP_OPERATIONS = frozenset({"SIGN", "FLOOR", "CEIL", "LT", "LE", "EQ", "NE"})
 
+#: operations whose value is 0 or 1
+_LOGIC = frozenset({"LT", "LE", "EQ", "NE", "NOT", "AND", "OR"})
+
 #: the operations :func:`enclose` extends
 SUPPORTED = frozenset(_UNARY) | frozenset(_BINARY) | {"INPUT", "OUTPUT", "CONST"}
 
@@ -360,8 +381,23 @@ def enclose(tape: Tape, lo: np.ndarray, hi: np.ndarray
     def flag(name: str, where: np.ndarray) -> None:
         jumps[name] = jumps.get(name, np.zeros(count, dtype=bool)) | where
 
-    for instruction in tape.instructions:
+    # which slots hold a 0/1 value, and which hold the sum of two of them (by write number:
+    # slots are reused), for CasADi's derivative of fmin and fmax, c / (c + c'), c and c'
+    # comparisons: with intervals c / ([0, 1] + [0, 1]) would divide by [0, 2]
+    written = [-1] * tape.slots
+    boolean: set[int] = set()
+    boolean_sums: dict[int, tuple[int, int]] = {}
+    for number, instruction in enumerate(tape.instructions):
         op, args = instruction.op, instruction.inputs
+        if op == "DIV" and written[args[1]] in boolean_sums and \
+                written[args[0]] in boolean_sums[written[args[1]]]:
+            numerator = slots[args[0]]
+            # c / (c + c') with c, c' in {0, 1} (0/0 is undefined) lies in [0, 1]
+            value = (np.where(numerator[0] >= 1.0, 0.5, 0.0),
+                     np.where(numerator[1] <= 0.0, 0.0, 1.0))
+            slots[instruction.output] = value
+            written[instruction.output] = number
+            continue
         if op == "INPUT":
             column = args[0]
             value = (lo[:, column].copy(), hi[:, column].copy())
@@ -381,5 +417,10 @@ def enclose(tape: Tape, lo: np.ndarray, hi: np.ndarray
             raise UnsupportedOperation(f"no interval extension of CasADi's OP_{op}")
         if op in _STEP_OPERATIONS:
             flag(op, value[0] != value[1])
+        if op in _LOGIC:
+            boolean.add(number)
+        if op == "ADD" and written[args[0]] in boolean and written[args[1]] in boolean:
+            boolean_sums[number] = (written[args[0]], written[args[1]])
         slots[instruction.output] = value
+        written[instruction.output] = number
     return out_lo, out_hi, jumps

@@ -1,0 +1,281 @@
+"""The certified contraction bound (pipeline/certify): sound, tight where it should be, refusing
+what it cannot prove.
+
+Soundness is checked against finite differences of f (never the symbolic Jacobian the
+certificate encloses) at 10⁵ random points of the box, and the check is shown to catch a
+certificate that skips a sub-box or uses a wrong interval extension.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import pytest
+import yaml
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from pipeline import certify
+from pipeline.certify import CertificateError, CertificateSettings, certify_system, intervals
+from pipeline.certify import contraction as contraction_module
+from pipeline.compose import CONF_DIR
+from pipeline.errors import ParameterError
+from pipeline.systems import DeclaredSystem, PlanarQuadrotor, Unicycle
+
+QUADROTOR_BOX = ([-np.inf, -np.inf, -0.3, -0.5, -2.0, -2.0],
+                 [np.inf, np.inf, 0.3, 2.0, 0.5, 2.0])
+
+
+def declared(name: str) -> DeclaredSystem:
+    return DeclaredSystem(yaml.safe_load((CONF_DIR / "system" / f"{name}.yaml").read_text()))
+
+
+#: every function of the whitelist that has a derivative, on a box where all are defined
+MIXED = {
+    "name": "mixed", "states": ["a", "b", "c"], "inputs": ["u"], "u_max": 0.5,
+    "goal": [1.0, 1.0, 1.0], "eta": 0.1, "integrator": "euler",
+    "rate": {
+        "a": "sin(b) * cos(c) + tan(0.3 * a) - exp(-a) * u + hypot(a, b) / (1 + c**2)",
+        "b": "log(1 + a) - sqrt(b) + atan2(b, a) + tanh(c - u) + abs(a - b) * 0.1",
+        "c": "sinh(0.2 * a) - cosh(0.3 * b) + fmin(a, c) - fmax(b, u) + asin(0.3 * c) "
+             "+ acos(0.2 * a) + atan(b) + a**2.5 * 0.05 + clip(c, 0.8, 1.4)",
+    },
+}
+MIXED_BOX = ([0.5, 0.5, 0.5], [1.5, 1.5, 1.5])
+
+@functools.cache
+def mixed() -> DeclaredSystem:
+    return DeclaredSystem(MIXED)
+
+
+#: ∂f/∂θ = 1 + 0.5 cos(θ - 0.3): its supremum 1.5 lies inside the box, at θ = 0.3
+PEAK = {"name": "peak", "states": ["theta"], "inputs": ["u"], "u_max": 0.1, "goal": [0.3],
+        "next": {"theta": "theta + 0.5 * sin(theta - 0.3) + u"}}
+PEAK_BOX = ([-1.0], [1.0])
+
+
+def finite_difference_maximum(system, low, high, factor=None, samples=100_000, seed=0,
+                              rows=None):
+    """max ‖S J S⁻¹‖₂ over random points of box × U, J by central differences of f."""
+    rng = np.random.default_rng(seed)
+    lo = np.where(np.isfinite(low), low, -1.0)
+    hi = np.where(np.isfinite(high), high, 1.0)
+    x = rng.uniform(lo, hi, (samples, system.n))
+    u = rng.uniform(system.u_low, system.u_high, (samples, system.p))
+    h = 1e-6
+    columns = []
+    for j in range(system.n):
+        step = np.zeros(system.n)
+        step[j] = h
+        columns.append((system.successor(x + step, u) - system.successor(x - step, u)) / (2 * h))
+    J = np.stack(columns, axis=-1)
+    if rows is not None:
+        J = J[:, rows][:, :, rows]
+    S = np.eye(J.shape[-1]) if factor is None else factor
+    return float(np.linalg.norm(S @ J @ np.linalg.inv(S), ord=2, axis=(-2, -1)).max())
+
+
+def assert_holds(system, low, high, certificate, factor=None, rows=None):
+    sampled = finite_difference_maximum(system, low, high, factor, rows=rows)
+    # central differences with h = 1e-6 are exact to about 1e-9 here
+    assert certificate.L >= sampled - 1e-8, (certificate.L, sampled)
+
+
+@pytest.fixture(scope="module")
+def quadrotor() -> DeclaredSystem:
+    return declared("quadrotor_declared")
+
+
+def riccati_root(system) -> np.ndarray:
+    # a fixed, well-conditioned metric: the LQR's Riccati matrix, scaled to λ_min = 1
+    P = system.riccati / np.linalg.eigvalsh(system.riccati).min()
+    w, v = np.linalg.eigh(P)
+    return (v * np.sqrt(w)) @ v.T
+
+
+# --- interval enclosures ---------------------------------------------------------------------
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.floats(0.5, 1.5), min_size=4, max_size=4),
+       st.lists(st.floats(0.0, 0.5), min_size=4, max_size=4))
+def test_the_enclosure_holds_the_jacobian_at_every_point_of_a_box(centre, half):
+    system = mixed()
+    lo = np.clip(np.array(centre) - half, [0.5, 0.5, 0.5, -0.5], [1.5, 1.5, 1.5, 0.5])
+    hi = np.clip(np.array(centre) + half, lo, [1.5, 1.5, 1.5, 0.5])
+    j_lo, j_hi, _ = intervals.enclose(system.jacobian_tapes().jacobian, lo[None], hi[None])
+    points = np.random.default_rng(1).uniform(lo, hi, (2000, 4))
+    jac = system.jac_x(points[:, :3], points[:, 3:]).transpose(0, 2, 1).reshape(2000, -1)
+    assert np.all(np.isfinite(j_lo)) and np.all(np.isfinite(j_hi))
+    assert np.all(jac >= j_lo) and np.all(jac <= j_hi)
+
+
+def test_outward_rounding_moves_every_end_outward():
+    one = np.array([1.0])
+    lo, hi = intervals.enclose(DeclaredSystem(PEAK).jacobian_tapes().jacobian,
+                               np.array([[0.3, 0.0]]), np.array([[0.3, 0.0]]))[:2]
+    # a point: the exact value 1.5 strictly inside the rounded-out interval
+    assert lo[0, 0] < 1.5 < hi[0, 0] and hi[0, 0] - lo[0, 0] < 1e-13
+    assert intervals._rounded(one, one)[0][0] < 1.0 < intervals._rounded(one, one)[1][0]
+
+
+# --- soundness against finite differences ----------------------------------------------------
+
+def test_the_quadrotor_certificate_is_above_every_sample(quadrotor):
+    low, high = QUADROTOR_BOX
+    S = riccati_root(quadrotor)
+    for factor in (None, S):
+        certificate = certify_system(quadrotor, low, high, field="box", factor=factor,
+                                     settings=CertificateSettings(tol=1e-7))
+        assert certificate.converged and certificate.L >= certificate.sampled
+        assert_holds(quadrotor, low, high, certificate, factor)
+
+
+def test_a_system_without_structure_is_certified_above_every_sample():
+    """Four coordinates to branch on: the budget is spent with a gap (reported), and the
+    bound still holds."""
+    system = mixed()
+    certificate = certify_system(system, *MIXED_BOX, field="box",
+                                 settings=CertificateSettings(tol=1e-4, budget=20_000))
+    assert certificate.branched == ("a", "b", "c", "u") and certificate.vertices == 1
+    assert certificate.boxes <= 20_000 and 0 < certificate.gap < 0.2
+    assert "budget spent, gap" in certificate.summary()
+    assert_holds(system, *MIXED_BOX, certificate)
+
+
+def test_the_generic_certificate_matches_the_hand_derived_one(quadrotor):
+    """Same box, same metric: the hand grid's sampled maximum <= generic <= hand bound."""
+    hand = PlanarQuadrotor(lqr_q=(2.25, 2.25, 1, 1, 1, 1))
+    M = hand.riccati / np.linalg.eigvalsh(hand.riccati).min()
+    low = [None if not np.isfinite(v) else v for v in QUADROTOR_BOX[0]]
+    high = [None if not np.isfinite(v) else v for v in QUADROTOR_BOX[1]]
+    by_hand = hand.certify_contraction(M, low, high, 1e-3)
+    generic = certify_system(quadrotor, *QUADROTOR_BOX, field="box", factor=riccati_root(hand),
+                             settings=CertificateSettings(tol=1e-7))
+    assert by_hand["grid_max"] - 1e-12 <= generic.L <= by_hand["L"]
+    assert abs(generic.L - by_hand["L"]) <= 1e-4
+
+
+def test_the_lookahead_q_part_is_exactly_one_minus_eta_k():
+    """Declared as the class does it (the exact step where the inversion is solvable), on a
+    box where it always is: the certified q-block of ∂f/∂x is 1 - ηk."""
+    system = DeclaredSystem({
+        "name": "lookahead", "states": ["q_x", "q_y", "theta"], "inputs": ["u_qx", "u_qy"],
+        "params": {"eta": 0.1, "k": 0.4, "ell": 0.2, "max_turn": 1.2}, "u_max": 1.0,
+        "goal": [0.0, 0.0, 0.0],
+        "definitions": {"a_x": "u_qx - k * q_x", "a_y": "u_qy - k * q_y",
+                        "along": "eta * (cos(theta) * a_x + sin(theta) * a_y)",
+                        "wanted": "eta * (-sin(theta) * a_x + cos(theta) * a_y) / ell",
+                        "limit": "sin(max_turn)", "s": "clip(wanted, -limit, limit)",
+                        "exact": "abs(wanted) <= limit"},
+        "next": {"q_x": "q_x + eta * a_x if exact else "
+                        "q_x + along * cos(theta) - ell * s * sin(theta)",
+                 "q_y": "q_y + eta * a_y if exact else "
+                        "q_y + along * sin(theta) + ell * s * cos(theta)",
+                 "theta": "theta + asin(s)"}})
+    low, high = [-0.5, -0.5, -np.pi], [0.5, 0.5, np.pi]
+    certificate = certify_system(system, low, high, field="box", rows=[0, 1],
+                                 settings=CertificateSettings(tol=1e-10))
+    assert abs(certificate.L - (1 - 0.1 * 0.4)) <= 1e-9
+    assert_holds(system, low, high, certificate, rows=[0, 1])
+
+
+SHRINK_TOL = 1e-6
+
+
+@pytest.fixture(scope="module")
+def whole(quadrotor):
+    return certify_system(quadrotor, *QUADROTOR_BOX, field="box",
+                          settings=CertificateSettings(tol=SHRINK_TOL))
+
+
+@settings(max_examples=10, deadline=None)
+@given(st.floats(0.0, 0.29), st.floats(0.0, 0.29), st.floats(0.0, 1.4), st.floats(0.0, 1.4))
+def test_shrinking_the_box_never_raises_the_bound(quadrotor, whole, cut_low, cut_high, v_low,
+                                                  v_high):
+    tol = SHRINK_TOL
+    low, high = (np.array(side) for side in QUADROTOR_BOX)
+    inner_low, inner_high = low.copy(), high.copy()
+    inner_low[2] += cut_low
+    inner_high[2] -= cut_high
+    inner_low[3] = -0.5 + v_low * (2.5 - 0.1) / 1.4 * 0.5
+    inner_high[3] = 2.0 - v_high * (2.5 - 0.1) / 1.4 * 0.5
+    inner = certify_system(quadrotor, inner_low, inner_high, field="box",
+                           settings=CertificateSettings(tol=tol))
+    # each is within tol of its own supremum, and the inner supremum is at most the outer one
+    assert inner.L <= whole.L + tol
+
+
+# --- a wrong certificate is caught -----------------------------------------------------------
+
+def test_the_sample_check_catches_a_skipped_sub_box(monkeypatch):
+    system = DeclaredSystem(PEAK)
+    honest = certify_system(system, *PEAK_BOX, field="box", settings=CertificateSettings(1e-6))
+    assert_holds(system, *PEAK_BOX, honest)
+    bounds = contraction_module._Problem.bounds
+
+    def skipping(self, box_lo, box_hi):
+        # drop the small sub-boxes around the supremum, their sampled centres with them
+        upper, sampled = bounds(self, box_lo, box_hi)
+        skipped = (box_lo[:, 0] <= 0.3) & (box_hi[:, 0] >= 0.3) & (box_hi[:, 0] - box_lo[:, 0]
+                                                                    < 0.1)
+        return np.where(skipped[:, None], -np.inf, upper), np.where(skipped, -np.inf, sampled)
+
+    monkeypatch.setattr(contraction_module._Problem, "bounds", skipping)
+    wrong = certify_system(system, *PEAK_BOX, field="box", settings=CertificateSettings(1e-6))
+    assert wrong.L < honest.L
+    with pytest.raises(AssertionError):
+        assert_holds(system, *PEAK_BOX, wrong)
+
+
+def test_a_wrong_interval_extension_is_caught(monkeypatch):
+    """cos enclosed by its ends only (the peak inside missed): refused by the certificate's
+    own consistency check, or else by the sample check."""
+    def ends_only(a):
+        values = np.cos(a[0]), np.cos(a[1])
+        return np.minimum(*values), np.maximum(*values)
+
+    monkeypatch.setitem(intervals._UNARY, "COS", ends_only)
+    system = DeclaredSystem(PEAK)
+    with pytest.raises((AssertionError, CertificateError, ParameterError)):
+        certificate = certify.certify(system.jacobian_tapes(), *PEAK_BOX, system.u_low,
+                                      system.u_high, tol=1e-6)
+        assert_holds(system, *PEAK_BOX, certificate)
+
+
+# --- refusals --------------------------------------------------------------------------------
+
+def test_what_cannot_be_certified_is_refused_in_one_line(quadrotor):
+    low, high = QUADROTOR_BOX
+    unbounded = list(high)
+    unbounded[2] = np.inf
+    with pytest.raises(ParameterError, match="theta is unbounded in the box") as error:
+        certify_system(quadrotor, low, unbounded, field="bound.box")
+    assert "\n" not in str(error.value) and str(error.value).startswith("bound.box = ")
+    jumping = DeclaredSystem({"name": "stairs", "states": ["x"], "inputs": ["u"],
+                              "u_max": 0.1, "goal": [0.0],
+                              "next": {"x": "0.5 * x + 0.1 * floor(4 * x) + u"}})
+    with pytest.raises(ParameterError, match=r"f may jump inside the box .FLOOR"):
+        certify_system(jumping, [-1.0], [1.0], field="box")
+    # off the jumps the same system is certified: 0.5
+    assert certify_system(jumping, [0.01], [0.24], field="box").L == pytest.approx(0.5)
+    with pytest.raises(ParameterError, match=r"a declared system .* unicycle is a hand-written"):
+        certify_system(Unicycle(), [0, 0, 0], [1, 1, 1], field="system.lipschitz_region")
+
+
+def test_lipschitz_certified_erodes_with_the_certified_constant(load_config):
+    from pipeline import assemble
+
+    cfg = load_config("system=quadrotor_declared", "lipschitz=certified", "T=50")
+    model = assemble.build_model(cfg)
+    low, high = cfg.system.lipschitz_low, cfg.system.lipschitz_high
+    assert model.tube.params["certified"] and model.lipschitz_source.startswith("certified")
+    assert model.L >= model.tube.params["certificate_sampled"]
+    # the MPC is held to the box in the coordinates the Jacobian depends on, not the positions
+    region_low, region_high = model.tube.region
+    assert np.all(np.isinf(region_low[:2])) and np.array_equal(region_low[2:], low[2:])
+    assert np.array_equal(region_high[2:], high[2:])
+    assert_holds(model.system, np.array(low), np.array(high),
+                 certify_system(model.system, low, high, field="box"))
+    with pytest.raises(ParameterError, match="hand-written class"):
+        assemble.build_model(load_config("system=unicycle", "lipschitz=certified"))
