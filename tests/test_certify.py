@@ -143,6 +143,15 @@ def test_a_system_without_structure_is_certified_above_every_sample():
     assert_holds(system, *MIXED_BOX, certificate)
 
 
+def test_the_hovercraft_certificate_is_above_every_sample():
+    system = declared("drag_hovercraft")
+    low = [-0.5, -0.5, -1.5, -1.5]
+    high = [3.0, 4.0, 1.5, 1.5]
+    certificate = certify_system(system, low, high, field="box")
+    assert certificate.branched == ("v_x", "v_y") and certificate.vertices == 1
+    assert_holds(system, np.array(low), np.array(high), certificate)
+
+
 def test_the_generic_certificate_matches_the_hand_derived_one(quadrotor):
     """Same box, same metric: the hand grid's sampled maximum <= generic <= hand bound."""
     hand = PlanarQuadrotor(lqr_q=(2.25, 2.25, 1, 1, 1, 1))
@@ -157,22 +166,11 @@ def test_the_generic_certificate_matches_the_hand_derived_one(quadrotor):
 
 
 def test_the_lookahead_q_part_is_exactly_one_minus_eta_k():
-    """Declared as the class does it (the exact step where the inversion is solvable), on a
-    box where it always is: the certified q-block of ∂f/∂x is 1 - ηk."""
-    system = DeclaredSystem({
-        "name": "lookahead", "states": ["q_x", "q_y", "theta"], "inputs": ["u_qx", "u_qy"],
-        "params": {"eta": 0.1, "k": 0.4, "ell": 0.2, "max_turn": 1.2}, "u_max": 1.0,
-        "goal": [0.0, 0.0, 0.0],
-        "definitions": {"a_x": "u_qx - k * q_x", "a_y": "u_qy - k * q_y",
-                        "along": "eta * (cos(theta) * a_x + sin(theta) * a_y)",
-                        "wanted": "eta * (-sin(theta) * a_x + cos(theta) * a_y) / ell",
-                        "limit": "sin(max_turn)", "s": "clip(wanted, -limit, limit)",
-                        "exact": "abs(wanted) <= limit"},
-        "next": {"q_x": "q_x + eta * a_x if exact else "
-                        "q_x + along * cos(theta) - ell * s * sin(theta)",
-                 "q_y": "q_y + eta * a_y if exact else "
-                        "q_y + along * sin(theta) + ell * s * cos(theta)",
-                 "theta": "theta + asin(s)"}})
+    """The declared look-ahead unicycle (the class's steps, to the last bit), on a box where
+    the inversion is always solvable (|u| <= 1, |q| <= 0.5): its certified q-block of ∂f/∂x
+    is 1 - ηk."""
+    raw = yaml.safe_load((CONF_DIR / "system" / "unicycle_lookahead_declared.yaml").read_text())
+    system = DeclaredSystem({**raw, "u_max": 1.0})
     low, high = [-0.5, -0.5, -np.pi], [0.5, 0.5, np.pi]
     certificate = certify_system(system, low, high, field="box", rows=[0, 1],
                                  settings=CertificateSettings(tol=1e-10))
@@ -279,3 +277,25 @@ def test_lipschitz_certified_erodes_with_the_certified_constant(load_config):
                  certify_system(model.system, low, high, field="box"))
     with pytest.raises(ParameterError, match="hand-written class"):
         assemble.build_model(load_config("system=unicycle", "lipschitz=certified"))
+
+
+def test_a_certified_closed_loop_keeps_the_box_and_its_tube():
+    """The drag hovercraft (its Jacobian not affine in anything): L certified on its region,
+    the MPC keeps the nominal's velocities in the region shrunk by the tube, and a Monte
+    Carlo checks the tube's coverage at δ = 0.3, 0.1, 0.03."""
+    from pipeline import config
+    from pipeline.compose import compose_raw
+    from pipeline.tasks.closed_loop import run_closed_loop
+
+    run = run_closed_loop(config.parse(compose_raw(
+        "scenario=drag_hovercraft_certified", "bound=liu", "lipschitz=certified",
+        "sim.n_trajectories=40", "sim.workers=2")), {})
+    row = run.summary.row()
+    assert row["lipschitz_source"].startswith("certified") and row["L"] > 1.0
+    assert row["feasible_every_step"] and row["fallback_count"] == 0
+    # the actual velocities stayed in the certified box at every visited step
+    assert row["region_max_excess"] < 0 and row["lipschitz_exceeded_fraction"] == 0.0
+    assert row["safety_rate"] == 1.0
+    checks = run.coverage.set_index("delta")
+    assert {0.3, 0.1, 0.03} <= set(checks.index)
+    assert (checks["verdict"] == "consistent").all()

@@ -15,7 +15,13 @@ from pipeline import config
 from pipeline.compose import CONF_DIR, check_group_choices, compose_raw, group_options
 from pipeline.config import flatten
 from pipeline.errors import ParameterError
-from pipeline.systems import DeclaredSystem, PlanarQuadrotor, Unicycle, locate_class
+from pipeline.systems import (
+    DeclaredSystem,
+    PlanarQuadrotor,
+    Unicycle,
+    UnicycleLookahead,
+    locate_class,
+)
 from pipeline.tasks.closed_loop import run_closed_loop
 
 
@@ -25,10 +31,12 @@ def declaration(name: str) -> dict:
 
 def hand_written(name: str):
     raw = compose_raw(f"system={name}")["system"]
-    return {"unicycle": Unicycle, "quadrotor": PlanarQuadrotor}[name](**raw["params"])
+    return {"unicycle": Unicycle, "quadrotor": PlanarQuadrotor,
+            "unicycle_lookahead": UnicycleLookahead}[name](**raw["params"])
 
 
-PAIRS = [("unicycle", "unicycle_declared"), ("quadrotor", "quadrotor_declared")]
+PAIRS = [("unicycle", "unicycle_declared"), ("quadrotor", "quadrotor_declared"),
+         ("unicycle_lookahead", "unicycle_lookahead_declared")]
 
 
 @pytest.mark.parametrize(("hand", "declared"), PAIRS)
@@ -52,6 +60,7 @@ def test_declared_paper_systems_equal_their_classes(hand: str, declared: str) ->
         np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
     assert decl.angle_indices == cls.angle_indices and decl.n == cls.n and decl.p == cls.p
     np.testing.assert_array_equal(decl.u_low, cls.u_low)
+    np.testing.assert_allclose(decl.body_position(x), cls.body_position(x), rtol=0, atol=1e-12)
 
 
 def test_declared_lqr_is_the_quadrotor_gain() -> None:

@@ -14,8 +14,8 @@ dt: null
 box: null
 # generic certificate: stop once within tol of the largest sampled value, or after budget
 # sub-boxes; refits: rounds of refitting the metrics with each one's worst points added
-tol: 1.0e-6
-budget: 20000
+tol: 1.0e-4
+budget: 50000
 refits: 1
 # hand-written certificate (the quadrotor class): θ spacing of its grid (the margin is linear
 # in it), and of the vertices the metrics are fitted on

@@ -14,7 +14,10 @@ defaults:
 # depend on the position). Body-frame velocities, asymmetric: the task flies toward +x and
 # -z (from (-1.5, 1) to the origin), and the contraction is hardest at the largest speeds,
 # so the box gives speed only where the task needs it
+# a declared quadrotor (system=quadrotor_declared) is certified by pipeline/certify: its
+# L_M - 1 is about 1e-4, so the branch and bound goes to 1e-6
 bound:
+  tol: 1.0e-6
   box:
     low: [null, null, -0.3, -0.5, -2.0, -2.0]
     high: [null, null, 0.3, 2.0, 0.5, 2.0]

@@ -434,8 +434,9 @@ def _coverage(cfg: RunConfig, model: Model, outcomes: list[TrajectoryOutcome]
     if len(outcomes) < 2:
         return None
     errors = np.stack([o.error_path for o in outcomes])
-    # an estimated L is the run's (sampling it again at each δ would give the same number)
-    fixed = replace(cfg, lipschitz=model.L) if cfg.lipschitz == "estimated" else cfg
+    # an estimated or certified L is the run's (the same number at every δ)
+    reused = cfg.lipschitz in ("estimated", "certified")
+    fixed = replace(cfg, lipschitz=model.L) if reused else cfg
     checks = []
     for delta in sorted({*CHECK_DELTAS, cfg.delta}, reverse=True):
         if model.metric is not None:
