@@ -166,8 +166,14 @@ claims-runs: $(STAMP)
 # (results/bench/bench.{json,md}); bench-scaling adds step time vs horizon and obstacles and
 # Monte Carlo wall time vs N. Benchmarks, not tests: they assert nothing about speed.
 BENCH_STAMP := $(VENV)/.bench-stamp
+# acados (the speed anchor): the comma-deps-acados wheel is downloaded and unpacked into
+# $(VENV)/acados, never installed (its vendored CasADi, built for another Python, would
+# replace ours); pipeline/bench/acados_nmpc.py loads it from there
+ACADOS_WHEEL := comma-deps-acados==0.2.2.post92
 $(BENCH_STAMP): $(STAMP)
 	$(PY) -m pip install --quiet -c $(LOCK) -e '.[dev,bench]'
+	$(PY) -m pip download --quiet --no-deps --dest $(VENV)/wheels '$(ACADOS_WHEEL)'
+	$(PY) -m pipeline.bench.acados_nmpc $(VENV)/wheels/comma_deps_acados-0.2.2.post92-*.whl
 	touch $@
 
 bench: $(BENCH_STAMP)

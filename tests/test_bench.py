@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 
+from pipeline.bench import acados_nmpc
 from pipeline.bench import timing as bench
 
 
@@ -59,3 +60,32 @@ def test_agreement_pairs_the_seeds_of_both_schemes():
     assert 0 <= r["rti_safe"] <= 3 and abs(r["mean_cost_difference"]) < 1
     text = bench.agreement_markdown({"machine": bench.machine(), **r})
     assert "| rti | " in text and "| scp | " in text and "Mean cost of rti" in text
+
+
+def test_the_acados_tree_is_unpacked_without_the_wheels_casadi(tmp_path):
+    import zipfile
+
+    wheel = tmp_path / "comma_deps_acados-0-py3-none-any.whl"
+    data = "comma_deps_acados-0.data/purelib/"
+    with zipfile.ZipFile(wheel, "w") as archive:
+        for name in ("acados/install/lib/libacados.so", "acados/install/bin/t_renderer",
+                     "acados/install/include/acados_c/x.h",
+                     "acados/acados_template/__init__.py", "casadi/__init__.py",
+                     "acados/__init__.py"):
+            archive.writestr(data + name, name)
+    root = tmp_path / "acados"
+    acados_nmpc.install(wheel, root)
+    assert (root / "lib" / "libacados.so").read_text() == "acados/install/lib/libacados.so"
+    assert (root / "interfaces" / "acados_template" / "acados_template" / "__init__.py").exists()
+    assert (root / "bin" / "t_renderer").stat().st_mode & 0o111
+    assert not any("casadi" in str(p) for p in root.rglob("*"))
+
+
+@pytest.mark.skipif(not acados_nmpc.available(),
+                    reason="acados is unpacked by make bench (pipeline/bench/acados_nmpc.py)")
+def test_acados_solves_the_unicycle_gap_and_its_plans_are_checked():
+    cfg, model, radii = bench.load("scenario=unicycle_gap")
+    assert "acados" in bench.kinds_for(cfg)
+    r = bench.time_controller("acados", cfg, model, radii, steps=cfg.T)
+    assert r["solved_steps"] >= cfg.T - 2
+    assert 1 <= r["verified_steps"] <= cfg.T and r["min_clearance"] > 0

@@ -8,6 +8,10 @@
 defaults:
   - override /system: drag_hovercraft
   - override /bound: liu_certified
+# the speeds the certified box allows (|v| <= 1.5 less the tube) need more than the system's
+# 30 steps to reach the goal
+system:
+  T: 50
 scenario:
   name: drag_hovercraft_certified
   start: [2.2, 3.6, 0.0, 0.0]

@@ -75,9 +75,17 @@ KINDS = {"cvxpy": ("cvxpy", "scp"), "scp": ("direct", "scp"), "rti": ("direct", 
 
 
 def kinds_for(cfg) -> list[str]:
-    """The variants that apply to a scenario's cost (and CasADi if installed)."""
+    """The variants that apply to a scenario's cost (and CasADi if installed, and acados
+    where it is unpacked and the scenario has its L1 cost and ball terminal set)."""
+    from pipeline.bench import acados_nmpc
+    from pipeline.terminal import BallTerminal
+
     kinds = [k for k in KINDS if KINDS[k][0] != "daqp" or cfg.mpc.cost.kind == "quadratic"]
-    return kinds + (["casadi"] if _has_casadi() else [])
+    kinds += ["casadi"] if _has_casadi() else []
+    if (acados_nmpc.available() and cfg.mpc.cost.kind == "l1"
+            and isinstance(cfg.scenario.terminal, BallTerminal)):
+        kinds.append("acados")
+    return kinds
 
 
 def _settings(kind: str, settings):
@@ -90,6 +98,12 @@ def make(kind: str, cfg, model, radii):
     Clarabel path with either scheme), "scp-daqp" or "rti-daqp" (the condensed dense QP) or
     "casadi" (the NMPC baseline)."""
     settings = cfg.mpc.single_threaded()  # as in the Monte Carlo workers
+    if kind == "acados":
+        from pipeline.bench.acados_nmpc import AcadosNMPC
+
+        # our rti controller of the same problem verifies each of acados's plans
+        verifier = SCHEMES["rti"](model.system, cfg.scenario, radii, _settings("rti", settings))
+        return AcadosNMPC(model.system, cfg.scenario, radii, settings, verifier)
     if kind == "casadi":
         from pipeline.bench.casadi_nmpc import CasadiNMPC
 
@@ -122,6 +136,8 @@ def time_controller(kind: str, cfg, model, radii, steps: int) -> dict:
         "solve_ms_per_iteration": 1e3 * float(solver.sum() / max(
             1, sum(s.iterations for s in loop.steps))),
         "solved_steps": sum(s.status == StepStatus.SOLVED for s in loop.steps),
+        # every plan ours apply is verified; acados's are checked and applied either way
+        "verified_steps": getattr(controller, "verified_steps", None),
         "closed_loop_s": seconds,
         "min_clearance": float(clearance.min()),
         "cost": float(np.sum(cfg.mpc.cost.stage(loop.X[:-1], loop.u, cfg.scenario.goal))),
@@ -262,38 +278,49 @@ def markdown(results: dict) -> str:
              f"`{m['commit'][:12]}`. Medians over the steps of one noise-free closed loop per "
              "controller, run one after the other in one process. cvxpy: the CVXPY reference "
              "(SCP); scp, rti: the direct Clarabel path with each scheme; scp-daqp, rti-daqp: "
-             "the condensed dense QP (DAQP; quadratic costs only); casadi: IPOPT NMPC.",
+             "the condensed dense QP (DAQP; quadratic costs only); casadi: IPOPT NMPC; "
+             "acados: SQP-RTI on HPIPM, its plans applied unverified (verified: how many "
+             "pass our verification; pipeline/bench/acados_nmpc.py says what else differs).",
              "",
              "| system | controller | steps | step ms (median) | step ms (p90) | solver ms | "
-             "solver share | solves/IPOPT iters | solved steps | closed loop s | min clearance |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "solver share | solves/IPOPT iters | solved steps | verified | closed loop s | "
+             "min clearance | cost |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for system, per_kind in results["steps"].items():
         for kind, r in per_kind.items():
             lines.append(
                 f"| {system} | {kind} | {r['steps']} | {r['step_ms_median']:.2f} | "
                 f"{r['step_ms_p90']:.2f} | {r['solver_ms_median']:.2f} | "
                 f"{r['solver_share']:.0%} | {r['iterations_median']:.0f} | "
-                f"{r['solved_steps']}/{r['steps']} | {r['closed_loop_s']:.2f} | "
-                f"{r['min_clearance']:.3f} |")
+                f"{r['solved_steps']}/{r['steps']} | {_verified(kind, r)} | "
+                f"{r['closed_loop_s']:.2f} | {r['min_clearance']:.3f} | "
+                f"{r.get('cost', float('nan')):.1f} |")
         for faster, slower in (("scp", "cvxpy"), ("rti", "scp"), ("rti-daqp", "rti"),
-                               ("rti-daqp", "scp")):
-            if faster not in per_kind:
+                               ("rti-daqp", "scp"), ("rti", "acados")):
+            if faster not in per_kind or slower not in per_kind:
                 continue
             ratio = per_kind[slower]["step_ms_median"] / per_kind[faster]["step_ms_median"]
             lines.append(f"| {system} | speed-up {faster} vs {slower} | | {ratio:.1f}x "
-                         "| | | | | | | |")
+                         "| | | | | | | | | |")
         if system in DECLARED:  # declared (CasADi) against hand-written (numba), same run
             hand = results["steps"].get(DECLARED[system][0], {})
             for kind, r in per_kind.items():
                 if kind in hand:
                     ratio = r["step_ms_median"] / hand[kind]["step_ms_median"]
                     lines.append(f"| {system} | {kind}: declared / hand-written | | "
-                                 f"{ratio:.2f}x | | | | | | | |")
+                                 f"{ratio:.2f}x | | | | | | | | | |")
     lines += ["", "Monte Carlo (noisy closed loops, parallel worker processes):", "",
               "| system | controller | N | workers | wall s | s per trajectory (per worker) | "
               "safe | fallbacks/steps | peak MiB per worker |", "|---" * 9 + "|"]
     lines += _monte_carlo_lines(results["monte_carlo"])
     return "\n".join(lines) + "\n"
+
+
+def _verified(kind: str, r: dict) -> str:
+    """Plans that passed our verification: all applied ones, except for the baselines."""
+    if r.get("verified_steps") is not None:
+        return f"{r['verified_steps']}/{r['steps']}"
+    return "n/a" if kind == "casadi" else "all applied"
 
 
 def _monte_carlo_lines(runs: list[dict]) -> list[str]:
