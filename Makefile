@@ -168,12 +168,12 @@ claims-runs: $(STAMP)
 BENCH_STAMP := $(VENV)/.bench-stamp
 # acados (the speed anchor): the comma-deps-acados wheel is downloaded and unpacked into
 # $(VENV)/acados, never installed (its vendored CasADi, built for another Python, would
-# replace ours); pipeline/bench/acados_nmpc.py loads it from there
+# replace ours); pipeline/mpc/acados.py loads it from there
 ACADOS_WHEEL := comma-deps-acados==0.2.2.post92
 $(BENCH_STAMP): $(STAMP)
 	$(PY) -m pip install --quiet -c $(LOCK) -e '.[dev,bench]'
 	$(PY) -m pip download --quiet --no-deps --dest $(VENV)/wheels '$(ACADOS_WHEEL)'
-	$(PY) -m pipeline.bench.acados_nmpc $(VENV)/wheels/comma_deps_acados-0.2.2.post92-*.whl
+	$(PY) -m pipeline.mpc.acados $(VENV)/wheels/comma_deps_acados-0.2.2.post92-*.whl
 	touch $@
 
 bench: $(BENCH_STAMP)

@@ -18,7 +18,7 @@ from pipeline import bounds, tubes
 from pipeline.config import NoiseConfig, RunConfig, SystemConfig
 from pipeline.erosion import Erosion, erosion_of
 from pipeline.metric import Metric
-from pipeline.mpc import SCHEMES, Controller, StabiliserOnly
+from pipeline.mpc import Controller, StabiliserOnly, controller_class
 from pipeline.noise import NoiseModel
 from pipeline.noise import build as build_noise_model
 from pipeline.sinks.metric_cache import metric_cache
@@ -109,8 +109,8 @@ def build_controller_factory(cfg: RunConfig, model: Model,
     if cfg.controller == "stabiliser":
         return _Factory(StabiliserOnly, (model.system,))
     erosion = model.erosion if erosion is None else erosion
-    return _Factory(SCHEMES[cfg.mpc.scheme], (model.system, cfg.scenario, erosion,
-                                              cfg.mpc.single_threaded()))
+    return _Factory(controller_class(cfg.mpc), (model.system, cfg.scenario, erosion,
+                                                cfg.mpc.single_threaded()))
 
 
 @dataclass(frozen=True)

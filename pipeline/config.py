@@ -21,7 +21,7 @@ import numpy as np
 from pipeline import bounds, tubes
 from pipeline.certify import CertificateSettings
 from pipeline.errors import ParameterError, check_range, check_vector
-from pipeline.mpc import BACKENDS, SCHEMES, CostSpec, MPCSettings
+from pipeline.mpc import ALL_BACKENDS, SCHEMES, CostSpec, MPCSettings
 from pipeline.scenarios import Scenario, parse_scenario
 from pipeline.systems import DeclaredSystem, System, from_config, is_declaration
 from pipeline.systems.declared import RUN_KEYS
@@ -498,13 +498,22 @@ def _parse_mpc(raw: Mapping[str, Any], n: int, T: int) -> MPCSettings:
     if scheme not in SCHEMES:
         raise ParameterError("mpc.scheme", scheme, f"one of {', '.join(SCHEMES)}")
     backend = raw.get("backend", "direct")
-    if backend not in BACKENDS:
-        raise ParameterError("mpc.backend", backend, f"one of {', '.join(BACKENDS)}")
+    if backend not in ALL_BACKENDS:
+        raise ParameterError("mpc.backend", backend, f"one of {', '.join(ALL_BACKENDS)}")
+    if backend == "acados":
+        from pipeline.mpc import acados
+
+        if scheme != "rti":
+            raise ParameterError("mpc.scheme", scheme, "rti with mpc.backend=acados (one "
+                                 "SQP-RTI iteration per step)")
+        if not acados.available():
+            raise ParameterError("mpc.backend", backend, f"direct, cvxpy or daqp (acados is "
+                                 f"not unpacked in {acados.ACADOS_ROOT}: make bench)")
     solver_options = dict(raw.get("solver_options") or {})
     if backend == "daqp" and cost.kind != "quadratic":
         raise ParameterError("mpc.backend", backend, "direct or cvxpy for an L1 cost (daqp "
                              "solves the condensed QP of a quadratic cost)")
-    if backend in ("direct", "daqp"):
+    if backend in ("direct", "daqp", "acados"):
         if solver != "CLARABEL":
             raise ParameterError("mpc.solver", solver,
                                  f"CLARABEL with mpc.backend={backend} (other solvers: "
@@ -538,6 +547,8 @@ def _parse_mpc(raw: Mapping[str, Any], n: int, T: int) -> MPCSettings:
                                   raw.get("reuse_first_step", default.reuse_first_step)),
         first_plan_only=_boolean("mpc.first_plan_only",
                                  raw.get("first_plan_only", default.first_plan_only)),
+        acados_damping=check_range("mpc.acados_damping",
+                                   raw.get("acados_damping", default.acados_damping), low=0.0),
         solver=solver,
         solver_options=solver_options,
     )

@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
-from pipeline.bench import acados_nmpc
 from pipeline.bench import timing as bench
+from pipeline.mpc import acados
 
 
 def test_timing_of_a_short_closed_loop_is_consistent():
@@ -74,18 +75,58 @@ def test_the_acados_tree_is_unpacked_without_the_wheels_casadi(tmp_path):
                      "acados/__init__.py"):
             archive.writestr(data + name, name)
     root = tmp_path / "acados"
-    acados_nmpc.install(wheel, root)
+    acados.install(wheel, root)
     assert (root / "lib" / "libacados.so").read_text() == "acados/install/lib/libacados.so"
     assert (root / "interfaces" / "acados_template" / "acados_template" / "__init__.py").exists()
     assert (root / "bin" / "t_renderer").stat().st_mode & 0o111
     assert not any("casadi" in str(p) for p in root.rglob("*"))
 
 
-@pytest.mark.skipif(not acados_nmpc.available(),
-                    reason="acados is unpacked by make bench (pipeline/bench/acados_nmpc.py)")
+@pytest.mark.skipif(not acados.available(),
+                    reason="acados is unpacked by make bench (pipeline/mpc/acados.py)")
 def test_acados_solves_the_unicycle_gap_and_its_plans_are_checked():
     cfg, model, radii = bench.load("scenario=unicycle_gap")
     assert "acados" in bench.kinds_for(cfg)
     r = bench.time_controller("acados", cfg, model, radii, steps=cfg.T)
     assert r["solved_steps"] >= cfg.T - 2
     assert 1 <= r["verified_steps"] <= cfg.T and r["min_clearance"] > 0
+
+
+@pytest.mark.skipif(not acados.available(),
+                    reason="acados is unpacked by make bench (pipeline/mpc/acados.py)")
+@pytest.mark.parametrize("scenario", ["unicycle_gap", "quadrotor_obstacle"])
+def test_the_acados_backend_applies_only_verified_plans(scenario):
+    from pipeline.mpc import AcadosRTI, StepStatus
+
+    cfg, model, radii = bench.load(f"scenario={scenario}", "mpc.backend=acados", "T=60")
+    controller = bench.make("rti-acados", cfg, model, radii)
+    assert isinstance(controller, AcadosRTI)
+    checked = []
+    verified = controller.verified
+
+    def recording(plan_x, t, witness, plan_u):
+        result = verified(plan_x, t, witness, plan_u)
+        checked.append(result.ok)
+        return result
+
+    controller.verified = recording
+    from pipeline.sim.rollout import closed_loop
+
+    loop = closed_loop(model.system, controller, None, cfg.scenario.start, cfg.T,
+                       np.random.default_rng(0))
+    solved = [s for s in loop.steps if s.status == StepStatus.SOLVED]
+    assert len(solved) >= cfg.T - 5 and all(s.plan_clearance >= -1e-6 for s in solved)
+    # every step's plan went through the verification; the applied ones passed it
+    assert checked.count(True) >= len(solved) - 1
+    assert cfg.scenario.min_clearance(loop.X[:, :2]).min() > 0
+
+
+def test_the_acados_backend_is_refused_where_it_cannot_run(monkeypatch):
+    from pipeline import compose
+    from pipeline.errors import ParameterError
+
+    with pytest.raises(ParameterError, match=r"mpc\.scheme = 'scp' is invalid: allowed rti"):
+        compose.load("scenario=unicycle_gap", "mpc.backend=acados", "mpc.scheme=scp")
+    monkeypatch.setattr(acados, "available", lambda: False)
+    with pytest.raises(ParameterError, match="acados is not unpacked"):
+        compose.load("scenario=unicycle_gap", "mpc.backend=acados")

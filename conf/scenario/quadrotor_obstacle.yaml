@@ -37,8 +37,12 @@ mpc:
   reuse_first_step: true
   # daqp: the condensed dense QP (the quadratic cost makes it one; the terminal ellipsoid
   # exactly, through its multiplier; phase 1 on Clarabel); direct: our sparse Clarabel
-  # layout; cvxpy: the CVXPY DPP reference (any solver)
+  # layout; cvxpy: the CVXPY DPP reference (any solver); acados: its SQP-RTI on the
+  # nonconvex problem, plans applied only when verified (pipeline/mpc/acados.py)
   backend: daqp
+  # acados: the damping of its step (Levenberg-Marquardt); at 0.1, 47 of 300 steps fell
+  # back here (the hover point moved too far in one step), at 1.0 none
+  acados_damping: 1.0
   solver: CLARABEL
   solver_options: {}
 sim:

@@ -36,6 +36,8 @@ mpc:
   reuse_first_step: true
   # direct: our Clarabel layout (fast); cvxpy: the CVXPY DPP reference (any solver)
   backend: direct
+  # mpc.backend=acados: the damping of its SQP-RTI step (Levenberg-Marquardt)
+  acados_damping: 0.1
   solver: CLARABEL
   # Clarabel settings (both backends). Without iterative refinement each interior-point
   # iteration costs about half here; the direct backend repeats a solve that does not reach

@@ -30,7 +30,7 @@ from pipeline import compose
 from pipeline.assemble import build_controller_factory, build_model
 from pipeline.erosion import as_erosion
 from pipeline.errors import ParameterError
-from pipeline.mpc import SCHEMES, StepStatus
+from pipeline.mpc import SCHEMES, StepStatus, controller_class
 from pipeline.provenance import git_commit, package_versions
 from pipeline.sim.montecarlo import TrajectoryJudge, run_trajectories
 from pipeline.sim.rollout import closed_loop
@@ -71,20 +71,21 @@ def load(*overrides: str):
 #: The benched MPC variants: (mpc.backend, mpc.scheme) of each; "casadi" is the NMPC baseline.
 #: The daqp ones (the condensed dense QP) need a quadratic cost: the quadrotor only.
 KINDS = {"cvxpy": ("cvxpy", "scp"), "scp": ("direct", "scp"), "rti": ("direct", "rti"),
-         "scp-daqp": ("daqp", "scp"), "rti-daqp": ("daqp", "rti")}
+         "scp-daqp": ("daqp", "scp"), "rti-daqp": ("daqp", "rti"),
+         "rti-acados": ("acados", "rti")}
 
 
 def kinds_for(cfg) -> list[str]:
-    """The variants that apply to a scenario's cost (and CasADi if installed, and acados
-    where it is unpacked and the scenario has its L1 cost and ball terminal set)."""
-    from pipeline.bench import acados_nmpc
-    from pipeline.terminal import BallTerminal
+    """The variants that apply to a scenario's cost (and CasADi if installed, and acados,
+    unverified and as ``mpc.backend=acados``, where it is unpacked and supports the
+    scenario's terminal set)."""
+    from pipeline.mpc import acados
+    from pipeline.terminal import BallTerminal, HoverTerminal
 
     kinds = [k for k in KINDS if KINDS[k][0] != "daqp" or cfg.mpc.cost.kind == "quadratic"]
     kinds += ["casadi"] if _has_casadi() else []
-    if (acados_nmpc.available() and cfg.mpc.cost.kind == "l1"
-            and isinstance(cfg.scenario.terminal, BallTerminal)):
-        kinds.append("acados")
+    if acados.available() and isinstance(cfg.scenario.terminal, BallTerminal | HoverTerminal):
+        kinds += ["acados", "rti-acados"]
     return kinds
 
 
@@ -112,7 +113,7 @@ def make(kind: str, cfg, model, radii):
         return CasadiNMPC(model.system, cfg.scenario, radii, cfg.mpc,
                           ipopt={"max_iter": 200})
     settings = _settings(kind, settings)
-    return SCHEMES[settings.scheme](model.system, cfg.scenario, radii, settings)
+    return controller_class(settings)(model.system, cfg.scenario, radii, settings)
 
 
 def time_controller(kind: str, cfg, model, radii, steps: int) -> dict:

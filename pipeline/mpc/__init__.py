@@ -9,9 +9,12 @@
 - :mod:`~pipeline.mpc.stabiliser`: :class:`StabiliserOnly`, the u = 0 comparison;
 - :mod:`~pipeline.mpc.cvxpy_restriction` (DPP reference) and :mod:`~pipeline.mpc.direct`
   with :mod:`~pipeline.mpc.conic` (Clarabel, laid out by hand): the two backends;
-- :mod:`~pipeline.mpc.terminal_forms`: how each terminal set is written into them.
+- :mod:`~pipeline.mpc.terminal_forms`: how each terminal set is written into them;
+- :mod:`~pipeline.mpc.acados`: :class:`AcadosRTI`, acados's SQP-RTI on the eroded problem,
+  its plans applied only when verified (``mpc.backend=acados``).
 """
 
+from pipeline.mpc.acados import AcadosRTI
 from pipeline.mpc.base import (
     Controller,
     Restriction,
@@ -29,7 +32,18 @@ from pipeline.mpc.stabiliser import StabiliserOnly
 
 #: The MPC's schemes by the name ``mpc.scheme`` gives.
 SCHEMES: dict[str, type[SetErosionMPC]] = {"scp": SetErosionMPC, "rti": RealTimeMPC}
+#: Every ``mpc.backend``: the convex restrictions', and acados (a whole NMPC, verified).
+ALL_BACKENDS = (*BACKENDS, "acados")
 
-__all__ = ["BACKENDS", "SCHEMES", "Controller", "CostSpec", "MPCSettings", "RealTimeMPC",
-           "Restriction", "RestrictionSpec", "SetErosionMPC", "Solution", "SolverStatus",
-           "StabiliserOnly", "StepResult", "StepStatus", "SubproblemData"]
+
+def controller_class(settings: MPCSettings) -> type[SetErosionMPC]:
+    """The controller of ``settings``: its scheme's, or acados's for ``backend=acados``."""
+    if settings.backend == "acados":
+        return AcadosRTI
+    return SCHEMES[settings.scheme]
+
+
+__all__ = ["ALL_BACKENDS", "BACKENDS", "SCHEMES", "AcadosRTI", "Controller", "CostSpec",
+           "MPCSettings", "RealTimeMPC", "Restriction", "RestrictionSpec", "SetErosionMPC",
+           "Solution", "SolverStatus", "StabiliserOnly", "StepResult", "StepStatus",
+           "SubproblemData", "controller_class"]

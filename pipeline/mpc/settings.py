@@ -109,6 +109,9 @@ class MPCSettings:
     rti_retry_shrink: float = 0.5
     #: ``rti``: retries after a plan fails verification (then the shifted plan is applied).
     rti_retries: int = 2
+    #: ``backend=acados``: the Levenberg-Marquardt term of its SQP-RTI step, a proximal
+    #: weight on the change from the shifted plan (the role of our trust region).
+    acados_damping: float = 0.1
 
     def single_threaded(self) -> MPCSettings:
         """These settings with one solver thread (Clarabel): the processes are the parallelism."""
