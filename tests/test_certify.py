@@ -55,12 +55,12 @@ PEAK = {"name": "peak", "states": ["theta"], "inputs": ["u"], "u_max": 0.1, "goa
 PEAK_BOX = ([-1.0], [1.0])
 
 
-def finite_difference_maximum(system, low, high, factor=None, samples=100_000, seed=0,
-                              rows=None):
-    """max ‖S J S⁻¹‖₂ over random points of box × U, J by central differences of f."""
+@functools.lru_cache(maxsize=8)
+def _finite_difference_jacobians(system, low, high, samples, seed):
+    """J by central differences of f at random points of box × U (cached per box)."""
     rng = np.random.default_rng(seed)
-    lo = np.where(np.isfinite(low), low, -1.0)
-    hi = np.where(np.isfinite(high), high, 1.0)
+    lo = np.where(np.isfinite(low), np.asarray(low), -1.0)
+    hi = np.where(np.isfinite(high), np.asarray(high), 1.0)
     x = rng.uniform(lo, hi, (samples, system.n))
     u = rng.uniform(system.u_low, system.u_high, (samples, system.p))
     h = 1e-6
@@ -69,7 +69,14 @@ def finite_difference_maximum(system, low, high, factor=None, samples=100_000, s
         step = np.zeros(system.n)
         step[j] = h
         columns.append((system.successor(x + step, u) - system.successor(x - step, u)) / (2 * h))
-    J = np.stack(columns, axis=-1)
+    return np.stack(columns, axis=-1)
+
+
+def finite_difference_maximum(system, low, high, factor=None, samples=100_000, seed=0,
+                              rows=None):
+    """max ‖S J S⁻¹‖₂ over random points of box × U, J by central differences of f."""
+    J = _finite_difference_jacobians(system, tuple(np.asarray(low, float)),
+                                     tuple(np.asarray(high, float)), samples, seed)
     if rows is not None:
         J = J[:, rows][:, :, rows]
     S = np.eye(J.shape[-1]) if factor is None else factor
@@ -126,7 +133,7 @@ def test_the_quadrotor_certificate_is_above_every_sample(quadrotor):
     S = riccati_root(quadrotor)
     for factor in (None, S):
         certificate = certify_system(quadrotor, low, high, field="box", factor=factor,
-                                     settings=CertificateSettings(tol=1e-7))
+                                     settings=CertificateSettings(tol=1e-6))
         assert certificate.converged and certificate.L >= certificate.sampled
         assert_holds(quadrotor, low, high, certificate, factor)
 

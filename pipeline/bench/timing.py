@@ -281,7 +281,8 @@ def markdown(results: dict) -> str:
              "(SCP); scp, rti: the direct Clarabel path with each scheme; scp-daqp, rti-daqp: "
              "the condensed dense QP (DAQP; quadratic costs only); casadi: IPOPT NMPC; "
              "acados: SQP-RTI on HPIPM, its plans applied unverified (verified: how many "
-             "pass our verification; pipeline/bench/acados_nmpc.py says what else differs).",
+             "pass our verification; pipeline/mpc/acados.py says what else differs); "
+             "rti-acados: mpc.backend=acados, its plans applied only when verified.",
              "",
              "| system | controller | steps | step ms (median) | step ms (p90) | solver ms | "
              "solver share | solves/IPOPT iters | solved steps | verified | closed loop s | "
