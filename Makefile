@@ -9,7 +9,7 @@ OUT    := results/reproduce
 # dev extra) to the versions the committed results were made with; `make lock` refreshes it.
 LOCK := requirements.lock
 
-.PHONY: test test-fast test-slurm lint lock reproduce reproduce-full claims-runs soundness-runs sound-runs certificates bench bench-scaling bench-agreement view clean
+.PHONY: test test-fast test-slurm lint lock golden reproduce reproduce-full claims-runs soundness-runs sound-runs certificates bench bench-scaling bench-agreement view clean
 
 $(STAMP): pyproject.toml $(LOCK)
 	$(PYTHON) -m venv $(VENV)
@@ -127,6 +127,11 @@ sound-runs: $(STAMP)
 	$(RUN) scenario=quadrotor_certified sim.n_trajectories=$(QUADROTOR_MPC_N) sim.workers=2 hydra.run.dir=$(SOUND_DIR)/quadrotor_certified_mpc
 	$(PY) -m pipeline.report.figures --mpc $(SOUND_DIR)/quadrotor_certified_mpc --stabiliser $(OUT)/quadrotor_stabiliser --out $(OUT)/figures --name quadrotor_certified
 	$(PY) -m pipeline.report.sound_variants $(OUT)/unicycle_mpc $(OUT)/quadrotor_mpc $(SOUND_DIR) --out $(OUT)/figures
+
+# The golden closed loops (tests/golden/*.csv, compared by tests/test_golden.py): regenerate
+# them on purpose, when a change is meant to move a closed loop
+golden: $(STAMP)
+	$(PY) -m pipeline.report.golden --out tests/golden
 
 # The certified contraction bounds of the declared systems (pipeline/certify): each beside
 # its sampled maximum, with its sub-boxes and time (the table in docs/bounds.md), and the

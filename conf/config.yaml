@@ -4,6 +4,8 @@ defaults:
   - system: unicycle
   - noise: gaussian
   - bound: liu
+  # every MPC setting's default (a scenario's own mpc: block overrides them)
+  - mpc: default
   # a scenario (e.g. scenario=unicycle_gap) makes the task the closed-loop MPC; without one
   # the task is the tube comparison
   - optional scenario: null

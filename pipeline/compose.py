@@ -30,7 +30,7 @@ __all__ = ["CONF_DIR", "GROUPS", "check_group_choices", "compose_raw", "group_op
 #: The packaged config directory (a real directory: Hydra reads it by path).
 CONF_DIR = Path(importlib.util.find_spec("pipeline.conf").origin).parent
 #: Config groups a command line picks an option of (``system=quadrotor``).
-GROUPS = ("system", "noise", "bound", "experiment", "scenario")
+GROUPS = ("system", "noise", "bound", "mpc", "experiment", "scenario")
 
 
 def search_dirs(overrides: list[str]) -> list[Path]:

@@ -10,6 +10,7 @@ is usable from a notebook without Hydra.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import math
 from collections.abc import Mapping, Sequence
@@ -466,6 +467,11 @@ def _parse_mpc(raw: Mapping[str, Any], n: int, T: int) -> MPCSettings:
         return check_range(f"mpc.{key}", _get(raw, key, "mpc."), **limits)
 
     positive = {"low": 0.0, "low_open": True}
+    known = {f.name for f in dataclasses.fields(MPCSettings)}
+    unknown = sorted(set(raw) - known)
+    if unknown:
+        raise ParameterError(f"mpc.{unknown[0]}", raw[unknown[0]],
+                             f"an MPC setting (one of {', '.join(sorted(known))})")
     cost_raw = _get(raw, "cost", "mpc.")
     kind = _get(cost_raw, "kind", "mpc.cost.")
     if kind == "l1":
@@ -549,6 +555,16 @@ def _parse_mpc(raw: Mapping[str, Any], n: int, T: int) -> MPCSettings:
                                  raw.get("first_plan_only", default.first_plan_only)),
         acados_damping=check_range("mpc.acados_damping",
                                    raw.get("acados_damping", default.acados_damping), low=0.0),
+        objective_tol=check_range("mpc.objective_tol",
+                                  raw.get("objective_tol", default.objective_tol), **positive),
+        check_tol=check_range("mpc.check_tol", raw.get("check_tol", default.check_tol),
+                              low=0.0),
+        phase1_penalty=check_range("mpc.phase1_penalty",
+                                   raw.get("phase1_penalty", default.phase1_penalty),
+                                   **positive),
+        phase1_max_iter=check_range("mpc.phase1_max_iter",
+                                    raw.get("phase1_max_iter", default.phase1_max_iter), low=1,
+                                    integer=True),
         solver=solver,
         solver_options=solver_options,
     )
