@@ -146,7 +146,7 @@ def test_the_tube_adds_the_bias_drift_and_the_body_margin(load_config):
     assert exact.sigma == pytest.approx(model.noise.sigma * math.sqrt(1 + 0.2**2))
     assert model.tube.coordinates == (0, 1) and model.tube.margin == pytest.approx(0.2)
     assert model.erosion.max_reach == pytest.approx(model.tube.max_radius + 0.2)
-    # the prototype figure: 2 (ℓ + max r_q) = 0.934 at δ = 1e-3
+    # the prototype's figure: 2 (ℓ + max r_q) = 0.934 at δ = 1e-3
     assert 2 * model.erosion.max_reach == pytest.approx(0.934, abs=2e-3)
 
 
