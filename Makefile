@@ -24,11 +24,11 @@ lint: $(STAMP)
 	$(VENV)/bin/lint-imports
 
 test: lint
-	$(PY) -m pytest -q -m "not slurm"
+	$(PY) -m pytest -q -n 2 -m "not slurm"
 
-# The edit-test loop: everything but the tests marked slow (under a minute on 2 cores).
+# The edit-test loop: everything but the tests marked slow (87 s of pytest on 2 cores).
 test-fast: $(STAMP)
-	$(PY) -m pytest -q -m "not slow"
+	$(PY) -m pytest -q -n 2 -m "not slow"
 
 # The Slurm launcher against a real Slurm: a one-node cluster on this machine (Debian packages,
 # installed here if missing; tests/slurm/cluster.sh starts and stops it by PID), a sharded
