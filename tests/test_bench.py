@@ -130,3 +130,20 @@ def test_the_acados_backend_is_refused_where_it_cannot_run(monkeypatch):
     monkeypatch.setattr(acados, "available", lambda: False)
     with pytest.raises(ParameterError, match="acados is not unpacked"):
         compose.load("scenario=unicycle_gap", "mpc.backend=acados")
+
+
+@pytest.mark.parametrize("scenario", ["unicycle_gap", "quadrotor_obstacle"])
+def test_the_casadi_model_of_a_paper_class_equals_its_step(scenario):
+    from pipeline.systems.base import wrap_angle
+
+    _, model, _ = bench.load(f"scenario={scenario}")
+    system = model.system
+    f = acados.symbolic_successor(system)
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        x = rng.uniform(-2, 2, system.n) + np.r_[1.5, 1.5, np.zeros(system.n - 2)]
+        u = rng.uniform(system.u_low, system.u_high)
+        value = np.asarray(f(x, u), dtype=float).ravel()
+        for i in system.angle_indices:
+            value[i] = wrap_angle(value[i])
+        np.testing.assert_allclose(value, system.step(x, u), rtol=0, atol=1e-12)

@@ -19,43 +19,12 @@ import numpy as np
 
 from pipeline.geometry import Circle
 from pipeline.mpc import MPCSettings, SolverStatus, StepResult, StepStatus
+from pipeline.mpc.acados import symbolic_successor
 from pipeline.scenarios import Scenario
 from pipeline.systems import System
-from pipeline.systems.quadrotor import PlanarQuadrotor
-from pipeline.systems.unicycle import Unicycle
 from pipeline.terminal import BallTerminal, HoverTerminal
 
 __all__ = ["CasadiNMPC"]
-
-
-def _dynamics(system: System):
-    """``f(x, u)`` as a CasADi function of symbolic (n,) and (p,) vectors."""
-    import casadi as ca
-
-    x, u = ca.SX.sym("x", system.n), ca.SX.sym("u", system.p)
-    if isinstance(system, Unicycle):
-        dx, dy = x[0] - system.goal[0], x[1] - system.goal[1]
-        e = ca.sqrt(dx**2 + dy**2)
-        phi = ca.if_else(e < 1e-9, 0.0, ca.atan2(-dy, -dx))
-        diff = phi - x[2]
-        alpha = ca.atan2(ca.sin(diff), ca.cos(diff))  # wrap into (-π, π]
-        c = ca.if_else(ca.fabs(alpha) < 1e-4, 1 - 2 * alpha**2 / 3,
-                       ca.sin(2 * alpha) / (2 * alpha))
-        speed = system.gamma * ca.cos(alpha) * e + u[0]
-        omega = system.k * alpha + system.gamma * c * (alpha + system.h * phi) + u[1]
-        nxt = ca.vertcat(x[0] + system.eta * speed * ca.cos(x[2]),
-                         x[1] + system.eta * speed * ca.sin(x[2]), x[2] + system.eta * omega)
-    elif isinstance(system, PlanarQuadrotor):
-        force = -ca.mtimes(ca.DM(system.gain), x - ca.DM(system.goal)) + u
-        th, vx, vz, om = x[2], x[3], x[4], x[5]
-        rate = ca.vertcat(vx * ca.cos(th) - vz * ca.sin(th), vx * ca.sin(th) + vz * ca.cos(th),
-                          om, vz * om - system.g * ca.sin(th),
-                          -vx * om - system.g * ca.cos(th) + system.g + force[0] / system.mass,
-                          system.arm / system.inertia * force[1])
-        nxt = x + system.eta * rate
-    else:
-        raise ValueError(f"no CasADi model of system {system.name!r}")
-    return ca.Function("f", [x, u], [nxt])
 
 
 @dataclass
@@ -80,7 +49,7 @@ class CasadiNMPC:
         self.system, self.scenario, self.settings = system, scenario, settings
         self.radii = np.asarray(radii, dtype=float)
         self.T = self.radii.size - 1
-        self.f = _dynamics(system)
+        self.f = symbolic_successor(system)
         self.ipopt = {"print_level": 0, "sb": "yes", **(ipopt or {})}
         self._programs: dict[int, _Program] = {}
         self._previous: dict | None = None
