@@ -9,7 +9,7 @@ OUT    := results/reproduce
 # dev extra) to the versions the committed results were made with; `make lock` refreshes it.
 LOCK := requirements.lock
 
-.PHONY: test test-fast test-slurm lint lock golden reproduce reproduce-full claims-runs soundness-runs sound-runs certificates bench bench-scaling bench-agreement view clean
+.PHONY: docs test test-fast test-slurm lint lock golden reproduce reproduce-full claims-runs soundness-runs sound-runs certificates bench bench-scaling bench-agreement view clean
 
 $(STAMP): pyproject.toml $(LOCK)
 	$(PYTHON) -m venv $(VENV)
@@ -23,8 +23,15 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check pipeline tests
 	$(VENV)/bin/lint-imports
 
-test: lint
+test: lint docs
 	$(PY) -m pytest -q -n 2 -m "not slurm"
+
+# The documentation site (mkdocs.yml): README, user guide, the committed result tables and the
+# API reference from the docstrings, assembled into build/site-src (pipeline/report/site.py)
+# and built strictly into build/site: a broken link, anchor or API reference fails.
+docs: $(STAMP)
+	$(PY) -m pipeline.report.site --out build/site-src
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --quiet --strict
 
 # The edit-test loop: everything but the tests marked slow (87 s of pytest on 2 cores).
 test-fast: $(STAMP)
