@@ -109,8 +109,9 @@ def build_controller_factory(cfg: RunConfig, model: Model,
     if cfg.controller == "stabiliser":
         return _Factory(StabiliserOnly, (model.system,))
     erosion = model.erosion if erosion is None else erosion
-    return _Factory(controller_class(cfg.mpc), (model.system, cfg.scenario, erosion,
-                                                cfg.mpc.single_threaded()))
+    settings = cfg.mpc_settings
+    return _Factory(controller_class(settings), (model.system, cfg.closed_loop_scenario, erosion,
+                                                 settings.single_threaded()))
 
 
 @dataclass(frozen=True)

@@ -20,12 +20,13 @@ import dataclasses
 import inspect
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, Protocol, cast
 
 import numpy as np
 
 from pipeline import certify, lipschitz, tubes
 from pipeline.errors import ParameterError, check_range
+from pipeline.lipschitz import LipschitzEstimate
 from pipeline.metric import (
     Metric,
     MetricCache,
@@ -80,7 +81,7 @@ class BoundRequest:
     certificate: certify.CertificateSettings = field(
         default_factory=certify.CertificateSettings)
 
-    def estimate_lipschitz(self) -> lipschitz.LipschitzEstimate:
+    def estimate_lipschitz(self) -> LipschitzEstimate:
         """The sampled Lipschitz estimate over the region."""
         low, high = self.region
         return lipschitz.estimate(self.system, low, high, seed=self.seed)
@@ -102,7 +103,9 @@ class ResolvedBound:
 class Bound(Protocol):
     """A bound a run can erode with."""
 
-    name: str
+    @property
+    def name(self) -> str:
+        """The name a config selects it by (``bound.name``)."""
 
     def parse_options(self, raw: Mapping[str, Any], T: int) -> dict[str, Any]:
         """Validate the config block ``bound`` (all keys but ``name``) into options."""
@@ -220,7 +223,7 @@ def parse_metric_settings(raw: Mapping[str, Any]) -> MetricSettings:
                              "one of the keys states, check_states, conditions, tol, rounds, "
                              "added, cache")
     default = MetricSettings()
-    count = {"low": 1, "integer": True}
+    count: dict[str, Any] = {"low": 1, "integer": True}
     conditions = raw.get("conditions", default.conditions)
     if (not isinstance(conditions, Sequence) or isinstance(conditions, str) or not conditions
             or any(isinstance(c, bool) or not isinstance(c, int | float) or not c >= 1
@@ -344,6 +347,8 @@ class CertifiedMetricBound:
             raise ParameterError("bound", self.name, f"a bound {system.name} supports "
                                  "(liu_certified needs a declared system, or a class that "
                                  "certifies a metric on a box: the quadrotor)")
+        low: tuple[float | None, ...]
+        high: tuple[float | None, ...]
         if options["box"] is None:
             # the box the run's Lipschitz constant is sampled over
             low, high = (tuple(float(v) for v in side) for side in request.region)
@@ -366,7 +371,8 @@ class CertifiedMetricBound:
                                fit_jacobians=fit)
 
         if hand_written:
-            states, _ = system.certificate_states(low, high, options["fit_spacing"])
+            # the hand-derived quadrotor's own certificate (hand_written: it has these methods)
+            states, _ = cast(Any, system).certificate_states(low, high, options["fit_spacing"])
             certified = [self._hand_certified(system, metric, low, high, options["grid"])
                          for metric in fitted(system.jac_x(states, np.zeros(system.p)))]
         else:
@@ -391,7 +397,7 @@ class CertifiedMetricBound:
     def _hand_certified(system: System, metric: Metric, low: Sequence[float | None],
                         high: Sequence[float | None], grid: float
                         ) -> tuple[Metric, dict[str, Any], str]:
-        result = system.certify_contraction(metric.M, low, high, grid)
+        result = cast(Any, system).certify_contraction(metric.M, low, high, grid)
         params = {"certified": True, "certificate_grid_max": result["grid_max"],
                   "certificate_margin": result["margin"],
                   "certificate_jacobians": result["jacobians"]}

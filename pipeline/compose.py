@@ -16,7 +16,7 @@ from __future__ import annotations
 import importlib.util
 import re
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
@@ -28,7 +28,14 @@ __all__ = ["CONF_DIR", "GROUPS", "check_group_choices", "compose_raw", "group_op
            "load_group", "search_dirs"]
 
 #: The packaged config directory (a real directory: Hydra reads it by path).
-CONF_DIR = Path(importlib.util.find_spec("pipeline.conf").origin).parent
+def _conf_dir() -> Path:
+    spec = importlib.util.find_spec("pipeline.conf")
+    if spec is None or spec.origin is None:
+        raise ImportError("pipeline.conf is not installed (the packaged configs)")
+    return Path(spec.origin).parent
+
+
+CONF_DIR = _conf_dir()
 #: Config groups a command line picks an option of (``system=quadrotor``).
 GROUPS = ("system", "noise", "bound", "mpc", "experiment", "scenario")
 
@@ -98,7 +105,7 @@ def compose_raw(*overrides: str) -> dict[str, Any]:
     check_group_choices(list(overrides))
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         composed = compose(config_name="config", overrides=list(overrides))
-    return OmegaConf.to_container(composed, resolve=True)
+    return cast(dict[str, Any], OmegaConf.to_container(composed, resolve=True))
 
 
 def load(*overrides: str) -> config.RunConfig:
@@ -120,5 +127,5 @@ def load_group(group: str, option: str,
     for directory in (CONF_DIR, *extra_dirs):
         path = directory / group / f"{option}.yaml"
         if path.is_file():
-            return OmegaConf.to_container(OmegaConf.load(path))
+            return cast(dict[str, Any], OmegaConf.to_container(OmegaConf.load(path)))
     raise ParameterError(group, option, f"one of {', '.join(group_options(group, extra_dirs))}")

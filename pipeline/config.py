@@ -200,6 +200,32 @@ class RunConfig:
     shard: int = 0
 
     @property
+    def closed_loop_scenario(self) -> Scenario:
+        """The scenario of a closed-loop task (``mpc``, ``min_width``).
+
+        Raises
+        ------
+        ParameterError
+            If the config has none (a ``tubes`` task).
+        """
+        if self.scenario is None:
+            raise ParameterError("scenario", None, "a scenario for a closed-loop task")
+        return self.scenario
+
+    @property
+    def mpc_settings(self) -> MPCSettings:
+        """The controller settings of a closed-loop task.
+
+        Raises
+        ------
+        ParameterError
+            If the config has none (a ``tubes`` task).
+        """
+        if self.mpc is None:
+            raise ParameterError("mpc", None, "controller settings for a closed-loop task")
+        return self.mpc
+
+    @property
     def shard_indices(self) -> range:
         """The trajectories of this job's shard (contiguous blocks; all of them if unsplit)."""
         n, k = self.n_trajectories, self.shards
@@ -301,7 +327,7 @@ def _parse_noise(raw: Mapping[str, Any]) -> NoiseConfig:
     reading = raw.get("reading", "eta_squared")
     if reading not in NOISE_READINGS:
         raise ParameterError("noise.reading", reading, f"one of {', '.join(NOISE_READINGS)}")
-    positive = {"low": 0.0, "low_open": True}
+    positive: dict[str, Any] = {"low": 0.0, "low_open": True}
     variance = _optional(raw.get("variance"), lambda v: check_range("noise.variance", v,
                                                                     **positive))
     half_width = _optional(raw.get("half_width"), lambda v: check_range("noise.half_width", v,
@@ -322,7 +348,7 @@ def _parse_tubes(raw: Mapping[str, Any]) -> TubesConfig:
     for name in compare:
         if name not in tubes.available():
             raise ParameterError("tubes.compare", name, f"one of {', '.join(tubes.available())}")
-    unit = {"low": 0.0, "high": 1.0, "low_open": True, "high_open": True}
+    unit: dict[str, Any] = {"low": 0.0, "high": 1.0, "low_open": True, "high_open": True}
     delta_min = check_range("tubes.delta_min", _get(raw, "delta_min", "tubes."), **unit)
     delta_max = check_range("tubes.delta_max", _get(raw, "delta_max", "tubes."), **unit)
     if delta_min >= delta_max:
@@ -466,7 +492,7 @@ def _parse_mpc(raw: Mapping[str, Any], n: int, T: int) -> MPCSettings:
     def number(key: str, **limits) -> float:
         return check_range(f"mpc.{key}", _get(raw, key, "mpc."), **limits)
 
-    positive = {"low": 0.0, "low_open": True}
+    positive: dict[str, Any] = {"low": 0.0, "low_open": True}
     known = {f.name for f in dataclasses.fields(MPCSettings)}
     unknown = sorted(set(raw) - known)
     if unknown:
@@ -486,7 +512,7 @@ def _parse_mpc(raw: Mapping[str, Any], n: int, T: int) -> MPCSettings:
                         b=check_range("mpc.cost.b", _get(cost_raw, "b", "mpc.cost."), low=0.0),
                         state_weights=tuple(state_weights))
     elif kind == "quadratic":
-        weights = {}
+        weights: dict[str, Any] = {}
         for key, length in (("q", n), ("r", None), ("q_terminal", n)):
             values = _vector(f"mpc.cost.{key}", _get(cost_raw, key, "mpc.cost."), length)
             if any(v < 0 for v in values):

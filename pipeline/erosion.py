@@ -265,6 +265,7 @@ class Erosion:
         Scaling by r maps c + r E onto E, so one unit ellipse serves every time.
         """
         shadow = self._unit_shadow
+        assert shadow is not None  # set for an ellipse-metric erosion
         r = np.broadcast_to(np.asarray(radii, dtype=float), points.shape[:1])
         scale = np.where(r > 0, r, 1.0)[:, None]
         local = (points - disc.center) / scale

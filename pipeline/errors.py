@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Literal, overload
 
 import numpy as np
 
@@ -30,6 +30,18 @@ class ParameterError(ValueError):
         super().__init__(f"{field} = {value!r} is invalid: allowed {allowed}")
 
 
+@overload
+def check_range(field: str, value: Any, *, low: float | None = None, high: float | None = None,
+                low_open: bool = False, high_open: bool = False,
+                integer: Literal[True]) -> int: ...
+
+
+@overload
+def check_range(field: str, value: Any, *, low: float | None = None, high: float | None = None,
+                low_open: bool = False, high_open: bool = False,
+                integer: Literal[False] = False) -> float: ...
+
+
 def check_range(
     field: str,
     value: Any,
@@ -39,7 +51,7 @@ def check_range(
     low_open: bool = False,
     high_open: bool = False,
     integer: bool = False,
-) -> float:
+) -> float | int:
     """Return ``value`` as a number if it lies in the given interval, else raise.
 
     Parameters

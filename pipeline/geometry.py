@@ -118,10 +118,10 @@ class Ellipse(Obstacle):
         #: coarse search over the boundary parameter before Newton refinement
         self.samples = samples
         self.center = check_vector(f"{field}.center", center, 2)
-        axes = check_vector(f"{field}.axes", axes, 2)
-        if np.any(axes <= 0):
-            raise ParameterError(f"{field}.axes", axes.tolist(), "two positive semi-axes")
-        self.axes = axes
+        semi_axes = check_vector(f"{field}.axes", axes, 2)
+        if np.any(semi_axes <= 0):
+            raise ParameterError(f"{field}.axes", semi_axes.tolist(), "two positive semi-axes")
+        self.axes = semi_axes
         self.angle = check_range(f"{field}.angle", angle)
         c, s = np.cos(self.angle), np.sin(self.angle)
         self.rotation = np.array([[c, -s], [s, c]])
@@ -346,9 +346,10 @@ def _circle_clearance(centers: np.ndarray, sizes: np.ndarray, points: np.ndarray
 
 def _as_circles(obstacles: Sequence[Obstacle]) -> tuple[np.ndarray, np.ndarray] | None:
     """Centres (J, 2) and radii (J,) if every obstacle is a circle (the compiled path)."""
-    if not obstacles or not all(type(o) is Circle for o in obstacles):
+    circles = [o for o in obstacles if type(o) is Circle]
+    if not obstacles or len(circles) < len(obstacles):
         return None
-    return (np.array([o.center for o in obstacles]), np.array([o.radius for o in obstacles]))
+    return (np.array([o.center for o in circles]), np.array([o.radius for o in circles]))
 
 
 def min_clearance(obstacles: Sequence[Obstacle], points: np.ndarray,

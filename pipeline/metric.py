@@ -132,7 +132,7 @@ def contraction_metric(jacobians: np.ndarray, max_condition: float = 1e4,
             ok = problem.status == cp.OPTIMAL
         except cp.error.SolverError:
             ok = False
-        if ok:
+        if ok and M.value is not None:
             high, best = mid, 0.5 * (M.value + M.value.T)
         else:
             low = mid
@@ -240,7 +240,7 @@ def fit_metrics(system: System, low: Sequence[float], high: Sequence[float],
            if fit_jacobians is None else np.asarray(fit_jacobians, dtype=float))
     check = sample_jacobians(system, low, high, settings.check_states, seed + 1)
     metrics = [_fit_and_check(fit, check, kappa, settings) for kappa in settings.conditions]
-    if key is not None:
+    if key is not None and cache is not None:
         cache.store(key, metrics)
     return metrics
 

@@ -18,6 +18,7 @@ import sys
 import time
 import traceback
 from pathlib import Path
+from typing import Any, cast
 
 import hydra
 import pandas as pd
@@ -59,6 +60,8 @@ def _fail(message: str) -> None:
 def run_tubes(cfg: config.RunConfig, out_dir: Path) -> list[Path]:
     """The tube comparison: Parquet tables, a figure and a short printed table."""
     result = compare(cfg)
+    if cfg.tubes is None:
+        raise ParameterError("tubes", None, "the tubes block of a tubes task")
     written = [
         write_table(result.summary, out_dir / "summary.parquet", SUMMARY_SCHEMA),
         write_table(result.curves, out_dir / "tubes.parquet", TUBE_SCHEMA),
@@ -109,9 +112,12 @@ def run_narrowest(cfg: config.RunConfig, raw: dict, out_dir: Path) -> list[Path]
     start = time.perf_counter()
     # a bound of the user's conf dir (hydra.searchpath) is read from there
     user_dirs = search_dirs([f"hydra.searchpath=[{','.join(HydraConfig.get().searchpath)}]"])
-    bounds_raw = {name: load_group("bound", name, user_dirs) for name in cfg.min_width.bounds}
+    if cfg.min_width is None:
+        raise ParameterError("min_width", None, "the min_width block of its task")
+    settings = cfg.min_width
+    bounds_raw = {name: load_group("bound", name, user_dirs) for name in settings.bounds}
     results, probes = run_min_width(cfg, raw, bounds_raw, out_dir)
-    reference = cfg.scenario.d_min  # the scenario's own gap (the paper's 1.04)
+    reference = cfg.closed_loop_scenario.d_min  # the scenario's own gap (the paper's 1.04)
     layout = raw["scenario"].get("layout") or {}
     written = [write_table(results, out_dir / "min_width.parquet", MIN_WIDTH_SCHEMA),
                write_table(probes.drop(columns="fresh"), out_dir / "probes.parquet",
@@ -119,12 +125,13 @@ def run_narrowest(cfg: config.RunConfig, raw: dict, out_dir: Path) -> list[Path]
                min_width_figure.plot(results, probes, out_dir / "min_width.png",
                                      reference=reference, layout=layout),
                log_min_width(results, probes, out_dir / "min_width.rrd",
-                             name=f"min_width {cfg.scenario.name}", reference=reference)]
+                             name=f"min_width {cfg.closed_loop_scenario.name}",
+                             reference=reference)]
     written.append(write_text(out_dir / "min_width.md",
                               min_width_figure.markdown(results, reference)))
-    if cfg.min_width.table:
-        write_table(results, cfg.min_width.table, MIN_WIDTH_SCHEMA)
-        print(f"wrote {cfg.min_width.table}")
+    if settings.table:
+        write_table(results, settings.table, MIN_WIDTH_SCHEMA)
+        print(f"wrote {settings.table}")
     for path in written:
         print(f"wrote {path}")
     fresh = int(probes["fresh"].sum())
@@ -162,7 +169,7 @@ def main(cfg: DictConfig) -> None:
     hydra_cfg = HydraConfig.get()
     out_dir = Path(hydra_cfg.runtime.output_dir)
     multirun = hydra_cfg.mode == RunMode.MULTIRUN
-    raw = OmegaConf.to_container(cfg, resolve=True)
+    raw = cast(dict[str, Any], OmegaConf.to_container(cfg, resolve=True))  # a mapping config
     key = jobstore.config_hash(raw)
     if not raw.get("force") and jobstore.is_complete(out_dir, key):
         print(f"skip: {out_dir} holds the complete results of this config (hash {key}); "

@@ -11,9 +11,10 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from pipeline.errors import ParameterError, check_range, check_vector
 from pipeline.geometry import Circle, Obstacle, from_config, min_clearance
@@ -43,7 +44,7 @@ class Scenario:
         return [o.to_config() for o in self.obstacles]
 
 
-def gap_wall(start: Sequence[float], goal: Sequence[float], d_min: float, radius: float,
+def gap_wall(start: ArrayLike, goal: ArrayLike, d_min: float, radius: float,
              per_side: int, position: float, gap_offset: float) -> list[Circle]:
     """Circles on the line across start→goal, with one gap of width ``d_min``.
 
@@ -62,10 +63,10 @@ def gap_wall(start: Sequence[float], goal: Sequence[float], d_min: float, radius
     gap_offset : float
         Shift of the gap's centre along the wall (in length units).
     """
-    start, goal = np.asarray(start, float), np.asarray(goal, float)
-    heading = (goal - start) / np.linalg.norm(goal - start)
+    begin, end = np.asarray(start, float), np.asarray(goal, float)
+    heading = (end - begin) / np.linalg.norm(end - begin)
     across = np.array([heading[1], -heading[0]])
-    centre = start + position * (goal - start) + gap_offset * across
+    centre = begin + position * (end - begin) + gap_offset * across
     circles = []
     for side in (-1.0, 1.0):
         for i in range(per_side):
@@ -104,7 +105,7 @@ def parse_scenario(raw: Mapping[str, Any], system: System) -> Scenario:
             raise ParameterError("scenario.layout", layout,
                                  "{kind: gap, ...} or an explicit scenario.obstacles list")
         d_min = check_range("scenario.d_min", d_min, low=0.0, low_open=True)
-        obstacles = gap_wall(
+        obstacles = [*gap_wall(
             start[:2], goal[:2], d_min,
             radius=check_range("scenario.layout.radius", layout.get("radius"), low=0.0,
                                low_open=True),
@@ -113,7 +114,7 @@ def parse_scenario(raw: Mapping[str, Any], system: System) -> Scenario:
             position=check_range("scenario.layout.position", layout.get("position"), low=0.0,
                                  high=1.0, low_open=True, high_open=True),
             gap_offset=check_range("scenario.layout.gap_offset", layout.get("gap_offset", 0.0)),
-        )
+        )]
     terminal = _parse_terminal(get("terminal"), system, goal, obstacles)
     scenario = Scenario(name=name, start=start, goal=goal, obstacles=tuple(obstacles),
                         terminal=terminal,
@@ -146,7 +147,8 @@ def _parse_terminal(raw: Any, system: System, goal: np.ndarray,
                                 low=0.0)
         trust = check_range("scenario.terminal.trust", raw.get("trust", 0.25), low=0.0,
                             low_open=True)
-        return HandoverTerminal(system.gain, goal, system.u_low, system.u_high, samples, weight,
+        gain = cast(Any, system).gain  # the quadrotor's LQR (checked above)
+        return HandoverTerminal(gain, goal, system.u_low, system.u_high, samples, weight,
                                 task_cost=task_cost, trust=trust)
     if raw.get("kind", "ball") == "ball":
         radius = check_range("scenario.terminal.radius", raw.get("radius"), low=0.0,
@@ -156,5 +158,6 @@ def _parse_terminal(raw: Any, system: System, goal: np.ndarray,
         raise ParameterError("scenario.terminal.kind", "hover",
                              f"ball for {system.name} (hover needs the quadrotor's LQR)")
     level = check_range("scenario.terminal.level", raw.get("level"), low=0.0, low_open=True)
-    return HoverTerminal(system.riccati, system.gain, goal, level, obstacles, system.u_low,
+    quadrotor = cast(Any, system)  # it has the LQR (checked above)
+    return HoverTerminal(quadrotor.riccati, quadrotor.gain, goal, level, obstacles, system.u_low,
                          system.u_high)

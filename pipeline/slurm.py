@@ -22,7 +22,7 @@ import subprocess
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from hydra.core.singleton import Singleton
 from hydra.core.utils import JobReturn, JobStatus, filter_overrides
@@ -76,7 +76,7 @@ class ResumableSlurmLauncher(SlurmLauncher):
         task = copy.deepcopy(sweep_config)
         with open_dict(task):
             del task["hydra"]
-        raw = OmegaConf.to_container(task, resolve=True)
+        raw = cast(dict[str, Any], OmegaConf.to_container(task, resolve=True))
         if raw.get("force") or not jobstore.is_complete(out_dir, jobstore.config_hash(raw)):
             return None
         return out_dir

@@ -30,6 +30,7 @@ from abc import ABC, abstractmethod
 from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from pipeline.geometry import Obstacle
 
@@ -41,6 +42,7 @@ class TerminalSet(ABC):
 
     kind: str
     center: np.ndarray  # a reference position (for plots and the start-up check)
+    position: tuple[int, int]  # the indices of the position coordinates
 
     @abstractmethod
     def contains(self, state: np.ndarray, witness: np.ndarray | None, inflation: float,
@@ -65,7 +67,7 @@ class BallTerminal(TerminalSet):
 
     kind = "ball"
 
-    def __init__(self, center: Sequence[float], radius: float, p: int,
+    def __init__(self, center: ArrayLike, radius: float, p: int,
                  position: tuple[int, int] = (0, 1)) -> None:
         self.center = np.asarray(center, dtype=float)
         self.radius = float(radius)
@@ -151,6 +153,8 @@ class HoverTerminal(TerminalSet):
         return bool(inside and in_box and clear)
 
     def terminal_input(self, witness: np.ndarray | None) -> np.ndarray:
+        if witness is None:
+            raise ValueError("the hover set's terminal input needs its hover point")
         return self.gain @ (self._hover_state(witness) - self.goal)
 
     def initial_witness(self, state: np.ndarray) -> np.ndarray:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -29,14 +30,15 @@ __all__ = ["CasadiNMPC"]
 
 @dataclass
 class _Program:
-    opti: object
-    u: object
-    z: object
-    x: object
-    z0: object
-    x0: object
-    radii: object
-    extra: dict
+    # CasADi's Opti and its symbols (CasADi has no type information)
+    opti: Any
+    u: Any
+    z: Any
+    x: Any
+    z0: Any
+    x0: Any
+    radii: Any
+    extra: dict[str, Any]
 
 
 class CasadiNMPC:
@@ -75,7 +77,8 @@ class CasadiNMPC:
                              x[:, k + 1] == self.f(x[:, k], u[:, k])])
         opti.subject_to(opti.bounded(ca.DM(np.tile(sys_.u_low[:, None], (1, m))), u,
                                      ca.DM(np.tile(sys_.u_high[:, None], (1, m)))))
-        for o in s.obstacles:
+        circles = [o for o in s.obstacles if isinstance(o, Circle)]  # __init__ refuses others
+        for o in circles:
             for k in range(m):
                 d = x[:2, k + 1] - ca.DM(o.center)
                 opti.subject_to(ca.sumsqr(d) >= (o.radius + radii[k]) ** 2)
@@ -102,7 +105,7 @@ class CasadiNMPC:
             opti.subject_to(ca.mtimes([e.T, ca.DM(term.P), e]) <= term.level)
             u_f = ca.mtimes(ca.DM(term.gain), hover - goal)
             opti.subject_to(opti.bounded(ca.DM(term.u_low), u_f, ca.DM(term.u_high)))
-            for o in term.obstacles:
+            for o in (o for o in term.obstacles if isinstance(o, Circle)):
                 reach = o.radius + term.reach + float(np.max(self.radii))
                 opti.subject_to(ca.sumsqr(h - ca.DM(o.center)) >= reach**2)
             extra["h"] = h
@@ -145,8 +148,9 @@ class CasadiNMPC:
             stats = opti.stats()
             status, get = stats.get("return_status", "failed"), opti.debug.value
         u = np.atleast_2d(get(prog.u)).reshape(self.system.p, m)
-        plan = {"u": u, "x": np.asarray(get(prog.x)).reshape(self.system.n, m + 1),
-                "z": np.asarray(get(prog.z)).reshape(self.system.n, m + 1)}
+        plan: dict[str, np.ndarray] = {
+            "u": u, "x": np.asarray(get(prog.x)).reshape(self.system.n, m + 1),
+            "z": np.asarray(get(prog.z)).reshape(self.system.n, m + 1)}
         if "h" in prog.extra:
             plan["h"] = np.asarray(get(prog.extra["h"])).ravel()
         if status == "optimal" or prev is None:

@@ -23,11 +23,13 @@ import resource
 import time
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from pipeline import compose
-from pipeline.assemble import build_controller_factory, build_model
+from pipeline.assemble import Model, build_controller_factory, build_model
+from pipeline.config import RunConfig
 from pipeline.erosion import as_erosion
 from pipeline.errors import ParameterError
 from pipeline.mpc import SCHEMES, StepStatus, controller_class
@@ -57,7 +59,7 @@ DECLARED = {
 DECLARED_KINDS = ("rti", "rti-daqp")
 
 
-def load(*overrides: str):
+def load(*overrides: str) -> tuple[RunConfig, Model, np.ndarray]:
     """Config, model and tube radii of a scenario with overrides."""
     cfg = compose.load(*overrides)
     model = build_model(cfg)
@@ -82,9 +84,10 @@ def kinds_for(cfg) -> list[str]:
     from pipeline.mpc import acados
     from pipeline.terminal import BallTerminal, HoverTerminal
 
-    kinds = [k for k in KINDS if KINDS[k][0] != "daqp" or cfg.mpc.cost.kind == "quadratic"]
+    kinds = [k for k in KINDS if KINDS[k][0] != "daqp" or cfg.mpc_settings.cost.kind == "quadratic"]
     kinds += ["casadi"] if _has_casadi() else []
-    if acados.available() and isinstance(cfg.scenario.terminal, BallTerminal | HoverTerminal):
+    terminal = cfg.closed_loop_scenario.terminal
+    if acados.available() and isinstance(terminal, BallTerminal | HoverTerminal):
         kinds += ["acados", "rti-acados"]
     return kinds
 
@@ -98,35 +101,37 @@ def make(kind: str, cfg, model, radii):
     """Controller ``kind``: "cvxpy" (the CVXPY reference, SCP), "scp" or "rti" (the direct
     Clarabel path with either scheme), "scp-daqp" or "rti-daqp" (the condensed dense QP) or
     "casadi" (the NMPC baseline)."""
-    settings = cfg.mpc.single_threaded()  # as in the Monte Carlo workers
+    settings = cfg.mpc_settings.single_threaded()  # as in the Monte Carlo workers
     if kind == "acados":
         from pipeline.bench.acados_nmpc import AcadosNMPC
 
         # our rti controller of the same problem verifies each of acados's plans
-        verifier = SCHEMES["rti"](model.system, cfg.scenario, radii, _settings("rti", settings))
-        return AcadosNMPC(model.system, cfg.scenario, radii, settings, verifier)
+        verifier = SCHEMES["rti"](model.system, cfg.closed_loop_scenario, radii,
+                                  _settings("rti", settings))
+        return AcadosNMPC(model.system, cfg.closed_loop_scenario, radii, settings, verifier)
     if kind == "casadi":
         from pipeline.bench.casadi_nmpc import CasadiNMPC
 
         # IPOPT's 3000-iteration default ran for seconds per step near the unicycle's singular
         # goal; a user would cap it. Failures are counted in the table.
-        return CasadiNMPC(model.system, cfg.scenario, radii, cfg.mpc,
+        return CasadiNMPC(model.system, cfg.closed_loop_scenario, radii, cfg.mpc_settings,
                           ipopt={"max_iter": 200})
     settings = _settings(kind, settings)
-    return controller_class(settings)(model.system, cfg.scenario, radii, settings)
+    return controller_class(settings)(model.system, cfg.closed_loop_scenario, radii, settings)
 
 
-def time_controller(kind: str, cfg, model, radii, steps: int) -> dict:
+def time_controller(kind: str, cfg: RunConfig, model: Model, radii: np.ndarray,
+                    steps: int) -> dict[str, Any]:
     """Noise-free closed loop of ``steps`` steps after a warm-up run (problems built)."""
     controller = make(kind, cfg, model, radii)
-    start = cfg.scenario.start
+    start = cfg.closed_loop_scenario.start
     closed_loop(model.system, controller, None, start, min(3, steps), np.random.default_rng(0))
     begin = time.perf_counter()
     loop = closed_loop(model.system, controller, None, start, steps, np.random.default_rng(0))
     seconds = time.perf_counter() - begin
     wall = np.array([s.wall_time for s in loop.steps])
     solver = np.array([s.solve_time for s in loop.steps])
-    clearance = cfg.scenario.min_clearance(loop.X[:, :2])
+    clearance = cfg.closed_loop_scenario.min_clearance(loop.X[:, :2])
     return {
         "steps": steps,
         "step_ms_median": 1e3 * float(np.median(wall)),
@@ -141,7 +146,8 @@ def time_controller(kind: str, cfg, model, radii, steps: int) -> dict:
         "verified_steps": getattr(controller, "verified_steps", None),
         "closed_loop_s": seconds,
         "min_clearance": float(clearance.min()),
-        "cost": float(np.sum(cfg.mpc.cost.stage(loop.X[:-1], loop.u, cfg.scenario.goal))),
+        "cost": float(np.sum(cfg.mpc_settings.cost.stage(loop.X[:-1], loop.u,
+                                                         cfg.closed_loop_scenario.goal))),
     }
 
 
@@ -166,14 +172,15 @@ def monte_carlo(cfg, radii, count: int, workers: int, kind: str = "rti") -> dict
 def _trajectories(cfg, radii, count: int, workers: int, kind: str) -> tuple[list, float]:
     """The outcomes of a ``count``-trajectory Monte Carlo of controller ``kind``, and its
     wall time in seconds."""
-    cfg = replace(cfg, mpc=_settings(kind, cfg.mpc))
+    cfg = replace(cfg, mpc=_settings(kind, cfg.mpc_settings))
     model = build_model(cfg)
     erosion = as_erosion(radii)
-    judge = TrajectoryJudge(model.system, cfg.scenario, cfg.mpc.cost, erosion, model.L)
+    scenario = cfg.closed_loop_scenario
+    judge = TrajectoryJudge(model.system, scenario, cfg.mpc_settings.cost, erosion, model.L)
     begin = time.perf_counter()
     outcomes = run_trajectories(model.system, model.noise if cfg.noisy else None,
                                 build_controller_factory(cfg, model, erosion),
-                                cfg.scenario.start, cfg.T, judge, seed=cfg.seed, count=count,
+                                scenario.start, cfg.T, judge, seed=cfg.seed, count=count,
                                 workers=workers, progress=False)
     return outcomes, time.perf_counter() - begin
 
@@ -238,8 +245,8 @@ def run(quad_steps: int, mc_n: int, mc_reference_n: int, workers: int) -> dict:
                                   for k in kinds}
         print(name, {k: round(v["step_ms_median"], 2)
                      for k, v in results["steps"][name].items()}, flush=True)
-    for name, (hand, overrides) in DECLARED.items():
-        cfg, model, radii = load(*overrides)
+    for name, (hand, declared) in DECLARED.items():
+        cfg, model, radii = load(*declared)
         steps = min(cfg.T, quad_steps) if SYSTEMS[hand][1] else cfg.T
         results["steps"][name] = {k: time_controller(k, cfg, model, radii, steps)
                                   for k in kinds_for(cfg) if k in DECLARED_KINDS}

@@ -18,6 +18,7 @@ from pipeline.certify.contraction import Certificate, CertificateError, certify
 from pipeline.certify.intervals import UnsupportedOperation, enclose
 from pipeline.errors import ParameterError, check_range
 from pipeline.systems import System
+from pipeline.systems.tape import JacobianTapes
 
 __all__ = ["Certificate", "CertificateError", "CertificateSettings", "certified_region",
            "certify", "certify_system", "enclose", "supports"]
@@ -57,6 +58,12 @@ def supports(system: System) -> bool:
     return callable(getattr(system, "jacobian_tapes", None))
 
 
+def _tapes(system: System) -> JacobianTapes:
+    """The declared system's Jacobian tapes (``supports(system)`` checked first)."""
+    tapes: JacobianTapes = getattr(system, "jacobian_tapes")()  # noqa: B009 - not on System
+    return tapes
+
+
 def _finite_box(low: Sequence[float | None], high: Sequence[float | None]
                 ) -> tuple[np.ndarray, np.ndarray]:
     return (np.array([-np.inf if v is None else float(v) for v in low]),
@@ -93,7 +100,7 @@ def certify_system(system: System, low: Sequence[float | None], high: Sequence[f
                              f"a symbolic Jacobian; {system.name} is a hand-written class)")
     lo, hi = _finite_box(low, high)
     try:
-        return certify(system.jacobian_tapes(), lo, hi, system.u_low, system.u_high,
+        return certify(_tapes(system), lo, hi, system.u_low, system.u_high,
                        factor=factor, rows=rows, tol=settings.tol, budget=settings.budget)
     except (CertificateError, UnsupportedOperation) as error:
         raise ParameterError(field, {"low": [None if not np.isfinite(v) else float(v)
@@ -109,6 +116,6 @@ def certified_region(system: System, low: Sequence[float | None],
     """The state box the MPC must keep the actual state in for a certificate to hold: the
     certified box in every state the Jacobian depends on, unbounded in the others."""
     lo, hi = _finite_box(low, high)
-    kinds = system.jacobian_tapes().dependence[:system.n]
+    kinds = _tapes(system).dependence[:system.n]
     free = np.array([kind == "none" for kind in kinds])
     return np.where(free, -np.inf, lo), np.where(free, np.inf, hi)

@@ -38,6 +38,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from pipeline.certify.intervals import enclose
 from pipeline.systems.tape import JacobianTapes
@@ -215,10 +216,10 @@ class _Problem:
 
 def certify(
     tapes: JacobianTapes,
-    low: Sequence[float],
-    high: Sequence[float],
-    u_low: Sequence[float],
-    u_high: Sequence[float],
+    low: ArrayLike,
+    high: ArrayLike,
+    u_low: ArrayLike,
+    u_high: ArrayLike,
     *,
     factor: np.ndarray | None = None,
     rows: Sequence[int] | None = None,
@@ -266,9 +267,9 @@ def certify(
     n = tapes.jacobian.shape_out[0]
     box_low = np.concatenate([np.asarray(low, dtype=float), np.asarray(u_low, dtype=float)])
     box_high = np.concatenate([np.asarray(high, dtype=float), np.asarray(u_high, dtype=float)])
-    rows = np.arange(n) if rows is None else np.asarray(rows, dtype=int)
-    S, S_inv, cond = _factor(factor, rows.size)
-    problem = _Problem(tapes, box_low, box_high, rows, S, S_inv, cond)
+    row_index = np.arange(n) if rows is None else np.asarray(rows, dtype=int)
+    S, S_inv, cond = _factor(factor, row_index.size)
+    problem = _Problem(tapes, box_low, box_high, row_index, S, S_inv, cond)
     general = problem.general
     width = np.maximum(box_high[general] - box_low[general], np.finfo(float).tiny)
     leaves_lo, leaves_hi = box_low[general][None, :], box_high[general][None, :]

@@ -387,11 +387,16 @@ def enclose(tape: Tape, lo: np.ndarray, hi: np.ndarray
     written = [-1] * tape.slots
     boolean: set[int] = set()
     boolean_sums: dict[int, tuple[int, int]] = {}
+    def slot(index: int) -> Interval:
+        value = slots[index]
+        assert value is not None, "a tape reads only slots it has written"
+        return value
+
     for number, instruction in enumerate(tape.instructions):
         op, args = instruction.op, instruction.inputs
         if op == "DIV" and written[args[1]] in boolean_sums and \
                 written[args[0]] in boolean_sums[written[args[1]]]:
-            numerator = slots[args[0]]
+            numerator = slot(args[0])
             # c / (c + c') with c, c' in {0, 1} (0/0 is undefined) lies in [0, 1]
             value = (np.where(numerator[0] >= 1.0, 0.5, 0.0),
                      np.where(numerator[1] <= 0.0, 0.0, 1.0))
@@ -404,12 +409,12 @@ def enclose(tape: Tape, lo: np.ndarray, hi: np.ndarray
         elif op == "CONST":
             value = (np.full(count, instruction.constant), np.full(count, instruction.constant))
         elif op == "OUTPUT":
-            out_lo[:, instruction.output], out_hi[:, instruction.output] = slots[args[0]]
+            out_lo[:, instruction.output], out_hi[:, instruction.output] = slot(args[0])
             continue
         elif op in _UNARY:
-            value = _UNARY[op](slots[args[0]])
+            value = _UNARY[op](slot(args[0]))
         elif op in _BINARY:
-            a, b = slots[args[0]], slots[args[1]]
+            a, b = slot(args[0]), slot(args[1])
             value = _BINARY[op](a, b)
             if op == "ATAN2":
                 flag(op, _atan2_jumps(a, b))

@@ -175,6 +175,11 @@ class AcadosPlan:
     cost: float
 
 
+def _circles(terminal: HoverTerminal) -> list[Circle]:
+    """The hover set's obstacles (circles: the scenario's, which the problem checked)."""
+    return [o for o in terminal.obstacles if isinstance(o, Circle)]
+
+
 class AcadosProblem:
     """The eroded problem of a scenario as one acados OCP (module doc)."""
 
@@ -188,6 +193,9 @@ class AcadosProblem:
         if not isinstance(scenario.terminal, BallTerminal | HoverTerminal):
             raise ValueError("mpc.backend=acados supports the ball and hover terminal sets")
         self.system, self.scenario, self.settings = system, scenario, settings
+        # narrowed by the checks above
+        self.circles = [o for o in scenario.obstacles if isinstance(o, Circle)]
+        self.terminal: BallTerminal | HoverTerminal = scenario.terminal
         self.radii = erosion.radii
         self.T = self.radii.size - 1
         self.N = min(settings.horizon, self.T)
@@ -276,15 +284,15 @@ class AcadosProblem:
 
     def _terminal_rows(self, ca, x, h) -> list:
         """The terminal set's rows (a function of x̃ and h: switched on at the last stage)."""
-        term = self.scenario.terminal
-        if not self.hover:
+        term = self.terminal
+        if isinstance(term, BallTerminal):
             return [ca.sumsqr(x[:2] - ca.DM(term.center))]
         hover = ca.mtimes(ca.DM(term.embed), h)
         e = x - hover
         rows = [ca.mtimes([e.T, ca.DM(term.P), e])]
         u_f = ca.mtimes(ca.DM(term.gain), hover - ca.DM(term.goal))
         rows += [u_f[i] for i in range(self.system.p)]
-        rows += [ca.sumsqr(h - ca.DM(o.center)) for o in term.obstacles]
+        rows += [ca.sumsqr(h - ca.DM(o.center)) for o in _circles(term)]
         return rows
 
     def _weights(self, k: int, m: int) -> np.ndarray:
@@ -304,13 +312,13 @@ class AcadosProblem:
                       ) -> tuple[np.ndarray, np.ndarray]:
         """Bounds of the obstacle and terminal rows at stage k (void where inactive), the
         obstacles grown and the terminal set shrunk by ``backoff``."""
-        s, term = self.scenario, self.scenario.terminal
+        term = self.terminal
         active = 1 <= k <= m
         r = self.radii[min(t + k, self.T)] + backoff
-        low = [(o.radius + r) ** 2 if active else -_VOID for o in s.obstacles]
-        high = [_VOID] * len(s.obstacles)
+        low = [(o.radius + r) ** 2 if active else -_VOID for o in self.circles]
+        high = [_VOID] * len(self.circles)
         last = k == m
-        if not self.hover:
+        if isinstance(term, BallTerminal):
             low.append(-_VOID)
             high.append(max(term.radius - backoff, 0.0) ** 2 if last else _VOID)
         else:
@@ -320,7 +328,7 @@ class AcadosProblem:
             low += list(term.u_low if last else -_VOID * np.ones(self.system.p))
             high += list(term.u_high if last else _VOID * np.ones(self.system.p))
             reach = float(np.max(self.radii)) + term.reach + backoff
-            low += [(o.radius + reach) ** 2 if last else -_VOID for o in term.obstacles]
+            low += [(o.radius + reach) ** 2 if last else -_VOID for o in _circles(term)]
             high += [_VOID] * len(term.obstacles)
         return np.array(low), np.array(high)
 
@@ -344,7 +352,7 @@ class AcadosProblem:
             solver.cost_set(k, "zl", penalty)
             solver.cost_set(k, "zu", penalty)
             solver.cost_set(k, "W", self._weights(k, m))
-            if self.path is not None and not terminal:
+            if self.path is not None and self.path_bounds is not None and not terminal:
                 bound = self.path_bounds[min(t + k, self.T)] - backoff if k < m else _VOID
                 solver.constraints_set(k, "ug", np.broadcast_to(bound, (self.path.G.shape[0],))
                                        .astype(float))

@@ -257,8 +257,9 @@ class Solution:
 class Restriction(Protocol):
     """A convex-restriction backend: one subproblem structure, solved again and again."""
 
-    #: Seconds inside the solver in the last solve.
-    solve_time: float
+    @property
+    def solve_time(self) -> float:
+        """Seconds inside the solver in the last solve."""
 
     def set(self, data: SubproblemData) -> None:
         """Load one solve's numbers."""

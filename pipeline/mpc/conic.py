@@ -18,9 +18,11 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Any
 
 import clarabel
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy import sparse
 
 from pipeline.mpc.base import SolverStatus
@@ -88,8 +90,8 @@ class ConicTemplate:
             self._cones.append((kind, count))
         return index
 
-    def coefficients(self, rows: np.ndarray, cols: np.ndarray,
-                     values: float | np.ndarray = 0.0) -> Coefficients:
+    def coefficients(self, rows: ArrayLike, cols: ArrayLike,
+                     values: ArrayLike = 0.0) -> Coefficients:
         """Entries ``A[rows, cols] = values`` (broadcast together); returns their handle."""
         rows, cols, values = np.broadcast_arrays(np.asarray(rows), np.asarray(cols),
                                                  np.asarray(values, dtype=float))
@@ -105,7 +107,7 @@ class ConicTemplate:
         rows, values = np.broadcast_arrays(np.asarray(rows), np.asarray(values, dtype=float))
         self._b.update(zip(rows.ravel().tolist(), values.ravel().tolist(), strict=True))
 
-    def linear_cost(self, cols: np.ndarray, values: float | np.ndarray) -> None:
+    def linear_cost(self, cols: ArrayLike, values: ArrayLike) -> None:
         """Add ``values · x[cols]`` to the objective."""
         cols, values = np.broadcast_arrays(np.asarray(cols), np.asarray(values, dtype=float))
         self._linear.append((cols.ravel(), values.ravel().copy()))
@@ -204,8 +206,10 @@ class ClarabelSession:
         self.program = program
         self._options = dict(options or {})
         self.settings = self._settings(self._options)
-        self._solver = self._careful = None
-        self.solution = None
+        # Clarabel's solvers and last solution (Clarabel has no type information)
+        self._solver: Any = None
+        self._careful: Any = None
+        self.solution: Any = None
         self.retries = 0
         #: wall-clock seconds of the last solve: set-up or data update and Clarabel's solve,
         #: retry included (Clarabel's own solve_time also counts set-up since it was built)

@@ -17,6 +17,8 @@ CVXPY compilation (asserted in the tests).
 
 from __future__ import annotations
 
+from typing import Any
+
 import cvxpy as cp
 import numpy as np
 
@@ -100,7 +102,7 @@ class ConvexRestriction:
             i, j = position
             px = self.x[1:, i:i + 1] @ ones
             py = self.x[1:, j:j + 1] @ ones
-            slack = 0.0
+            slack: Any = 0.0  # a CVXPY variable when soft
             if soft is not None:
                 slack = cp.Variable((m, n_obstacles), nonneg=True, name="obstacle_slack")
                 penalty += soft * cp.sum(slack)
@@ -110,13 +112,14 @@ class ConvexRestriction:
         if self.n_path:
             # Σ_j G[r, j] x[k, j] + Σ_j H[r, j] u[k, j] <= b[k, r], k = 0..m-1 (G, H constant)
             self.path_b = cp.Parameter((m, self.n_path), name="path_b")
-            path_slack = 0.0
+            path_slack: Any = 0.0
             if soft is not None:
                 path_slack = cp.Variable((m, self.n_path), nonneg=True, name="path_slack")
                 penalty += soft * cp.sum(path_slack)
+            assert spec.path_G is not None and spec.path_H is not None  # n_path > 0
             constraints.append(self.x[:-1] @ spec.path_G.T + self.u @ spec.path_H.T
                                <= self.path_b + path_slack)
-        terminal_slack = 0.0
+        terminal_slack: Any = 0.0
         if soft is not None:
             terminal_slack = cp.Variable(nonneg=True, name="terminal_slack")
             penalty += soft * terminal_slack
@@ -128,7 +131,7 @@ class ConvexRestriction:
             self.terminal_A_x = cp.Parameter((k, n), name="terminal_A_x")
             self.terminal_A_h = cp.Parameter((k, 2), name="terminal_A_h")
             self.terminal_b = cp.Parameter(k, name="terminal_b")
-            row_slack = 0.0
+            row_slack: Any = 0.0
             if soft is not None:
                 row_slack = cp.Variable(k, nonneg=True, name="terminal_row_slack")
                 penalty += soft * cp.sum(row_slack)
@@ -169,18 +172,21 @@ class ConvexRestriction:
             pb.value = lin.B.reshape(m, n * p)
             pc.value = lin.c
         if self.n_obstacles:
+            assert data.normals is not None
             self.normal_x.value = data.normals[..., 0]
             self.normal_y.value = data.normals[..., 1]
             self.offset.value = data.offsets
         if self.n_path:
             self.path_b.value = data.path_b
         if self.n_terminal_rows:
+            assert data.terminal_rows is not None
             (self.terminal_A_x.value, self.terminal_A_h.value,
              self.terminal_b.value) = data.terminal_rows
             trust = min(data.witness_trust, 1e6)
             self.witness_low.value = np.asarray(data.witness, dtype=float) - trust
             self.witness_high.value = np.asarray(data.witness, dtype=float) + trust
         if self.n_terminal_cost_rows:
+            assert data.terminal_cost is not None
             (self.terminal_C_x.value, self.terminal_C_h.value,
              self.terminal_c.value) = data.terminal_cost
         self.u_ref.value = data.u_ref

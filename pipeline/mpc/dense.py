@@ -135,15 +135,17 @@ class DenseQPRestriction:
         rows, row_low, row_high = [], [], []
         if self.n_obstacles:  # normal · x_{k+1}[position] >= offset
             i, j = self.position
-            normals = data.normals
+            normals, offsets = data.normals, data.offsets
+            assert normals is not None and offsets is not None
             block = (normals[..., 0, None] * G_x[1:, i][:, None, :]
                      + normals[..., 1, None] * G_x[1:, j][:, None, :]).reshape(-1, mp)
             shift = normals[..., 0] * d_x[1:, i][:, None] + normals[..., 1] * d_x[1:, j][:, None]
             rows.append(np.hstack([block, np.zeros((block.shape[0], size - mp))]))
-            row_low.append(np.ravel(data.offsets - shift))
+            row_low.append(np.ravel(offsets - shift))
             row_high.append(np.full(block.shape[0], _INF))
         if self.n_path:  # G x_k + H u_k <= b_k, k = 0..m-1, with x_k = G_x[k] u + d_x[k]
             path_G, path_H = self._path
+            assert path_G is not None and path_H is not None and data.path_b is not None
             block = np.einsum("rn,knj->krj", path_G, G_x[:-1])
             for k in range(self.m):
                 block[k, :, k * self.p:(k + 1) * self.p] += path_H
@@ -152,6 +154,7 @@ class DenseQPRestriction:
             row_low.append(np.full(block.shape[0], -_INF))
             row_high.append(np.ravel(data.path_b - d_x[:-1] @ path_G.T))
         if self.n_terminal_rows:  # A_x x_m + A_h h >= b, x_m = G_x[m] u + d_x[m], h = y[mp:]
+            assert data.terminal_rows is not None
             A_x, A_h, terminal_low = data.terminal_rows
             rows.append(np.hstack([A_x @ G_x[self.m], A_h]))
             row_low.append(terminal_low - A_x @ d_x[self.m])
@@ -301,5 +304,7 @@ class DenseQPRestriction:
     def solution(self) -> Solution:
         """The last optimal solution: inputs (m, p), objective and the terminal witness."""
         mp = self.m * self.p
+        if self._y is None:
+            raise RuntimeError("no solution: solve() has not succeeded yet")
         return Solution(u=self._y[:mp].reshape(self.m, self.p), objective=self._objective,
                         witness=self.terminal.witness(self._y[mp:]))

@@ -81,17 +81,18 @@ class DirectRestriction:
         if self.n_path:
             rows = t.rows("nonneg", m * self.n_path).reshape(m, self.n_path)
             self._path_rows = rows
+            assert spec.path_G is not None and spec.path_H is not None  # n_path > 0
             t.coefficients(rows[:, :, None], x[:-1, None, :], spec.path_G[None])
             t.coefficients(rows[:, :, None], u[:, None, :], spec.path_H[None])
         terminal_slack = None
         if soft is not None:
             blocks = [(n_obstacles, getattr(self, "_obstacle_rows", None)),
                       (self.n_path, getattr(self, "_path_rows", None))]
-            for count, rows in blocks:
-                if not count:
+            for count, block in blocks:
+                if not count or block is None:
                     continue
                 slack = t.variable(m, count)
-                t.coefficients(rows, slack, -1.0)
+                t.coefficients(block, slack, -1.0)
                 t.coefficients(t.rows("nonneg", slack.size), slack.ravel(), -1.0)
                 t.linear_cost(slack, soft)
             terminal_slack = int(t.variable(1)[0])
@@ -101,13 +102,14 @@ class DirectRestriction:
         # --- terminal rows A_x x_m + A_h h >= b, as -(...) <= -b (the handover set, h its
         # witness)
         self.n_terminal_rows = spec.n_terminal_rows
+        witness_columns = self.terminal.witness_columns
         if self.n_terminal_rows:
+            assert witness_columns is not None  # terminal rows come with a witness
             rows = self._terminal_rows = t.rows("nonneg", self.n_terminal_rows)
             self._terminal_A_x = t.coefficients(rows[:, None], x[m][None, :])
-            self._terminal_A_h = t.coefficients(rows[:, None],
-                                                self.terminal.witness_columns[None, :])
+            self._terminal_A_h = t.coefficients(rows[:, None], witness_columns[None, :])
             # the hover point's trust region ‖h - h̄‖∞ <= τ, as h <= h̄ + τ, -h <= τ - h̄
-            h = self.terminal.witness_columns
+            h = witness_columns
             self._witness_high, self._witness_low = t.rows("nonneg", h.size), t.rows("nonneg",
                                                                                  h.size)
             t.coefficients(self._witness_high, h, 1.0)
@@ -120,12 +122,12 @@ class DirectRestriction:
         # --- the terminal set's cost rows: residuals ρ = C_x z_m + C_h h + c, cost ‖ρ‖²
         self.n_terminal_cost_rows = k = spec.n_terminal_cost_rows
         if k:
+            assert witness_columns is not None  # terminal cost rows come with a witness
             residual = t.variable(k)
             rows = self._terminal_cost_rows = t.rows("zero", k)
             t.coefficients(rows, residual, 1.0)
             self._terminal_C_x = t.coefficients(rows[:, None], z[m][None, :])
-            self._terminal_C_h = t.coefficients(rows[:, None],
-                                                self.terminal.witness_columns[None, :])
+            self._terminal_C_h = t.coefficients(rows[:, None], witness_columns[None, :])
             t.quadratic_cost(residual, 1.0)
         self.program = t.compile()
         self.session = ClarabelSession(self.program, solver_options)
@@ -176,12 +178,15 @@ class DirectRestriction:
         b[self._trust_high] = (data.u_ref + data.trust).ravel()
         b[self._trust_low] = (data.trust - data.u_ref).ravel()
         if self.n_obstacles:
+            assert data.normals is not None and data.offsets is not None
             prog.set(self._normal_x, -data.normals[..., 0])
             prog.set(self._normal_y, -data.normals[..., 1])
             b[self._obstacle_rows.ravel()] = -np.ravel(data.offsets)
         if self.n_path:
+            assert data.path_b is not None
             b[self._path_rows.ravel()] = np.ravel(data.path_b)
         if self.n_terminal_rows:
+            assert data.terminal_rows is not None
             A_x, A_h, lower = data.terminal_rows
             prog.set(self._terminal_A_x, -A_x)
             prog.set(self._terminal_A_h, -A_h)
@@ -191,6 +196,7 @@ class DirectRestriction:
             b[self._witness_high] = np.asarray(data.witness) + trust
             b[self._witness_low] = trust - np.asarray(data.witness)
         if self.n_terminal_cost_rows:
+            assert data.terminal_cost is not None
             C_x, C_h, c = data.terminal_cost
             prog.set(self._terminal_C_x, -C_x)
             prog.set(self._terminal_C_h, -C_h)

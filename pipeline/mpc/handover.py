@@ -106,7 +106,7 @@ class Handover:
         states = self.continuation(state, witness, time)
         if self.obstacles:
             worst = max(worst, -self._clearance(states[:, self.position], time))
-        if self.path is not None and time < self.T:
+        if self.path is not None and self.path_bounds is not None and time < self.T:
             # path rows hold at the times an input is applied, t < T
             rows = states[:-1] @ self.path.G.T + u_f @ self.path.H.T
             worst = max(worst, float(np.max(rows - self.path_bounds[time:self.T])))
@@ -152,6 +152,8 @@ class Handover:
         reference as in :meth:`rows`: a cost, so the linearisation costs optimality only.
         """
         times, anchor, moved, shift = self._sampled(reference, witness, time)
+        if self.weights is None:
+            raise ValueError("the handover set's cost rows need its cost weights")
         q, q_f = self.weights
         spans = np.diff(times).astype(float)
         steps = np.concatenate([[0.0], spans]) / 2 + np.concatenate([spans, [0.0]]) / 2
@@ -188,7 +190,7 @@ class Handover:
             value = np.einsum("kji,ki->kj", normals, anchor[:, self.position])
             linear(A_x.reshape(-1, self.system.n), A_h.reshape(-1, 2), value.ravel(),
                    offsets.ravel())
-        if self.path is not None:
+        if self.path is not None and self.path_bounds is not None:
             bounds = self.path_bounds[np.minimum(times, self.T - 1)]   # (K, R)
             G, H = self.path.G, self.path.H
             # -(G x_s + H u_f) >= -bound

@@ -120,13 +120,13 @@ class Phase1Result:
 def path_constraints(system: System, erosion: Erosion) -> PathConstraints | None:
     """What the actual state and input must keep at every step: the system's own path
     constraints and the faces of the region where the tube's L holds, stacked."""
-    parts = [system.path_constraints()]
+    own = system.path_constraints()
+    parts = [] if own is None else [own]
     region = erosion.region_rows()
     if region is not None and region[0].shape[0]:
         G, g = region
         parts.append(PathConstraints(G=G, H=np.zeros((G.shape[0], system.p)), g=g,
                                      label="tube region"))
-    parts = [part for part in parts if part is not None]
     if not parts:
         return None
     if len(parts) == 1:
@@ -248,7 +248,7 @@ class SetErosionMPC:
 
     def path_violation(self, plan_x: np.ndarray, plan_u: np.ndarray, t: int) -> float:
         """Largest excess of ``G x_k + H u_k`` over its tightened bound, k = 0..m-1 (<= 0: kept)."""
-        if self.path is None:
+        if self.path is None or self.path_bounds is None:
             return -np.inf
         m = plan_u.shape[0]
         rows = plan_x[:m] @ self.path.G.T + plan_u @ self.path.H.T
@@ -301,9 +301,10 @@ class SetErosionMPC:
         lin_x, lin_z = self._linearise(rollouts, guess)
         if backoff and offsets is not None:
             offsets = offsets + backoff  # unit normals: the obstacle grows by `backoff`
-        path_b = None if self.path is None else self.path_bounds[t:t + m] - backoff
+        path_b = None if self.path_bounds is None else self.path_bounds[t:t + m] - backoff
         terminal_rows = terminal_cost = None
         if self.handover is not None:
+            assert witness is not None  # a handover set always has its witness
             A_x, A_h, lower = self.handover.rows(plan_x[-1], witness, t + m)
             # backed off only as far as the reference allows: the shifted plan (verified)
             # stays feasible for the subproblem however close its continuation runs
@@ -320,7 +321,7 @@ class SetErosionMPC:
 
     def witness_trust(self, trust: float) -> float:
         """The handover point's trust region at the inputs' ``trust`` (shrunk with it)."""
-        if self.handover is None:
+        if self.handover is None or not isinstance(self.terminal, HandoverTerminal):
             return np.inf
         return self.terminal.trust * trust / self.settings.trust_radius
 
@@ -446,6 +447,7 @@ class SetErosionMPC:
         if result.plan_u is not None:  # its rollouts and clearance are known from the search
             status, plan_u, plan_witness = StepStatus.SOLVED, result.plan_u, result.witness
             plans, clearance, objective = result.rollouts, result.clearance, result.objective
+            assert plans is not None  # a found plan comes with its rollouts
         else:  # Thm 1a: the previous verified plan, shifted, stays feasible for the nominal
             plan_u, plan_witness = self._guess(m), self._plan_witness
             objective = float("nan")

@@ -176,7 +176,7 @@ def _(terminal: HoverTerminal, x_last: cp.Expression,
 
     def load(witness: np.ndarray | None, inflation: float, margin: float) -> None:
         size.value = np.sqrt(terminal.level) * max(1.0 - margin, 0.0)
-        if normals is not None:
+        if normals is not None and offsets is not None:
             normals.value, offsets.value = _hover_halfspaces(terminal, witness, inflation)
 
     return TerminalForm(constraints, load=load, witness=lambda: np.array(h.value))

@@ -17,6 +17,7 @@ import argparse
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -71,12 +72,16 @@ def measure(row: Row) -> dict[str, object]:
     """The row's certificate, sampled maximum and cost (or why it cannot be certified)."""
     cfg = config.parse(compose_raw(*row.overrides))
     system = assemble.build_system(cfg.system)
-    factor, low, high, settings = None, cfg.system.lipschitz_low, cfg.system.lipschitz_high, \
-        cfg.certificate
-    result: dict[str, object] = {"system": row.label, "norm": "Euclidean L"}
+    factor: np.ndarray | None = None
+    low: Any = cfg.system.lipschitz_low
+    high: Any = cfg.system.lipschitz_high
+    settings = cfg.certificate
+    result: dict[str, Any] = {"system": row.label, "norm": "Euclidean L"}
     try:
         if row.norm == "metric":
             model = assemble.build_model(cfg)
+            if model.tube.region is None or model.metric is None:
+                raise ValueError(f"{row.label}: the metric tube carries no region or metric")
             low, high = model.tube.region
             w, v = np.linalg.eigh(model.metric.M)
             factor = (v * np.sqrt(w)) @ v.T
@@ -97,7 +102,7 @@ def measure(row: Row) -> dict[str, object]:
     return result
 
 
-def markdown(rows: list[dict[str, object]]) -> str:
+def markdown(rows: list[dict[str, Any]]) -> str:
     """The table (rows that could not be certified are listed beneath it with the reason)."""
     lines = ["| system | norm | sampled max (10⁵ points) | certified | gap to its own sample | "
              "sub-boxes × vertices | branched on | seconds |",

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -44,9 +45,9 @@ def run_case(name: str) -> pd.DataFrame:
     model = build_model(cfg)
     controller = build_controller_factory(cfg, model)()
     controller.reset()
-    loop = closed_loop(model.system, controller, model.noise, cfg.scenario.start, cfg.T,
+    loop = closed_loop(model.system, controller, model.noise, cfg.closed_loop_scenario.start, cfg.T,
                        np.random.default_rng(cfg.seed))
-    rows = {"t": np.arange(cfg.T)}
+    rows: dict[str, Any] = {"t": np.arange(cfg.T)}
     for i, state in enumerate(model.system.state_names):
         rows[state] = loop.X[:-1, i]
     for i, name_u in enumerate(model.system.input_names):

@@ -195,7 +195,8 @@ def assemble(root: Path, out: Path) -> list[Path]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    """Command line: ``python -m pipeline.report.site --out DIR`` (see the module doc)."""
+    parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     parser.add_argument("--root", type=Path, default=Path.cwd(), help="the repository checkout")
     parser.add_argument("--out", type=Path, default=Path("build/site-src"),
                         help="the mkdocs docs_dir to write")

@@ -231,6 +231,8 @@ def _init_worker(system: System, noise: NoiseModel | None,
 
 
 def _run_index(job: tuple[int, np.random.SeedSequence]) -> TrajectoryOutcome:
+    if _WORKER is None:
+        raise RuntimeError("the worker process was not initialised (_init_worker)")
     return _WORKER.run(job)
 
 

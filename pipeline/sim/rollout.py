@@ -97,7 +97,7 @@ def closed_loop(system: System, controller, noise: NoiseModel | None, x0: np.nda
         result = controller.step(X[t], x[t], t)
         steps.append(result)
         u[t] = result.u
-        w = noise.sample(rng, ()) if noise is not None else 0.0
+        w = noise.sample(rng, ()) if noise is not None else np.zeros(system.n)
         X[t + 1] = system.add_noise(system.step(X[t], u[t]), w)
         x[t + 1] = system.step(x[t], u[t])
     return ClosedLoop(X=X, x=x, u=u, steps=steps)

@@ -10,7 +10,7 @@ from pathlib import Path
 __all__ = ["replace_atomically", "write_text"]
 
 
-def replace_atomically(path: str | os.PathLike, write: Callable[[Path], None]) -> Path:
+def replace_atomically(path: str | os.PathLike, write: Callable[[Path], object]) -> Path:
     """Call ``write(tmp)`` on a temporary file beside ``path``, then rename it into place.
 
     A reader never sees a partial file; a failed write leaves the old file (if any) and no

@@ -40,8 +40,7 @@ class NpzMetricCache:
         """Write ``metrics`` under ``key`` (a reader sees the old file or the new one)."""
         def write(tmp: Path) -> None:
             with open(tmp, "wb") as handle:  # a file handle: np.savez would append ".npz"
-                np.savez(handle, M=np.stack([m.M for m in metrics]),
-                         **{f: np.array([getattr(m, f) for m in metrics])
-                            for f in METRIC_FIELDS})
+                arrays = {f: np.array([getattr(m, f) for m in metrics]) for f in METRIC_FIELDS}
+                np.savez(handle, M=np.stack([m.M for m in metrics]), **arrays)  # type: ignore[arg-type]
 
         replace_atomically(self.path(key), write)

@@ -163,13 +163,7 @@ class PlanarQuadrotor(System):
         ParameterError
             If θ, v_x, v_z or θ̇ is unbounded in the box.
         """
-        low = [None if v is None else float(v) for v in low]
-        high = [None if v is None else float(v) for v in high]
-        for i in range(2, 6):
-            if low[i] is None or high[i] is None or not low[i] <= high[i]:
-                raise ParameterError("bound.box", {"low": low, "high": high},
-                                     f"finite bounds low <= high on {self.state_names[i]} "
-                                     "(the certificate needs θ, v_x, v_z and θ̇ bounded)")
+        low, high = self._bounded_box(low, high)
         steps = max(1, int(np.ceil((high[2] - low[2]) / spacing)))
         thetas = np.linspace(low[2], high[2], steps + 1)
         corners = np.array(list(itertools.product(*[(low[i], high[i]) for i in (3, 4, 5)])))
@@ -177,6 +171,20 @@ class PlanarQuadrotor(System):
         states[:, 2] = np.repeat(thetas, len(corners))
         states[:, 3:] = np.tile(corners, (thetas.size, 1))
         return states, (high[2] - low[2]) / steps
+
+    def _bounded_box(self, low: Sequence[float | None], high: Sequence[float | None]
+                     ) -> tuple[list[float], list[float]]:
+        """The box's ends as floats (the position's unbounded ends as nan), after checking
+        that θ, v_x, v_z and θ̇ are bounded."""
+        given = {"low": list(low), "high": list(high)}
+        for i in range(2, 6):
+            lo, hi = low[i], high[i]
+            if lo is None or hi is None or not float(lo) <= float(hi):
+                raise ParameterError("bound.box", given,
+                                     f"finite bounds low <= high on {self.state_names[i]} "
+                                     "(the certificate needs θ, v_x, v_z and θ̇ bounded)")
+        return ([np.nan if v is None else float(v) for v in low],
+                [np.nan if v is None else float(v) for v in high])
 
     def certify_contraction(self, M: np.ndarray, low: Sequence[float | None],
                             high: Sequence[float | None], spacing: float) -> dict[str, float]:
@@ -195,6 +203,7 @@ class PlanarQuadrotor(System):
             If θ, v_x, v_z or θ̇ is unbounded in the box.
         """
         states, h = self.certificate_states(low, high, spacing)
+        low, high = self._bounded_box(low, high)
         jacobians = self.jac_x(states, np.zeros(2))
         w, v = np.linalg.eigh(M)
         root, inverse_root = (v * np.sqrt(w)) @ v.T, (v / np.sqrt(w)) @ v.T

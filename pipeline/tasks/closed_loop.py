@@ -133,12 +133,12 @@ def check_terminal_set(system: System, scenario: Scenario, reach: np.ndarray,
         states[:, 1] = centre[1] + radius * np.sin(angle)
         for index in system.angle_indices:  # any heading: the set holds positions only
             states[:, index] = rng.uniform(-np.pi, np.pi, samples)
-        witnesses = [None]
+        witnesses: list[np.ndarray | None] = [None]
         batches = [states]
     elif isinstance(terminal, HoverTerminal):
-        witnesses = [scenario.start[:2], scenario.goal[:2]]
-        batches = []
-        for h in witnesses:
+        hover_points = [scenario.start[:2], scenario.goal[:2]]
+        witnesses, batches = list(hover_points), []
+        for h in hover_points:
             # uniform on the boundary of E(h), the hardest place to stay inside
             directions = rng.standard_normal((samples, system.n))
             directions /= np.sqrt(np.einsum("ij,jk,ik->i", directions, terminal.P, directions)
@@ -148,10 +148,11 @@ def check_terminal_set(system: System, scenario: Scenario, reach: np.ndarray,
         raise TypeError(type(terminal))
     for witness, states in zip(witnesses, batches, strict=True):
         after = system.step(states, terminal.terminal_input(witness))
-        if witness is None:
+        if isinstance(terminal, BallTerminal):
             inside = terminal.inside(after)
             field, value = "scenario.terminal.radius", terminal.radius
         else:
+            assert witness is not None  # a hover set's witnesses are its hover points
             inside = terminal.level_of(after, witness) <= terminal.level
             field, value = "scenario.terminal.level", terminal.level
         if not np.all(inside):
@@ -160,7 +161,7 @@ def check_terminal_set(system: System, scenario: Scenario, reach: np.ndarray,
                                  f"{int(np.sum(~inside))} of {inside.size} sampled states left it")
     path, bounds = (None, None) if erosion is None else tightened_path_constraints(system,
                                                                                  erosion)
-    if path is not None:
+    if path is not None and bounds is not None:
         check_terminal_path(terminal, path, bounds)
 
 
@@ -189,13 +190,15 @@ def check_terminal_path(terminal: TerminalSet, path: PathConstraints,
         worst = (a @ terminal.center + terminal.radius * np.linalg.norm(a, axis=1)
                  + path.H @ terminal.terminal_input(None))
         field, value = "scenario.terminal.radius", terminal.radius
-    else:
+    elif isinstance(terminal, HoverTerminal):
         if np.any(G[:, position] != 0) or np.any(path.H != 0):
             raise ValueError("the hover set is checked against state rows off the position "
                              "only")
         worst = np.sqrt(terminal.level * np.einsum("ri,ij,rj->r", G, np.linalg.inv(terminal.P),
                                                    G))
         field, value = "scenario.terminal.level", terminal.level
+    else:
+        raise TypeError(f"no path check for a {type(terminal).__name__} terminal set")
     excess = float(np.max(worst - limit))
     if excess > 0:
         raise ParameterError(field, value,
@@ -305,7 +308,10 @@ class RunSummary:
 
     def with_job(self, job: Mapping[str, str]) -> RunSummary:
         """This summary with the job's ``config_hash`` and ``overrides`` filled in."""
-        return RunSummary(identity=replace(self.identity, **dict(job)), measured=self.measured,
+        identity = replace(self.identity,
+                           config_hash=job.get("config_hash", self.identity.config_hash),
+                           overrides=job.get("overrides", self.identity.overrides))
+        return RunSummary(identity=identity, measured=self.measured,
                           config=self.config)
 
     def row(self) -> dict[str, Any]:
@@ -357,7 +363,7 @@ def set_up(cfg: RunConfig, flat_config: Mapping[str, Any]) -> RunSetUp | MPCRun:
     try:
         if cfg.controller != "stabiliser":  # u = 0 alone needs no terminal set
             # an ellipsoidal tube's shadows lie in discs of radius reach_t (on the safe side)
-            check_terminal_set(model.system, cfg.scenario, erosion.reach, seed=cfg.seed,
+            check_terminal_set(model.system, cfg.closed_loop_scenario, erosion.reach, seed=cfg.seed,
                                erosion=erosion)
     except ParameterError as error:
         if not cfg.record_setup_errors:
@@ -374,10 +380,11 @@ def simulate(cfg: RunConfig, setup: RunSetUp, *,
     """The outcomes of this job's trajectories: all of them, or its shard's
     (:attr:`RunConfig.shard_indices`)."""
     model = setup.model
-    judge = TrajectoryJudge(model.system, cfg.scenario, cfg.mpc.cost, setup.erosion, model.L)
+    judge = TrajectoryJudge(model.system, cfg.closed_loop_scenario, cfg.mpc_settings.cost,
+                            setup.erosion, model.L)
     return run_trajectories(model.system, model.noise if cfg.noisy else None,
                             build_controller_factory(cfg, model, setup.erosion),
-                            cfg.scenario.start, cfg.T, judge, seed=cfg.seed,
+                            cfg.closed_loop_scenario.start, cfg.T, judge, seed=cfg.seed,
                             count=cfg.n_trajectories, workers=cfg.workers,
                             keep=cfg.record_trajectories, progress=progress,
                             indices=cfg.shard_indices)
@@ -387,16 +394,17 @@ def tabulate(cfg: RunConfig, flat_config: Mapping[str, Any],
              outcomes: list[TrajectoryOutcome], setup: RunSetUp | None = None) -> MPCRun:
     """The run of ``cfg`` from the outcomes of all its trajectories (in index order): its
     summary and tables, as one process running them all would give."""
-    setup = setup if setup is not None else set_up(cfg, flat_config)
-    if isinstance(setup, MPCRun):
-        return setup
+    prepared = setup if setup is not None else set_up(cfg, flat_config)
+    if isinstance(prepared, MPCRun):
+        return prepared
+    setup = prepared
     if [o.index for o in outcomes] != list(range(cfg.n_trajectories)):
         raise ValueError(f"tabulate needs the outcomes of trajectories 0..{cfg.n_trajectories - 1}"
                          f" in order, got {len(outcomes)}")
-    model, erosion, scenario = setup.model, setup.erosion, cfg.scenario
+    model, erosion, scenario = setup.model, setup.erosion, cfg.closed_loop_scenario
     system = model.system
     make_controller = build_controller_factory(cfg, model, erosion)
-    judge = TrajectoryJudge(system, scenario, cfg.mpc.cost, erosion, model.L)
+    judge = TrajectoryJudge(system, scenario, cfg.mpc_settings.cost, erosion, model.L)
     deterministic = None
     if cfg.n_trajectories > 1 and cfg.noisy:  # the noise-free closed loop, for the costs
         free = closed_loop(system, make_controller(), None, scenario.start, cfg.T,
@@ -453,7 +461,7 @@ def _thm2(cfg: RunConfig, model: Model) -> float:
     """Thm 2's bound for the run; with an exact error model, for its tracked error (whose
     noise is σ_q in n_q dimensions) plus the drift of the noise's bias."""
     system = model.system
-    lipschitz_cost = cfg.mpc.cost.state_lipschitz(system.n)
+    lipschitz_cost = cfg.mpc_settings.cost.state_lipschitz(system.n)
     exact = system.error_model(model.noise.sigma)
     if exact is None:
         return thm2_bound(model.L, model.noise.sigma, system.n, cfg.T, lipschitz_cost)
@@ -490,6 +498,8 @@ def _trajectories_table(outcomes: list[TrajectoryOutcome]) -> pd.DataFrame:
 def _steps_table(cfg: RunConfig, system: System, scenario: Scenario, erosion: Erosion,
                  outcome: TrajectoryOutcome) -> pd.DataFrame:
     T, loop = cfg.T, outcome.loop
+    if loop is None:
+        raise ValueError(f"trajectory {outcome.index} was not kept: it has no steps table")
     steps = loop.steps
     pad = [None]
     return pd.DataFrame({
@@ -515,7 +525,7 @@ def _steps_table(cfg: RunConfig, system: System, scenario: Scenario, erosion: Er
 
 
 def _identity(cfg: RunConfig, model: Model, erosion: Erosion) -> RunIdentity:
-    scenario, tube = cfg.scenario, model.tube
+    scenario, tube = cfg.closed_loop_scenario, model.tube
     return RunIdentity(
         system=cfg.system.name, scenario=scenario.name, bound=cfg.bound.name,
         controller=cfg.controller, delta=cfg.delta, T=cfg.T, seed=cfg.seed,
@@ -523,7 +533,7 @@ def _identity(cfg: RunConfig, model: Model, erosion: Erosion) -> RunIdentity:
         noise=model.noise.describe() if cfg.noisy else "none",
         noise_source=model.noise_source,
         d_min=scenario.d_min if scenario.d_min is not None else np.nan,
-        horizon=cfg.mpc.horizon, solver=cfg.mpc.solver,
+        horizon=cfg.mpc_settings.horizon, solver=cfg.mpc_settings.solver,
         trajectory_level=tube.trajectory_level, max_radius=tube.max_radius,
         max_reach=erosion.max_reach,
         metric_condition=model.metric.condition if model.metric else np.nan,
@@ -536,7 +546,7 @@ def _identity(cfg: RunConfig, model: Model, erosion: Erosion) -> RunIdentity:
 def _measured(cfg: RunConfig, model: Model, erosion: Erosion,
               outcomes: list[TrajectoryOutcome], stabiliser: np.ndarray,
               deterministic: TrajectoryOutcome | None) -> MonteCarloSummary:
-    scenario = cfg.scenario
+    scenario = cfg.closed_loop_scenario
     N = len(outcomes)
     solve = np.concatenate([o.solve_times for o in outcomes])
     walls = np.concatenate([o.step_times for o in outcomes])

@@ -49,7 +49,7 @@ def sweep_status(sweep_dir: str | Path) -> dict[str, list]:
                   key=lambda p: int(p.name))
     for job_dir in jobs:
         marker = jobstore.read_marker(job_dir)
-        complete = bool(marker) and jobstore.is_complete(job_dir, marker["config_hash"])
+        complete = marker is not None and jobstore.is_complete(job_dir, marker["config_hash"])
         runs = job_dir / "runs.parquet"
         row_status, message = "", ""
         if runs.is_file():

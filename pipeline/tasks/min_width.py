@@ -29,6 +29,7 @@ import pandas as pd
 
 from pipeline import config
 from pipeline.config import RunConfig
+from pipeline.errors import ParameterError
 from pipeline.sinks.parquet import PROBES_SCHEMA, read_table, write_table
 from pipeline.tasks import jobstore
 from pipeline.tasks.closed_loop import run_closed_loop
@@ -86,7 +87,7 @@ def probe(raw: Mapping[str, Any], bound: Mapping[str, Any], delta: float, width:
 
 def _crossing(cfg: RunConfig, nominal: np.ndarray, position: float) -> int:
     """The step at which the nominal is nearest the wall's line (the gap's crossing)."""
-    start, goal = cfg.scenario.start[:2], cfg.scenario.goal[:2]
+    start, goal = cfg.closed_loop_scenario.start[:2], cfg.closed_loop_scenario.goal[:2]
     heading = (goal - start) / np.linalg.norm(goal - start)
     wall = start + position * (goal - start)
     return int(np.argmin(np.abs((nominal[:, :2] - wall) @ heading)))
@@ -159,6 +160,8 @@ def run_min_width(cfg: RunConfig, raw: Mapping[str, Any],
     ``bounds_raw`` holds each bound's config group (what ``bound=<name>`` composes).
     """
     settings = cfg.min_width
+    if settings is None:
+        raise ParameterError("min_width", None, "the min_width block of its task")
     probes_dir = Path(out_dir) / "probes"
     jobs = [(raw, bounds_raw[name], delta, settings, probes_dir)
             for name in settings.bounds for delta in settings.deltas]

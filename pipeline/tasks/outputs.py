@@ -37,18 +37,19 @@ def write_mpc_run(cfg: RunConfig, result: MPCRun, job: Mapping[str, str],
         print(f"infeasible: {summary.identity.setup_error}")
         print(f"wrote {path}")
         return [path]
+    steps, trajectories = result.steps, result.trajectories
+    if steps is None or trajectories is None:
+        raise ValueError("a measured closed-loop run has its steps and trajectories")
     written = [
         write_table(runs, out_dir / "runs.parquet", runs_schema(runs)),
-        write_table(result.steps, out_dir / "steps.parquet", STEPS_SCHEMA),
-        write_table(result.trajectories, out_dir / "trajectories.parquet",
-                    TRAJECTORIES_SCHEMA),
+        write_table(steps, out_dir / "steps.parquet", STEPS_SCHEMA),
+        write_table(trajectories, out_dir / "trajectories.parquet", TRAJECTORIES_SCHEMA),
     ]
     if result.coverage is not None and len(result.coverage):
         written.append(write_table(result.coverage, out_dir / "coverage.parquet",
                                    COVERAGE_SCHEMA))
-    steps = result.steps
     written.append(log_closed_loop(
-        out_dir / "recording.rrd", scenario=cfg.scenario, radii=result.tube.radii,
+        out_dir / "recording.rrd", scenario=cfg.closed_loop_scenario, radii=result.tube.radii,
         weight=result.tube.weight, margin=result.tube.margin,
         body_position=result.body_position,
         X=result.loop.X, x=result.loop.x, steps=result.loop.steps,
@@ -56,7 +57,7 @@ def write_mpc_run(cfg: RunConfig, result: MPCRun, job: Mapping[str, str],
         clearance_actual=steps["clearance_actual"].to_numpy(),
         clearance_nominal=steps["clearance_nominal_inflated"].to_numpy(),
         stabiliser_nominal=result.stabiliser_nominal, samples=result.samples[1:],
-        name=f"{cfg.scenario.name} {cfg.bound.name} δ={cfg.delta:g} seed={cfg.seed}"))
+        name=f"{cfg.closed_loop_scenario.name} {cfg.bound.name} δ={cfg.delta:g} seed={cfg.seed}"))
     print_summary(summary)
     print_coverage(result.coverage)
     for path in written:
@@ -68,6 +69,9 @@ def write_mpc_run(cfg: RunConfig, result: MPCRun, job: Mapping[str, str],
 def print_summary(summary: RunSummary) -> None:
     """The console summary of a closed-loop run (from its typed summary)."""
     run, m = summary.identity, summary.measured
+    if m is None:
+        print(f"{run.scenario} ({run.system}): infeasible: {run.setup_error}")
+        return
     print(f"{run.scenario} ({run.system}, {run.controller}), bound {run.bound} at "
           f"δ = {run.delta:g}: max r_t = {run.max_radius:.4g} (reach in the plane "
           f"{run.max_reach:.4g}), L = {run.L:.4g} "

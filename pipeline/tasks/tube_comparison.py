@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -65,7 +66,7 @@ def compare(cfg: RunConfig) -> TubeComparison:
     model = build_model(cfg)
     system, noise, noise_source = model.system, model.noise, model.noise_source
     L, source = model.L, model.lipschitz_source
-    common = {"L": L, "sigma": noise.sigma, "n": system.n, "T": cfg.T}
+    common: dict[str, Any] = {"L": L, "sigma": noise.sigma, "n": system.n, "T": cfg.T}
     fit_rng, check_rng = (np.random.default_rng(s)
                           for s in np.random.SeedSequence(cfg.seed).spawn(2))
     x0 = np.asarray(cfg.system.x0)

@@ -230,6 +230,7 @@ def declare(raw: Mapping[str, Any]) -> Declaration:
     texts = tuple(t for _, t in per_state)
     dynamics = ca.vertcat(*[expressions.build(text, symbols, f) for f, text in per_state])
     if continuous:
+        assert eta is not None  # checked above: continuous dynamics have a step
         rate = ca.Function("rate", [x, v], [dynamics])
         open_loop = _integrate(rate, x, v, eta, integrator)
     else:

@@ -30,7 +30,8 @@ def _wrap(a: ca.SX) -> ca.SX:
 
 
 #: The functions an expression may call: name -> (number of arguments, builder).
-FUNCTIONS: dict[str, tuple[int, Callable[..., ca.SX]]] = {
+# builders return CasADi expressions (SX, or DM on constants): Any to a type checker
+FUNCTIONS: dict[str, tuple[int, Callable[..., Any]]] = {
     "sin": (1, ca.sin), "cos": (1, ca.cos), "tan": (1, ca.tan),
     "asin": (1, ca.asin), "acos": (1, ca.acos), "atan": (1, ca.atan),
     "atan2": (2, ca.atan2),
@@ -126,6 +127,7 @@ def build(text: Any, symbols: Mapping[str, ca.SX], field: str) -> ca.SX:
                 term = _COMPARE[type(op)](left, right)
                 result = term if result is None else ca.logic_and(result, term)
                 left = right
+            assert result is not None  # a Compare has at least one operator
             return result
         if isinstance(node, ast.BoolOp):
             combine = ca.logic_and if isinstance(node.op, ast.And) else ca.logic_or

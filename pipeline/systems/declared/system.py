@@ -49,16 +49,18 @@ class _Evaluator:
     def _buffer(self, count: int) -> tuple:
         if count not in self._buffers:
             mapped = self.function if count == 1 else self.function.map(count)
+            # CasADi's stubs ask for a size that its FunctionBuffer does not take
+            buffer: Any
             buffer, evaluate = mapped.buffer()
             # column-major (rows, N) is row-major (N, rows): the batch layout we keep
-            args = [np.zeros((count, self.function.numel_in(i)))
-                    for i in range(self.function.n_in())]
-            results = [np.zeros((count, *self.function.size_out(i)[::-1]))
-                       for i in range(self.function.n_out())]
+            args: list[np.ndarray] = [np.zeros((count, self.function.numel_in(i)))
+                                      for i in range(self.function.n_in())]
+            results: list[np.ndarray] = [np.zeros((count, *self.function.size_out(i)[::-1]))
+                                         for i in range(self.function.n_out())]
             for i, array in enumerate(args):
-                buffer.set_arg(i, memoryview(array))
+                buffer.set_arg(i, array.data)  # a memoryview of the array
             for i, array in enumerate(results):
-                buffer.set_res(i, memoryview(array))
+                buffer.set_res(i, array.data)
             self._buffers[count] = (buffer, evaluate, args, results)
         return self._buffers[count]
 

@@ -45,7 +45,8 @@ def tape_of(function: ca.Function) -> Tape:
         instructions.append(Instruction(op=op, inputs=inputs, output=output,
                                         constant=constant))
     return Tape(n_in=offsets[-1], n_out=function.numel_out(0),
-                shape_out=tuple(function.size_out(0)), slots=int(function.sz_w()),
+                shape_out=(int(function.size_out(0)[0]), int(function.size_out(0)[1])),
+                slots=int(function.sz_w()),
                 instructions=tuple(instructions))
 
 
