@@ -17,11 +17,13 @@ $(STAMP): pyproject.toml $(LOCK)
 	$(PY) -m pip install --quiet -c $(LOCK) -e '.[dev]'
 	touch $@
 
-# ruff, then the architecture contracts (import-linter, pyproject.toml: layers, where Hydra,
-# rerun, pyarrow and the solvers may be imported, no cycles)
+# ruff, the architecture contracts (import-linter, pyproject.toml: layers, where Hydra,
+# rerun, pyarrow and the solvers may be imported, no cycles), then the types (mypy: all of
+# pipeline/ at its default strictness, the public API strictly; pyproject.toml [tool.mypy])
 lint: $(STAMP)
-	$(VENV)/bin/ruff check pipeline tests
+	$(VENV)/bin/ruff check pipeline tests docs/site
 	$(VENV)/bin/lint-imports
+	$(VENV)/bin/mypy
 
 test: lint docs
 	$(PY) -m pytest -q -n 2 -m "not slurm"

@@ -437,7 +437,8 @@ class CertifiedMetricBound:
 def _root(M: np.ndarray) -> np.ndarray:
     """The symmetric square root of a positive definite M."""
     w, v = np.linalg.eigh(M)
-    return (v * np.sqrt(w)) @ v.T
+    root: np.ndarray = (v * np.sqrt(w)) @ v.T
+    return root
 
 
 _REGISTRY: dict[str, Bound] = {}

@@ -85,7 +85,8 @@ class UniformNoise(NoiseModel):
 
     def sample(self, rng: np.random.Generator, size: int | tuple[int, ...]) -> np.ndarray:
         size = (size,) if isinstance(size, int) else tuple(size)
-        return rng.uniform(-1.0, 1.0, (*size, self.n)) * self.half_width
+        result: np.ndarray = rng.uniform(-1.0, 1.0, (*size, self.n)) * self.half_width
+        return result
 
     def describe(self) -> str:
         return f"uniform(a={self.sigma:.4g})"

@@ -77,7 +77,8 @@ class BallTerminal(TerminalSet):
     def inside(self, states: np.ndarray, tol: float = 1e-7) -> np.ndarray:
         """Membership of each state (..., n)."""
         position = np.asarray(states)[..., list(self.position)]
-        return np.linalg.norm(position - self.center, axis=-1) <= self.radius + tol
+        result: np.ndarray = np.linalg.norm(position - self.center, axis=-1) <= self.radius + tol
+        return result
 
     def contains(self, state: np.ndarray, witness: np.ndarray | None, inflation: float,
                  tol: float = 1e-7) -> bool:
@@ -132,12 +133,14 @@ class HoverTerminal(TerminalSet):
         self._inverse_block = inverse_block
 
     def _hover_state(self, h: np.ndarray) -> np.ndarray:
-        return self.embed @ np.asarray(h, dtype=float)
+        result: np.ndarray = self.embed @ np.asarray(h, dtype=float)
+        return result
 
     def level_of(self, states: np.ndarray, witness: np.ndarray) -> np.ndarray:
         """``(x - ĥ)ᵀ P (x - ĥ)`` for states (..., n)."""
         e = np.asarray(states, dtype=float) - self._hover_state(witness)
-        return np.einsum("...i,ij,...j->...", e, self.P, e)
+        result: np.ndarray = np.einsum("...i,ij,...j->...", e, self.P, e)
+        return result
 
     def contains(self, state: np.ndarray, witness: np.ndarray | None, inflation: float,
                  tol: float = 1e-7) -> bool:
@@ -155,7 +158,8 @@ class HoverTerminal(TerminalSet):
     def terminal_input(self, witness: np.ndarray | None) -> np.ndarray:
         if witness is None:
             raise ValueError("the hover set's terminal input needs its hover point")
-        return self.gain @ (self._hover_state(witness) - self.goal)
+        result: np.ndarray = self.gain @ (self._hover_state(witness) - self.goal)
+        return result
 
     def initial_witness(self, state: np.ndarray) -> np.ndarray:
         return np.asarray(state, dtype=float)[list(self.position)].copy()
@@ -165,7 +169,8 @@ class HoverTerminal(TerminalSet):
         angles = np.linspace(0, 2 * np.pi, num + 1)
         circle = np.stack([np.cos(angles), np.sin(angles)], -1)
         shape = np.linalg.cholesky(self.level * self._inverse_block)
-        return centre + circle @ shape.T
+        result: np.ndarray = centre + circle @ shape.T
+        return result
 
 
 class HandoverTerminal(TerminalSet):
@@ -218,7 +223,8 @@ class HandoverTerminal(TerminalSet):
 
     def hover_state(self, h: np.ndarray) -> np.ndarray:
         """ĥ = (h_x, h_z, 0, ...)."""
-        return self.embed @ np.asarray(h, dtype=float)
+        result: np.ndarray = self.embed @ np.asarray(h, dtype=float)
+        return result
 
     def contains(self, state: np.ndarray, witness: np.ndarray | None, inflation: float,
                  tol: float = 1e-7) -> bool:
@@ -228,7 +234,8 @@ class HandoverTerminal(TerminalSet):
     def terminal_input(self, witness: np.ndarray | None) -> np.ndarray:
         if witness is None:
             raise ValueError("the handover set's terminal input needs its hover point")
-        return self.gain @ (self.hover_state(witness) - self.goal)
+        result: np.ndarray = self.gain @ (self.hover_state(witness) - self.goal)
+        return result
 
     def initial_witness(self, state: np.ndarray) -> np.ndarray:
         return np.asarray(state, dtype=float)[list(self.position)].copy()

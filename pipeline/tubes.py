@@ -88,7 +88,7 @@ class Tube:
     @property
     def T(self) -> int:
         """Horizon, so that ``radii`` has ``T + 1`` entries."""
-        return self.radii.shape[0] - 1
+        return int(self.radii.shape[0]) - 1
 
     @property
     def max_radius(self) -> float:
@@ -216,7 +216,8 @@ def geometric_sum(q: float, k: np.ndarray | int) -> np.ndarray:
 def liu_G(n: int, log_term: np.ndarray | float, eps: np.ndarray | float) -> np.ndarray:
     """``G(ℓ) = ε1 n + ε2 ℓ`` with ``ε1 = -log(1-ε²)/ε²`` and ``ε2 = 2/ε²`` (broadcasts)."""
     eps_sq = np.square(np.asarray(eps, dtype=float))
-    return (-np.log1p(-eps_sq) * n + 2.0 * np.asarray(log_term, dtype=float)) / eps_sq
+    G: np.ndarray = (-np.log1p(-eps_sq) * n + 2.0 * np.asarray(log_term, dtype=float)) / eps_sq
+    return G
 
 
 def liu_optimal_G(n: int, log_term: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:

@@ -33,6 +33,7 @@ def test_a_non_editable_install_runs_outside_the_checkout(non_editable_install) 
                            cwd=work, capture_output=True, text=True, check=True,
                            env=environment).stdout.strip()
     assert Path(where).is_relative_to(env_dir), where
+    assert (Path(where).parent / "py.typed").is_file(), "the PEP 561 marker is not installed"
     for command in ([python, "-m", "pipeline.run"], [env_dir / "bin" / "erosion-mpc"]):
         out = f"out_{len(command)}"
         run = subprocess.run([*command, "delta=1e-2", "tubes.empirical_samples=2000",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
@@ -36,16 +37,20 @@ class CostSpec:
         dz = np.asarray(z) - goal
         if self.kind == "l1":
             dz = dz * self.weights(dz.shape[-1])
-            return self.a * np.abs(dz).sum(-1) + self.b * np.abs(u).sum(-1)
-        return (dz**2 * np.asarray(self.q)).sum(-1) + (np.asarray(u) ** 2 * np.asarray(
-            self.r)).sum(-1)
+            cost: np.ndarray = self.a * np.abs(dz).sum(-1) + self.b * np.abs(u).sum(-1)
+        else:
+            cost = (dz**2 * np.asarray(self.q)).sum(-1) + (np.asarray(u) ** 2 * np.asarray(
+                self.r)).sum(-1)
+        return cost
 
     def terminal(self, z: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """Terminal cost on arrays."""
         dz = np.asarray(z) - goal
         if self.kind == "l1":
-            return self.a * np.linalg.norm(dz * self.weights(dz.shape[-1]), axis=-1)
-        return (dz**2 * np.asarray(self.q_terminal)).sum(-1)
+            cost: np.ndarray = self.a * np.linalg.norm(dz * self.weights(dz.shape[-1]), axis=-1)
+        else:
+            cost = (dz**2 * np.asarray(self.q_terminal)).sum(-1)
+        return cost
 
     def state_lipschitz(self, n: int) -> float:
         """Lipschitz constant of the stage cost in z (Euclidean): ``a‖w‖₂`` for L1 (``a√n``
@@ -93,7 +98,7 @@ class MPCSettings:
     #: Iteration cap of phase 1.
     phase1_max_iter: int = 30
     #: Options passed to the solver (e.g. ``max_threads``).
-    solver_options: dict = field(default_factory=dict)
+    solver_options: dict[str, Any] = field(default_factory=dict)
     #: Compute the t = 0 step once and re-use it while X_0 and x_0 are the same (every
     #: trajectory of a Monte Carlo starts there); its solve time is then counted once.
     reuse_first_step: bool = True

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.mpc.base import Controller, StepResult
 from pipeline.noise import NoiseModel
 from pipeline.systems import System
 
@@ -78,11 +79,11 @@ class ClosedLoop:
     X: np.ndarray
     x: np.ndarray
     u: np.ndarray
-    steps: list
+    steps: list[StepResult]
 
 
-def closed_loop(system: System, controller, noise: NoiseModel | None, x0: np.ndarray, T: int,
-                rng: np.random.Generator) -> ClosedLoop:
+def closed_loop(system: System, controller: Controller, noise: NoiseModel | None,
+                x0: np.ndarray, T: int, rng: np.random.Generator) -> ClosedLoop:
     """Run ``controller.step(X_t, x_t, t)`` for t = 0..T-1 with shared inputs.
 
     ``noise=None`` runs the noise-free loop (then X = x). The controller is reset first.

@@ -300,7 +300,7 @@ def sweep_schema(frame: pd.DataFrame) -> pa.Schema:
     return pa.schema([pa.field("job", pa.string()), *runs_schema(frame)])
 
 
-def write_table(frame: pd.DataFrame, path: str | os.PathLike, schema: pa.Schema,
+def write_table(frame: pd.DataFrame, path: str | os.PathLike[str], schema: pa.Schema,
                 allow_missing: bool = False) -> Path:
     """Write ``frame`` with exactly ``schema`` (column order and types) to ``path``.
 
@@ -322,7 +322,7 @@ def write_table(frame: pd.DataFrame, path: str | os.PathLike, schema: pa.Schema,
     return replace_atomically(path, lambda tmp: pq.write_table(table, tmp))
 
 
-def read_table(path: str | os.PathLike) -> pd.DataFrame:
+def read_table(path: str | os.PathLike[str]) -> pd.DataFrame:
     """Read a table written by :func:`write_table`."""
     return pq.read_table(path).to_pandas()
 

@@ -119,7 +119,7 @@ class System(ABC):
 
     def difference(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """``a - b`` in the state's chart (angle differences wrapped)."""
-        d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
+        d: np.ndarray = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
         for i in self.angle_indices:
             d[..., i] = wrap_angle(d[..., i])
         return d

@@ -44,7 +44,8 @@ class Linear(System):
 
     def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         x, u = self._batch(x, u)
-        return x @ self.A.T + u @ self.B.T
+        result: np.ndarray = x @ self.A.T + u @ self.B.T
+        return result
 
     def jac_x(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         x, u = self._batch(x, u)

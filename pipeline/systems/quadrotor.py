@@ -92,7 +92,8 @@ class PlanarQuadrotor(System):
 
     def feedback(self, x: np.ndarray) -> np.ndarray:
         """Stabiliser thrust and torque corrections ``-K (x - goal)``, shape (..., 2)."""
-        return -(np.asarray(x, dtype=float) - self.goal) @ self.gain.T
+        result: np.ndarray = -(np.asarray(x, dtype=float) - self.goal) @ self.gain.T
+        return result
 
     def step(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         x, u = self._batch(x, u)
@@ -147,7 +148,8 @@ class PlanarQuadrotor(System):
         jac[..., 4, 5] = -vx
         jac = np.eye(6) + self.eta * jac
         # the stabiliser's linear feedback enters through the input matrix
-        return jac - self._B @ self.gain
+        result: np.ndarray = jac - self._B @ self.gain
+        return result
 
     def certificate_states(self, low: Sequence[float | None], high: Sequence[float | None],
                            spacing: float) -> tuple[np.ndarray, float]:

@@ -204,4 +204,5 @@ class UnicycleLookahead(System):
         states, u = np.asarray(states, dtype=float), np.asarray(u, dtype=float)
         after = self.step(states, u)[..., :2]
         linear = states[..., :2] + self.eta * (u - self.gain * (states[..., :2] - self.goal))
-        return np.linalg.norm(after - linear, axis=-1)
+        result: np.ndarray = np.linalg.norm(after - linear, axis=-1)
+        return result

@@ -104,7 +104,7 @@ class Declaration:
     body: ca.SX | None
     plane_names: tuple[str, str] | None
     paper_lipschitz: float | None
-    source: dict
+    source: dict[str, Any]
 
 
 def _names(raw: Any, field: str, *, allow_empty: bool = False) -> tuple[str, ...]:

@@ -50,11 +50,13 @@ FUNCTIONS: dict[str, tuple[int, Callable[..., Any]]] = {
 #: Named constants every expression may use.
 CONSTANTS = {"pi": math.pi}
 
-_BINARY = {ast.Add: lambda a, b: a + b, ast.Sub: lambda a, b: a - b,
-           ast.Mult: lambda a, b: a * b, ast.Div: lambda a, b: a / b,
-           ast.Pow: lambda a, b: a ** b}
-_COMPARE = {ast.Lt: lambda a, b: a < b, ast.LtE: lambda a, b: a <= b,
-            ast.Gt: lambda a, b: a > b, ast.GtE: lambda a, b: a >= b}
+_Operator = Callable[[Any, Any], Any]  # on CasADi expressions
+_BINARY: dict[type[ast.AST], _Operator] = {
+    ast.Add: lambda a, b: a + b, ast.Sub: lambda a, b: a - b,
+    ast.Mult: lambda a, b: a * b, ast.Div: lambda a, b: a / b, ast.Pow: lambda a, b: a ** b}
+_COMPARE: dict[type[ast.AST], _Operator] = {
+    ast.Lt: lambda a, b: a < b, ast.LtE: lambda a, b: a <= b,
+    ast.Gt: lambda a, b: a > b, ast.GtE: lambda a, b: a >= b}
 _ALLOWED_SYNTAX = ("numbers, the declared names, + - * / ** (not ^), unary -, comparisons "
                    "< <= > >=, and/or/not, 'a if c else b' and calls of "
                    + ", ".join(sorted(FUNCTIONS)))
@@ -91,7 +93,7 @@ def build(text: Any, symbols: Mapping[str, ca.SX], field: str) -> ca.SX:
         return ParameterError(field, str(text), f"{_ALLOWED_SYNTAX}; names: {', '.join(names)} "
                                                 f"({what})")
 
-    def visit(node: ast.AST) -> ca.SX:
+    def visit(node: ast.AST) -> Any:  # a CasADi expression: SX, or DM where constant
         if isinstance(node, ast.Constant):
             if isinstance(node.value, bool) or not isinstance(node.value, int | float):
                 raise refuse(f"the constant {node.value!r} is not a number")
@@ -153,4 +155,5 @@ def build(text: Any, symbols: Mapping[str, ca.SX], field: str) -> ca.SX:
             return builder(*(visit(a) for a in node.args))
         raise refuse(f"{type(node).__name__} syntax is not allowed")
 
-    return visit(_parse(text, field))
+    expression: ca.SX = visit(_parse(text, field))
+    return expression

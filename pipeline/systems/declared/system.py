@@ -44,9 +44,9 @@ class _Evaluator:
             if not function.sparsity_out(i).is_dense():
                 raise ValueError(f"{function.name()}: output {i} is sparse (densify it)")
         self.function = function
-        self._buffers: dict[int, tuple] = {}
+        self._buffers: dict[int, tuple[Any, ...]] = {}
 
-    def _buffer(self, count: int) -> tuple:
+    def _buffer(self, count: int) -> tuple[Any, ...]:
         if count not in self._buffers:
             mapped = self.function if count == 1 else self.function.map(count)
             # CasADi's stubs ask for a size that its FunctionBuffer does not take
@@ -141,7 +141,7 @@ class DeclaredSystem(System):
         """The parsed declaration (symbols and closed-loop expressions)."""
         return self._model
 
-    def __reduce__(self) -> tuple:
+    def __reduce__(self) -> tuple[Any, ...]:
         # CasADi functions are rebuilt from the declaration (plain data) in another process
         return (type(self), (dict(self._model.source),))
 
