@@ -81,6 +81,7 @@ nav:
       - Bounds: api/bounds.md
       - Systems: api/systems.md
       - Certificates: api/certify.md
+      - Scenarios and terminal sets: api/scenarios.md
       - MPC protocols and settings: api/mpc.md
       - Monte Carlo: api/montecarlo.md
       - Result tables: api/tables.md

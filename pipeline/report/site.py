@@ -69,6 +69,8 @@ API_PAGES: dict[str, tuple[str, tuple[str, ...]]] = {
     "api/bounds.md": ("Bounds", ("pipeline.bounds",)),
     "api/systems.md": ("Systems", ("pipeline.systems.base", "pipeline.systems.declared.system")),
     "api/certify.md": ("Certificates", ("pipeline.certify",)),
+    "api/scenarios.md": ("Scenarios and terminal sets",
+                         ("pipeline.scenarios", "pipeline.terminal")),
     "api/mpc.md": ("MPC protocols and settings", ("pipeline.mpc.base", "pipeline.mpc.settings")),
     "api/montecarlo.md": ("Monte Carlo", ("pipeline.sim.montecarlo",)),
     "api/tables.md": ("Result tables", ("pipeline.sinks.parquet",)),
