@@ -26,7 +26,7 @@ lint: $(STAMP)
 	$(VENV)/bin/mypy
 
 test: lint docs
-	$(PY) -m pytest -q -n 2 -m "not slurm"
+	$(PY) -m pytest -q -n 2 --dist worksteal -m "not slurm"
 
 # The documentation site (mkdocs.yml): README, user guide, the committed result tables and the
 # API reference from the docstrings, assembled into build/site-src (pipeline/report/site.py)
@@ -35,9 +35,11 @@ docs: $(STAMP)
 	$(PY) -m pipeline.report.site --out build/site-src
 	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --quiet --strict
 
-# The edit-test loop: everything but the tests marked slow (87 s of pytest on 2 cores).
+# The edit-test loop: everything but the tests marked slow (those over about 2 s): 41 s of
+# pytest on the 2-core development machine. Both targets run the slow tests first
+# (tests/conftest.py) and let an idle worker steal queued ones, so neither worker idles at the end.
 test-fast: $(STAMP)
-	$(PY) -m pytest -q -n 2 -m "not slow"
+	$(PY) -m pytest -q -n 2 --dist worksteal -m "not slow and not slurm"
 
 # The Slurm launcher against a real Slurm: a one-node cluster on this machine (Debian packages,
 # installed here if missing; tests/slurm/cluster.sh starts and stops it by PID), a sharded

@@ -16,6 +16,13 @@ from scipy.stats import binom
 from pipeline.compose import compose_raw, load
 
 
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """The tests marked slow first, the rest in their order: on two xdist workers the long
+    ones then start at once and the short ones fill the gaps (longest first), instead of one
+    worker finishing a long test alone at the end."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
+
+
 def significantly_above(failures: int, trials: int, rate: float, alpha: float = 1e-4) -> bool:
     """One-sided binomial test: is ``failures / trials`` significantly above ``rate``?
 

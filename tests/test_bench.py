@@ -54,6 +54,7 @@ def test_the_dense_qp_is_benched_only_where_the_cost_is_quadratic():
     assert r["solved_steps"] == 5 and r["min_clearance"] > 0
 
 
+@pytest.mark.slow
 def test_agreement_pairs_the_seeds_of_both_schemes():
     cfg, _, radii = bench.load("scenario=unicycle_gap", "T=12", "mpc.horizon=8")
     r = bench.agreement(cfg, radii, count=3, workers=1)
@@ -82,6 +83,7 @@ def test_the_acados_tree_is_unpacked_without_the_wheels_casadi(tmp_path):
     assert not any("casadi" in str(p) for p in root.rglob("*"))
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not acados.available(),
                     reason="acados is unpacked by make bench (pipeline/mpc/acados.py)")
 def test_acados_solves_the_unicycle_gap_and_its_plans_are_checked():
@@ -92,6 +94,7 @@ def test_acados_solves_the_unicycle_gap_and_its_plans_are_checked():
     assert 1 <= r["verified_steps"] <= cfg.T and r["min_clearance"] > 0
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not acados.available(),
                     reason="acados is unpacked by make bench (pipeline/mpc/acados.py)")
 @pytest.mark.parametrize("scenario", ["unicycle_gap", "quadrotor_obstacle"])

@@ -25,6 +25,7 @@ def _contractions(M, J):
     return np.linalg.norm(root @ J @ inverse, ord=2, axis=(-2, -1))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("spacing", [1e-3, 0.05])
 def test_the_certificate_bounds_every_state_of_the_box(load_config, spacing):
     """100 000 random states of the box (any position, any input): none contracts by more
@@ -60,6 +61,7 @@ def test_an_unbounded_angle_or_velocity_cannot_be_certified(load_config):
         system.certify_contraction(np.eye(6), [None] * 6, HIGH, 1e-3)
 
 
+@pytest.mark.slow
 def test_the_certified_scenario_keeps_the_nominal_in_the_shrunk_box(load_config):
     cfg = load_config("scenario=quadrotor_certified", "T=300")
     model = build_model(cfg)
@@ -79,6 +81,7 @@ def test_the_certified_scenario_keeps_the_nominal_in_the_shrunk_box(load_config)
         X = x
 
 
+@pytest.mark.slow
 def test_region_rows_are_the_same_on_the_dense_and_the_sparse_backends(load_config):
     plans = []
     for backend in ("daqp", "direct"):
@@ -91,6 +94,7 @@ def test_region_rows_are_the_same_on_the_dense_and_the_sparse_backends(load_conf
     assert plans[0].objective == pytest.approx(plans[1].objective, rel=1e-5)
 
 
+@pytest.mark.slow
 def test_the_metric_is_fitted_on_the_certificates_vertices(load_config):
     """Where the supremum is attained: every fitted candidate contracts on those vertices as
     the fit said, and it certifies L_M below 1.00018 on the scenario's box (1.000163; the fit

@@ -128,6 +128,7 @@ def test_outward_rounding_moves_every_end_outward():
 
 # --- soundness against finite differences ----------------------------------------------------
 
+@pytest.mark.slow
 def test_the_quadrotor_certificate_is_above_every_sample(quadrotor):
     low, high = QUADROTOR_BOX
     S = riccati_root(quadrotor)
@@ -138,6 +139,7 @@ def test_the_quadrotor_certificate_is_above_every_sample(quadrotor):
         assert_holds(quadrotor, low, high, certificate, factor)
 
 
+@pytest.mark.slow
 def test_a_system_without_structure_is_certified_above_every_sample():
     """Four coordinates to branch on: the budget is spent with a gap (reported), and the
     bound still holds."""
@@ -150,6 +152,7 @@ def test_a_system_without_structure_is_certified_above_every_sample():
     assert_holds(system, *MIXED_BOX, certificate)
 
 
+@pytest.mark.slow
 def test_the_hovercraft_certificate_is_above_every_sample():
     system = declared("drag_hovercraft")
     low = [-0.5, -0.5, -1.5, -1.5]
@@ -172,6 +175,7 @@ def test_the_generic_certificate_matches_the_hand_derived_one(quadrotor):
     assert abs(generic.L - by_hand["L"]) <= 1e-4
 
 
+@pytest.mark.slow
 def test_the_lookahead_q_part_is_exactly_one_minus_eta_k():
     """The declared look-ahead unicycle (the class's steps, to the last bit), on a box where
     the inversion is always solvable (|u| <= 1, |q| <= 0.5): its certified q-block of ∂f/∂x
@@ -194,6 +198,7 @@ def whole(quadrotor):
                           settings=CertificateSettings(tol=SHRINK_TOL))
 
 
+@pytest.mark.slow
 @settings(max_examples=10, deadline=None)
 @given(st.floats(0.0, 0.29), st.floats(0.0, 0.29), st.floats(0.0, 1.4), st.floats(0.0, 1.4))
 def test_shrinking_the_box_never_raises_the_bound(quadrotor, whole, cut_low, cut_high, v_low,
@@ -268,6 +273,7 @@ def test_what_cannot_be_certified_is_refused_in_one_line(quadrotor):
         certify_system(Unicycle(), [0, 0, 0], [1, 1, 1], field="system.lipschitz_region")
 
 
+@pytest.mark.slow
 def test_lipschitz_certified_erodes_with_the_certified_constant(load_config):
     from pipeline import assemble
 
@@ -286,6 +292,7 @@ def test_lipschitz_certified_erodes_with_the_certified_constant(load_config):
         assemble.build_model(load_config("system=unicycle", "lipschitz=certified"))
 
 
+@pytest.mark.slow
 def test_a_certified_closed_loop_keeps_the_box_and_its_tube():
     """The drag hovercraft (its Jacobian not affine in anything): L certified on its region,
     the MPC keeps the nominal's velocities in the region shrunk by the tube, and a Monte

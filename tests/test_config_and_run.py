@@ -148,6 +148,7 @@ def test_run_writes_tables_and_figure_and_is_reproducible(tmp_path):
                                       pd.read_parquet(outputs[1] / name))
 
 
+@pytest.mark.slow
 def test_paper_lipschitz_constant_is_unsound_for_the_quadrotor():
     """THEORY section 6, checked: with L = 0.9985 the Liu tube misses most stabiliser-only
     rollouts of our quadrotor; the coverage check says so instead of hiding it."""

@@ -154,6 +154,7 @@ def test_monte_carlo_gives_the_same_safety_statistics_with_both_paths():
     assert costs["direct"] == pytest.approx(costs["cvxpy"], rel=0.02)
 
 
+@pytest.mark.slow
 def test_a_trajectory_does_not_depend_on_the_trajectories_run_before_it():
     cfg, model, _, fast = _controllers(raw_config())
 

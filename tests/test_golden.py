@@ -13,7 +13,10 @@ from pipeline.report import golden
 GOLDEN = Path(__file__).parent / "golden"
 
 
-@pytest.mark.parametrize("name", list(golden.CASES))
+# the certified quadrotor fits and certifies its metric first (about 15 s): slow
+@pytest.mark.parametrize("name", [pytest.param(name, marks=pytest.mark.slow)
+                                  if name == "quadrotor_certified" else name
+                                  for name in golden.CASES])
 def test_a_fresh_closed_loop_equals_its_golden_table(name):
     committed = pd.read_csv(GOLDEN / f"{name}.csv")
     problems = golden.compare(golden.run_case(name), committed)

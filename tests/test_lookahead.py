@@ -105,6 +105,7 @@ def test_noise_on_q_has_the_stated_bias_and_sub_gaussian_parameter():
     assert mgf_across > math.exp(lam**2 * noise.sigma**2 / 2) * 1.1
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("noise_kind", ["gaussian", "uniform"])
 def test_q_tube_covers_under_a_state_feedback_at_detectable_deltas(load_config, noise_kind):
     """20 000 error paths under a nonlinear feedback of X (shared input): every tube choice
@@ -171,6 +172,7 @@ def _noise_free(load_config, *overrides):
     return run_closed_loop(cfg, {})
 
 
+@pytest.mark.slow
 def test_the_gap_fits_our_tube_at_1e5_and_not_the_per_time_bound_at_002(load_config):
     """The paper's claim on a system whose L is exact: d_min = 1.04, our tube feasible at
     every step at δ = 1e-5, the per-time bound without a plan at δ = 0.02."""

@@ -25,6 +25,7 @@ def _experiment(tmp_path):
     return cfg, raw, bounds
 
 
+@pytest.mark.slow
 def test_bisection_brackets_the_narrowest_width_within_tol(tmp_path):
     cfg, raw, bounds = _experiment(tmp_path)
     results, probes = run_min_width(cfg, raw, bounds, tmp_path)
@@ -44,6 +45,7 @@ def test_bisection_brackets_the_narrowest_width_within_tol(tmp_path):
     assert (probes["feasible"] | (probes["no_plan_count"] > 0)).all()
 
 
+@pytest.mark.slow
 def test_a_killed_experiment_resumes_with_the_same_answers(tmp_path):
     cfg, raw, bounds = _experiment(tmp_path)
     first, probes = run_min_width(cfg, raw, bounds, tmp_path)

@@ -36,6 +36,7 @@ def test_small_monte_carlo_is_identical_with_one_and_two_workers(tmp_path):
     assert row["n_trajectories"] == 4 and 0 <= row["safety_ci_low"] <= row["safety_rate"]
 
 
+@pytest.mark.slow
 def test_stabiliser_alone_is_measurably_unsafe():
     """The same metric that reports the MPC safe reports the stabiliser alone unsafe."""
     result = run_closed_loop(parsed("sim.controller=stabiliser", "sim.n_trajectories=300"), {})

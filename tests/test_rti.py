@@ -60,6 +60,7 @@ def test_rti_agrees_with_the_scp_on_safety_and_cost(load_config):
     assert fallbacks <= 0.01 * sum(len(loop.steps) for loop in rti)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scheme", ["scp", "rti"])
 def test_a_reused_first_step_gives_the_trajectories_a_fresh_controller_gives(load_config,
                                                                             scheme):

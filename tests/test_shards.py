@@ -78,6 +78,7 @@ def test_bad_shard_settings_name_the_field(load_config, override, field):
     assert info.value.field == field
 
 
+@pytest.mark.slow
 def test_shards_partition_the_trajectories(load_config):
     for n, k in ((9, 2), (10, 3), (5, 5), (7, 1)):
         blocks = [load_config(*RUN, f"sim.n_trajectories={n}", f"sim.shards={k}",
