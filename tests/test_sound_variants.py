@@ -56,3 +56,27 @@ def test_verdicts_follow_the_rows_and_a_broken_model_fails(tmp_path):
     assert "exact at every visited step | largest q-residual 0.001" in broken
     assert "**fails**" in broken
     assert figure(rows, tmp_path / "fig.png").stat().st_size > 10_000
+
+
+
+def test_the_goal_distances_come_from_the_runs_goal(tmp_path):
+    """The task row reads the goal from the runs row's cfg.scenario.goal column (a renamed
+    column fails here, not in make reproduce)."""
+    import numpy as np
+    import pandas as pd
+    import pytest
+
+    from pipeline import config
+    from pipeline.compose import compose_raw
+    from pipeline.report.sound_variants import goal_distances
+    from pipeline.sinks.parquet import TRAJECTORIES_SCHEMA, read_table, write_table
+    from pipeline.tasks.closed_loop import run_closed_loop
+
+    raw = compose_raw("scenario=unicycle_gap", "T=3", "mpc.horizon=3")
+    cfg = config.parse(raw)
+    result = run_closed_loop(cfg, config.flatten(raw))  # the cfg.* columns, as a run has
+    write_table(result.trajectories, tmp_path / "trajectories.parquet", TRAJECTORIES_SCHEMA)
+    run = pd.Series({**result.summary.row(), "run_dir": str(tmp_path)})
+    last = np.asarray(read_table(tmp_path / "trajectories.parquet")["positions"][0][-1])
+    expected = np.linalg.norm(last - cfg.closed_loop_scenario.goal[:2])
+    assert goal_distances(run) == pytest.approx([expected])

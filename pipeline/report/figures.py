@@ -45,11 +45,11 @@ def _draw_obstacles(ax, run: pd.Series, inflation: float | None = None) -> None:
         if inflation:
             ax.fill(*obstacle.boundary(inflation).T, color="pink", alpha=0.6, lw=0)
         ax.fill(*obstacle.boundary().T, color="tab:red", alpha=0.85, lw=0)
-    goal = json.loads(run.get("cfg.closed_loop_scenario.goal", "null") or "null")
+    goal = json.loads(run.get("cfg.scenario.goal", "null") or "null")
     if goal is not None:
         ax.plot(goal[0], goal[1], marker="*", color="darkgreen", ms=11, ls="none",
                 label="goal")
-    radius = json.loads(run.get("cfg.closed_loop_scenario.terminal.radius", "null") or "null")
+    radius = json.loads(run.get("cfg.scenario.terminal.radius", "null") or "null")
     if radius and goal is not None:
         angles = np.linspace(0, 2 * np.pi, 97)
         ax.plot(goal[0] + radius * np.cos(angles), goal[1] + radius * np.sin(angles),

@@ -164,7 +164,7 @@ def goal_distances(run: pd.Series) -> np.ndarray:
     path = Path(run["run_dir"]) / "trajectories.parquet"
     if not path.exists():
         return np.zeros(0)
-    goal = np.asarray(config_value(run["cfg.closed_loop_scenario.goal"]), dtype=float)[:2]
+    goal = np.asarray(config_value(run["cfg.scenario.goal"]), dtype=float)[:2]
     finals = np.array([np.asarray(p[-1], dtype=float) for p in read_table(path)["positions"]])
     return np.linalg.norm(finals - goal, axis=1)
 
