@@ -25,6 +25,7 @@ from pipeline.mpc.scp import tightened_path_constraints
 from pipeline.noise import NoiseModel
 from pipeline.scenarios import Scenario
 from pipeline.sim.rollout import ClosedLoop, closed_loop
+from pipeline.sim.threads import one_blas_thread
 from pipeline.systems import System
 from pipeline.terminal import HandoverTerminal
 
@@ -225,8 +226,10 @@ _WORKER: _Worker | None = None
 
 def _init_worker(system: System, noise: NoiseModel | None,
                  make_controller: Callable[[], Controller], start: np.ndarray, T: int,
-                 judge: TrajectoryJudge, keep: int) -> None:
+                 judge: TrajectoryJudge, keep: int, pooled: bool = True) -> None:
     global _WORKER
+    if pooled:  # one of several worker processes: one BLAS thread each (pipeline.sim.threads)
+        one_blas_thread()
     _WORKER = _Worker(system, noise, make_controller(), start, T, judge, keep)
 
 
@@ -283,7 +286,7 @@ def run_trajectories(system: System, noise: NoiseModel | None,
     outcomes: list[TrajectoryOutcome] = []
     if workers <= 1:
         previous = _WORKER
-        _init_worker(*inputs)
+        _init_worker(*inputs, pooled=False)
         try:
             for job in jobs:
                 outcomes.append(_run_index(job))

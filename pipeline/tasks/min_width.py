@@ -30,6 +30,7 @@ import pandas as pd
 from pipeline import config
 from pipeline.config import RunConfig
 from pipeline.errors import ParameterError
+from pipeline.sim.threads import one_blas_thread
 from pipeline.sinks.parquet import PROBES_SCHEMA, read_table, write_table
 from pipeline.tasks import jobstore
 from pipeline.tasks.closed_loop import run_closed_loop
@@ -166,7 +167,8 @@ def run_min_width(cfg: RunConfig, raw: Mapping[str, Any],
     jobs = [(raw, bounds_raw[name], delta, settings, probes_dir)
             for name in settings.bounds for delta in settings.deltas]
     if settings.workers > 1:
-        with ProcessPoolExecutor(max_workers=settings.workers) as pool:
+        with ProcessPoolExecutor(max_workers=settings.workers,
+                                 initializer=one_blas_thread) as pool:
             done = list(pool.map(_job, jobs))
     else:
         done = [_job(job) for job in jobs]
