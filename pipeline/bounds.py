@@ -8,7 +8,11 @@ erodes with and the Lipschitz constant that tube used (:class:`ResolvedBound`):
   (:func:`pipeline.lipschitz.resolve`) and the options are the formula's keyword arguments;
 - ``liu_metric`` is a :class:`MetricBound`: it fits contraction metrics
   (:mod:`pipeline.metric`) over the system's region, keeps the one that erodes the positions
-  least at the run's δ, and its L is that metric's L_M (the ``lipschitz`` choice is ignored).
+  least at the run's δ, and its L is that metric's L_M (the ``lipschitz`` choice is ignored);
+- ``liu_certified`` is a :class:`CertifiedMetricBound`: the same fits on a box, each metric's
+  L_M certified over the whole box and every input (:mod:`pipeline.certify`, or the
+  quadrotor's own derivation), and the tube carries the box as the region the MPC keeps the
+  nominal in.
 
 Adding a bound means registering one more :class:`Bound` here (or a formula in
 :mod:`pipeline.tubes`); nothing elsewhere tests a bound's name.
