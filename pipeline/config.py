@@ -15,7 +15,7 @@ import importlib
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -199,37 +199,42 @@ class RunConfig:
     #: Which shard this job runs (0 .. shards - 1).
     shard: int = 0
 
+    # The task blocks a task needs (None in the others): each raises a one-line
+    # ParameterError naming its field where the task has no such block.
     @property
     def closed_loop_scenario(self) -> Scenario:
-        """The scenario of a closed-loop task (``mpc``, ``min_width``).
-
-        Raises
-        ------
-        ParameterError
-            If the config has none (a ``tubes`` task).
-        """
-        if self.scenario is None:
-            raise ParameterError("scenario", None, "a scenario for a closed-loop task")
-        return self.scenario
+        """The scenario of a closed-loop task (``mpc``, ``min_width``)."""
+        return _required(self.scenario, "scenario", "a scenario for a closed-loop task")
 
     @property
     def mpc_settings(self) -> MPCSettings:
-        """The controller settings of a closed-loop task.
+        """The controller settings of a closed-loop task."""
+        return _required(self.mpc, "mpc", "controller settings for a closed-loop task")
 
-        Raises
-        ------
-        ParameterError
-            If the config has none (a ``tubes`` task).
-        """
-        if self.mpc is None:
-            raise ParameterError("mpc", None, "controller settings for a closed-loop task")
-        return self.mpc
+    @property
+    def tubes_settings(self) -> TubesConfig:
+        """The ``tubes`` block of a tube comparison."""
+        return _required(self.tubes, "tubes", "the tubes block of a tubes task")
+
+    @property
+    def min_width_settings(self) -> MinWidthConfig:
+        """The ``min_width`` block of the narrowest-gap experiment."""
+        return _required(self.min_width, "min_width", "the min_width block of its task")
 
     @property
     def shard_indices(self) -> range:
         """The trajectories of this job's shard (contiguous blocks; all of them if unsplit)."""
         n, k = self.n_trajectories, self.shards
         return range(self.shard * n // k, (self.shard + 1) * n // k)
+
+
+_Block = TypeVar("_Block")
+
+
+def _required(value: _Block | None, field_name: str, allowed: str) -> _Block:
+    if value is None:
+        raise ParameterError(field_name, None, allowed)
+    return value
 
 
 def _get(mapping: Mapping[str, Any], key: str, prefix: str) -> Any:

@@ -60,14 +60,12 @@ def _fail(message: str) -> None:
 def run_tubes(cfg: config.RunConfig, out_dir: Path) -> list[Path]:
     """The tube comparison: Parquet tables, a figure and a short printed table."""
     result = compare(cfg)
-    if cfg.tubes is None:
-        raise ParameterError("tubes", None, "the tubes block of a tubes task")
     written = [
         write_table(result.summary, out_dir / "summary.parquet", SUMMARY_SCHEMA),
         write_table(result.curves, out_dir / "tubes.parquet", TUBE_SCHEMA),
         write_table(result.widths, out_dir / "widths.parquet", WIDTH_SCHEMA),
         plot_tube_comparison(result.curves, result.widths, out_dir / "tubes.png",
-                             cfg.tubes.reference_width),
+                             cfg.tubes_settings.reference_width),
     ]
     print(f"{cfg.system.name}: T = {cfg.T}, δ = {cfg.delta:g}, {result.noise} "
           f"[{result.noise_source}], L = {result.L:.6g} [{result.lipschitz_source}]")
@@ -112,9 +110,7 @@ def run_narrowest(cfg: config.RunConfig, raw: dict, out_dir: Path) -> list[Path]
     start = time.perf_counter()
     # a bound of the user's conf dir (hydra.searchpath) is read from there
     user_dirs = search_dirs([f"hydra.searchpath=[{','.join(HydraConfig.get().searchpath)}]"])
-    if cfg.min_width is None:
-        raise ParameterError("min_width", None, "the min_width block of its task")
-    settings = cfg.min_width
+    settings = cfg.min_width_settings
     bounds_raw = {name: load_group("bound", name, user_dirs) for name in settings.bounds}
     results, probes = run_min_width(cfg, raw, bounds_raw, out_dir)
     reference = cfg.closed_loop_scenario.d_min  # the scenario's own gap (the paper's 1.04)

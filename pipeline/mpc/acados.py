@@ -175,11 +175,6 @@ class AcadosPlan:
     cost: float
 
 
-def _circles(terminal: HoverTerminal) -> list[Circle]:
-    """The hover set's obstacles (circles: the scenario's, which the problem checked)."""
-    return [o for o in terminal.obstacles if isinstance(o, Circle)]
-
-
 class AcadosProblem:
     """The eroded problem of a scenario as one acados OCP (module doc)."""
 
@@ -196,6 +191,9 @@ class AcadosProblem:
         # narrowed by the checks above
         self.circles = [o for o in scenario.obstacles if isinstance(o, Circle)]
         self.terminal: BallTerminal | HoverTerminal = scenario.terminal
+        # the hover set's obstacles (the scenario's circles, checked above)
+        self.terminal_circles = ([o for o in scenario.terminal.obstacles if isinstance(o, Circle)]
+                                 if isinstance(scenario.terminal, HoverTerminal) else [])
         self.radii = erosion.radii
         self.T = self.radii.size - 1
         self.N = min(settings.horizon, self.T)
@@ -292,7 +290,7 @@ class AcadosProblem:
         rows = [ca.mtimes([e.T, ca.DM(term.P), e])]
         u_f = ca.mtimes(ca.DM(term.gain), hover - ca.DM(term.goal))
         rows += [u_f[i] for i in range(self.system.p)]
-        rows += [ca.sumsqr(h - ca.DM(o.center)) for o in _circles(term)]
+        rows += [ca.sumsqr(h - ca.DM(o.center)) for o in self.terminal_circles]
         return rows
 
     def _weights(self, k: int, m: int) -> np.ndarray:
@@ -328,8 +326,8 @@ class AcadosProblem:
             low += list(term.u_low if last else -_VOID * np.ones(self.system.p))
             high += list(term.u_high if last else _VOID * np.ones(self.system.p))
             reach = float(np.max(self.radii)) + term.reach + backoff
-            low += [(o.radius + reach) ** 2 if last else -_VOID for o in _circles(term)]
-            high += [_VOID] * len(term.obstacles)
+            low += [(o.radius + reach) ** 2 if last else -_VOID for o in self.terminal_circles]
+            high += [_VOID] * len(self.terminal_circles)
         return np.array(low), np.array(high)
 
     def _set_stages(self, t: int, m: int, backoff: float) -> None:

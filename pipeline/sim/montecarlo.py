@@ -13,6 +13,7 @@ import functools
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from tqdm import tqdm
@@ -226,11 +227,15 @@ _WORKER: _Worker | None = None
 
 def _init_worker(system: System, noise: NoiseModel | None,
                  make_controller: Callable[[], Controller], start: np.ndarray, T: int,
-                 judge: TrajectoryJudge, keep: int, pooled: bool = True) -> None:
+                 judge: TrajectoryJudge, keep: int) -> None:
     global _WORKER
-    if pooled:  # one of several worker processes: one BLAS thread each (pipeline.sim.threads)
-        one_blas_thread()
     _WORKER = _Worker(system, noise, make_controller(), start, T, judge, keep)
+
+
+def _init_pool_worker(*inputs: Any) -> None:
+    # one of several worker processes: one BLAS thread each (pipeline.sim.threads)
+    one_blas_thread()
+    _init_worker(*inputs)
 
 
 def _run_index(job: tuple[int, np.random.SeedSequence]) -> TrajectoryOutcome:
@@ -286,7 +291,7 @@ def run_trajectories(system: System, noise: NoiseModel | None,
     outcomes: list[TrajectoryOutcome] = []
     if workers <= 1:
         previous = _WORKER
-        _init_worker(*inputs, pooled=False)
+        _init_worker(*inputs)
         try:
             for job in jobs:
                 outcomes.append(_run_index(job))
@@ -294,7 +299,7 @@ def run_trajectories(system: System, noise: NoiseModel | None,
         finally:
             _WORKER = previous
     else:
-        with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker,
+        with ProcessPoolExecutor(max_workers=workers, initializer=_init_pool_worker,
                                  initargs=inputs) as pool:
             # small chunks keep the progress bar moving; a trajectory outweighs the IPC
             chunks = max(1, min(4, len(jobs) // (8 * workers)))

@@ -94,11 +94,12 @@ def closed_loop(system: System, controller: Controller, noise: NoiseModel | None
     u = np.empty((T, system.p))
     X[0] = x[0] = system.wrap(np.asarray(x0, dtype=float))
     steps = []
+    no_noise = np.zeros(system.n)
     for t in range(T):
         result = controller.step(X[t], x[t], t)
         steps.append(result)
         u[t] = result.u
-        w = noise.sample(rng, ()) if noise is not None else np.zeros(system.n)
+        w = noise.sample(rng, ()) if noise is not None else no_noise
         X[t + 1] = system.add_noise(system.step(X[t], u[t]), w)
         x[t + 1] = system.step(x[t], u[t])
     return ClosedLoop(X=X, x=x, u=u, steps=steps)

@@ -10,18 +10,12 @@ which environment variables no longer can once numpy is imported).
 
 from __future__ import annotations
 
-from typing import Any
-
 from threadpoolctl import threadpool_limits
 
 __all__ = ["one_blas_thread"]
 
-#: The limit's handle, kept for the life of the worker (dropping it does not undo it; kept
-#: so the intent is plain).
-_LIMIT: Any = None
-
 
 def one_blas_thread() -> None:
-    """Limit this process's BLAS and OpenMP thread pools to one thread each."""
-    global _LIMIT
-    _LIMIT = threadpool_limits(limits=1)
+    """Limit this process's BLAS and OpenMP thread pools to one thread each (for the rest of
+    its life: the limits are undone only by the returned handle's ``restore``)."""
+    threadpool_limits(limits=1)

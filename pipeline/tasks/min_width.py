@@ -29,7 +29,6 @@ import pandas as pd
 
 from pipeline import config
 from pipeline.config import RunConfig
-from pipeline.errors import ParameterError
 from pipeline.sim.threads import one_blas_thread
 from pipeline.sinks.parquet import PROBES_SCHEMA, read_table, write_table
 from pipeline.tasks import jobstore
@@ -160,9 +159,7 @@ def run_min_width(cfg: RunConfig, raw: Mapping[str, Any],
 
     ``bounds_raw`` holds each bound's config group (what ``bound=<name>`` composes).
     """
-    settings = cfg.min_width
-    if settings is None:
-        raise ParameterError("min_width", None, "the min_width block of its task")
+    settings = cfg.min_width_settings
     probes_dir = Path(out_dir) / "probes"
     jobs = [(raw, bounds_raw[name], delta, settings, probes_dir)
             for name in settings.bounds for delta in settings.deltas]

@@ -53,7 +53,7 @@ class TubeComparison:
 
 
 def compare(cfg: RunConfig) -> TubeComparison:
-    """Compute the tubes of ``cfg.tubes.compare`` for the configured system, noise, δ and T.
+    """Compute the tubes of ``settings.compare`` for the configured system, noise, δ and T.
 
     Stabiliser-only (u = 0) rollouts from ``x0`` with the configured noise serve twice, from
     independent seed streams: one set fits the empirical tube (the ground truth for that
@@ -61,8 +61,7 @@ def compare(cfg: RunConfig) -> TubeComparison:
     checks every bound's coverage. Under u = 0 the error obeys the open-loop f, so a bound
     whose L is valid must cover these rollouts with probability >= 1 - δ.
     """
-    if cfg.tubes is None:
-        raise ValueError("compare() needs a config with task 'tubes'")
+    settings = cfg.tubes_settings
     model = build_model(cfg)
     system, noise, noise_source = model.system, model.noise, model.noise_source
     L, source = model.L, model.lipschitz_source
@@ -70,7 +69,7 @@ def compare(cfg: RunConfig) -> TubeComparison:
     fit_rng, check_rng = (np.random.default_rng(s)
                           for s in np.random.SeedSequence(cfg.seed).spawn(2))
     x0 = np.asarray(cfg.system.x0)
-    samples = cfg.tubes.empirical_samples
+    samples = settings.empirical_samples
     norms = error_norms(system, noise, x0, cfg.T, samples, fit_rng)
     check_norms = error_norms(system, noise, x0, cfg.T, samples, check_rng)
 
@@ -83,11 +82,11 @@ def compare(cfg: RunConfig) -> TubeComparison:
         return tubes.compute(name, delta=delta, **options, **common)
 
     at_delta = {}
-    for name in cfg.tubes.compare:
+    for name in settings.compare:
         tube = tube_at(name, cfg.delta)
         if tube is None:
             raise ParameterError(
-                "tubes.empirical_samples", cfg.tubes.empirical_samples,
+                "tubes.empirical_samples", settings.empirical_samples,
                 f"at least 1/delta = {int(np.ceil(1 / cfg.delta))} for the empirical tube")
         at_delta[name] = tube
 
@@ -110,8 +109,8 @@ def compare(cfg: RunConfig) -> TubeComparison:
     )
     curves["dt"] = curves["dt"].astype("Int32")
     rows = []
-    for name in cfg.tubes.compare:
-        for delta in cfg.tubes.delta_grid():
+    for name in settings.compare:
+        for delta in settings.delta_grid():
             tube = tube_at(name, float(delta))
             if tube is not None:
                 rows.append({"system": system.name, "bound": name,
