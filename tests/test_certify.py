@@ -265,7 +265,8 @@ def test_what_cannot_be_certified_is_refused_in_one_line(quadrotor):
     jumping = DeclaredSystem({"name": "stairs", "states": ["x"], "inputs": ["u"],
                               "u_max": 0.1, "goal": [0.0],
                               "next": {"x": "0.5 * x + 0.1 * floor(4 * x) + u"}})
-    with pytest.raises(ParameterError, match=r"f may jump inside the box .FLOOR"):
+    with pytest.raises(ParameterError, match=r"f may jump or be undefined there.*"
+                                             r"system.next.x: floor may switch"):
         certify_system(jumping, [-1.0], [1.0], field="box")
     # off the jumps the same system is certified: 0.5
     assert certify_system(jumping, [0.01], [0.24], field="box").L == pytest.approx(0.5)

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pipeline.certify.continuity import carried_region
 from pipeline.certify.contraction import Certificate, CertificateError, certify
 from pipeline.certify.intervals import UnsupportedOperation, enclose
 from pipeline.errors import ParameterError, check_range
@@ -114,8 +115,12 @@ def certify_system(system: System, low: Sequence[float | None], high: Sequence[f
 def certified_region(system: System, low: Sequence[float | None],
                      high: Sequence[float | None]) -> tuple[np.ndarray, np.ndarray]:
     """The state box the MPC must keep the actual state in for a certificate to hold: the
-    certified box in every state the Jacobian depends on, unbounded in the others."""
+    certified box in every state the Jacobian depends on, unbounded in the others where f
+    stays continuous and defined without them bounded (the region
+    :attr:`Certificate.region_low` / ``region_high`` of :func:`certify_system` on the same
+    box)."""
     lo, hi = _finite_box(low, high)
-    kinds = _tapes(system).dependence[:system.n]
-    free = np.array([kind == "none" for kind in kinds])
-    return np.where(free, -np.inf, lo), np.where(free, np.inf, hi)
+    box_low = np.concatenate([lo, np.asarray(system.u_low, dtype=float)])
+    box_high = np.concatenate([hi, np.asarray(system.u_high, dtype=float)])
+    region_low, region_high = carried_region(_tapes(system), box_low, box_high, system.n)
+    return region_low[:system.n], region_high[:system.n]

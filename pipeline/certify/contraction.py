@@ -25,9 +25,19 @@ How it is bounded
   with errors of order ``n ε cond(S)`` relative to ``‖ |S| (|J_mid| + R) |S⁻¹| ‖₂``); each
   bound adds ``1e-12 cond(S)`` times that norm, more than a thousand times those errors.
 
-The bound is a Lipschitz constant of f on the box only where f is continuous there: the
-successor's tape is checked for operations that may jump inside the box (floor, sign, an
-undecided comparison, atan2 across its branch cut) and the certificate refuses them.
+- **Pieces**: where J is only piecewise smooth (saturation, ``abs``, ``fmin``: their
+  derivatives are comparisons), a sub-box on a switch is bounded piece by piece
+  (:func:`pipeline.certify.intervals.enclose_pieces`), the largest piece's bound taken.
+  Each piece's enclosure shrinks to its one-sided limit, so the bound converges to the
+  supremum of ‖S J S⁻¹‖ over the points where f is differentiable, which for a continuous
+  f is its Lipschitz constant (the supremum over a convex region of the norm of the
+  derivative, which exists almost everywhere; on a switch Clarke's generalised Jacobian is
+  the convex hull of the pieces' limits, and a norm is largest at an extreme point).
+
+The bound is a Lipschitz constant of f only where f is continuous and defined:
+:mod:`pipeline.certify.continuity` proves that on the region the tube will carry (the box,
+with the states the Jacobian ignores freed only where f stays continuous without them
+bounded) and the certificate refuses, naming the expression, where it cannot.
 """
 
 from __future__ import annotations
@@ -40,7 +50,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from pipeline.certify.intervals import enclose
+from pipeline.certify.continuity import carried_region, findings
+from pipeline.certify.intervals import enclose, enclose_pieces
 from pipeline.systems.tape import JacobianTapes
 
 __all__ = ["Certificate", "CertificateError", "certify"]
@@ -78,6 +89,10 @@ class Certificate:
     worst_states, worst_inputs : arrays (K, n), (K, p)
         Where the bound is largest: the (sub-box, vertex) pairs with the largest bounds, at
         the sub-boxes' centres (what a metric is fitted on).
+    region_low, region_high : arrays (n,)
+        The state box the bound holds on as a Lipschitz bound: the given box, with the
+        states the Jacobian ignores freed (±inf) where f is continuous without them bounded
+        (:func:`pipeline.certify.continuity.carried_region`).
     """
 
     L: float
@@ -91,6 +106,8 @@ class Certificate:
     at_vertices: tuple[str, ...]
     worst_states: np.ndarray
     worst_inputs: np.ndarray
+    region_low: np.ndarray
+    region_high: np.ndarray
 
     @property
     def gap(self) -> float:
@@ -174,7 +191,7 @@ class _Problem:
         """Upper bound per sub-box and vertex (K, V), and the largest value at the centres."""
         count, vertices = box_lo.shape[0], self.vertices.shape[0]
         lo, hi = self._inputs(box_lo, box_hi)
-        j_lo, j_hi, _ = enclose(self.tapes.jacobian, lo, hi)
+        j_lo, j_hi, owner = enclose_pieces(self.tapes.jacobian, lo, hi)
         j_lo, j_hi = self._matrices(j_lo), self._matrices(j_hi)
         with np.errstate(invalid="ignore", over="ignore"):
             mid = (j_lo + j_hi) / 2
@@ -185,8 +202,13 @@ class _Problem:
         spread = _norms(self.abs_S @ radius @ self.abs_S_inv)
         centre = _norms(self.S @ mid @ self.S_inv)
         scale = _norms(self.abs_S @ (np.abs(mid) + radius) @ self.abs_S_inv)
-        upper = centre + spread + self.allowance * scale
-        upper = np.where(finite & np.isfinite(upper), upper, np.inf).reshape(count, vertices)
+        piece_upper = centre + spread + self.allowance * scale
+        piece_upper = np.where(finite & np.isfinite(piece_upper), piece_upper, np.inf)
+        # the largest piece per (sub-box, vertex); one with no piece left (cannot happen:
+        # the pieces cover the box) would bound nothing, so +inf
+        upper = np.full(count * vertices, -np.inf)
+        np.maximum.at(upper, owner, piece_upper)
+        upper = np.where(upper == -np.inf, np.inf, upper).reshape(count, vertices)
         # the value at the sub-box's centre (a point of the box): a lower bound
         c_lo, c_hi = self._inputs((box_lo + box_hi) / 2, (box_lo + box_hi) / 2)
         p_lo, p_hi, _ = enclose(self.tapes.jacobian, c_lo, c_hi)
@@ -197,15 +219,6 @@ class _Problem:
         sampled = np.where(defined, _norms(self.S @ point @ self.S_inv),
                            -np.inf).reshape(count, vertices)
         return upper, sampled.max(axis=1)
-
-    def jumps(self, box_lo: np.ndarray, box_hi: np.ndarray) -> list[str]:
-        """Operations of f that may jump inside the sub-boxes (vertex coordinates whole)."""
-        # the whole box, also where the Jacobian is constant: floor(p) has ∂/∂p = 0 and jumps
-        lo = np.tile(self.low, (box_lo.shape[0], 1))
-        hi = np.tile(self.high, (box_lo.shape[0], 1))
-        lo[:, self.general], hi[:, self.general] = box_lo, box_hi
-        _, _, jumps = enclose(self.tapes.successor, lo, hi)
-        return sorted(name for name, where in jumps.items() if where.any())
 
     def point(self, centre: np.ndarray, vertex: np.ndarray) -> np.ndarray:
         z = self.base.copy()
@@ -260,8 +273,9 @@ def certify(
     Raises
     ------
     CertificateError
-        A coordinate the Jacobian depends on is unbounded; f may jump inside the box; or the
-        Jacobian has no finite enclosure on the box.
+        A coordinate the Jacobian depends on is unbounded; f may jump or be undefined on
+        the region (naming the expression); or the Jacobian has no finite enclosure on the
+        box.
     """
     start = time.perf_counter()
     n = tapes.jacobian.shape_out[0]
@@ -269,6 +283,15 @@ def certify(
     box_high = np.concatenate([np.asarray(high, dtype=float), np.asarray(u_high, dtype=float)])
     row_index = np.arange(n) if rows is None else np.asarray(rows, dtype=int)
     S, S_inv, cond = _factor(factor, row_index.size)
+    # f continuous and defined on the region the tube carries, first: else nothing to bound
+    region_low, region_high = carried_region(tapes, box_low, box_high, n)
+    broken = findings(tapes.successor, region_low, region_high)
+    if broken:
+        raise CertificateError(
+            "f may jump or be undefined there, so no bound on its Jacobian bounds its "
+            "Lipschitz constant: " + "; ".join(f.describe(tapes) for f in broken)
+            + " (keep the box off the switch, e.g. an angle off ±π; write saturation as "
+            "clip, fmin or fmax rather than a condition)")
     problem = _Problem(tapes, box_low, box_high, row_index, S, S_inv, cond)
     general = problem.general
     width = np.maximum(box_high[general] - box_low[general], np.finfo(float).tiny)
@@ -308,12 +331,6 @@ def certify(
         # an enclosure below a value at one of its points: an interval extension is wrong
         raise CertificateError(f"internal error: a sub-box's bound {bound!r} lies below the "
                                f"value {best!r} at one of its points")
-    jumping = problem.jumps(leaves_lo, leaves_hi)
-    if jumping:
-        raise CertificateError(
-            f"f may jump inside the box ({', '.join(jumping)} switches there), so no bound "
-            "on its Jacobian bounds its Lipschitz constant: keep the box off the switch "
-            "(for an angle wrapped into (-π, π], off ±π)")
     # the (sub-box, vertex) pairs with the largest bounds, at the sub-boxes' centres
     order = np.argsort(pairs, axis=None)[::-1][:worst]
     leaf, vertex = np.unravel_index(order, pairs.shape)
@@ -326,4 +343,5 @@ def certify(
         seconds=time.perf_counter() - start, converged=bound - best <= tol, tol=tol,
         branched=tuple(tapes.names[i] for i in general),
         at_vertices=tuple(tapes.names[i] for i in problem.affine),
-        worst_states=points[:, :n].reshape(-1, n), worst_inputs=points[:, n:].reshape(-1, p))
+        worst_states=points[:, :n].reshape(-1, n), worst_inputs=points[:, n:].reshape(-1, p),
+        region_low=region_low[:n], region_high=region_high[:n])

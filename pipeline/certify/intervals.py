@@ -18,21 +18,38 @@ Why the enclosures are rigorous
   an extremum is never missed by rounding of π.
 - A NaN end (0 · ∞, a domain error) becomes the whole line: never a silently narrow result.
 
-Each evaluation can also report where the *function itself* may jump inside an item's box
-(floor, ceil, sign or a comparison whose outcome is not decided, atan2 across its branch
-cut): a Jacobian says nothing about the Lipschitz constant across a jump.
+Each evaluation also reports the :class:`Hazard` s on each item's box: where the *function
+itself* may jump (floor, ceil, sign, a comparison or boolean operator whose outcome is not
+decided, an ``if_else`` whose condition may change sign, atan2 across its branch cut or at
+the origin), and where an operation may be applied outside its domain (a square root or
+logarithm of a negative, asin of more than 1, a division by an interval holding 0, a
+negative base to a non-integer power, tan at a pole). A Jacobian says nothing about the
+Lipschitz constant across a jump, or where f is not defined.
+
+Pieces
+------
+A tape with comparisons, ``sign``, ``floor`` or ``if_else`` takes, on a box where such a
+*discrete* value is undecided, a value for each of its possible outcomes. Evaluated with
+the outcome as an interval ([0, 1]), the enclosure is the interval hull of the pieces,
+which stays wide however small the box (every box on the switch holds both pieces).
+:func:`enclose_pieces` evaluates each outcome separately instead: a piece fixes the
+outcome and encloses what the tape gives with it over the whole box, a superset of the
+points where that outcome holds. The pieces of a box together cover every point of it, and
+each shrinks to its own one-sided limit on the switch: the certificate takes the largest
+norm over pieces, which converges to the supremum instead of the hull's.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.systems.tape import Tape
+from pipeline.systems.tape import Tape, producers, value_numbers
 
-__all__ = ["UnsupportedOperation", "enclose"]
+__all__ = ["Hazard", "UnsupportedOperation", "enclose", "enclose_pieces"]
 
 _INF = np.inf
 #: relative widening of a transcendental function's ends (8 ulp) and an absolute floor
@@ -43,6 +60,7 @@ _CRITICAL_MARGIN = 1e-9
 _TWO_PI = 2.0 * math.pi
 #: the smallest positive double: what 0 becomes when rounded outward
 _TINIEST = np.nextafter(0.0, 1.0)
+_MAX = np.finfo(float).max
 
 Interval = tuple[np.ndarray, np.ndarray]
 
@@ -63,11 +81,17 @@ def _rounded(lo: np.ndarray, hi: np.ndarray) -> Interval:
 
 
 def _libm(lo: np.ndarray, hi: np.ndarray) -> Interval:
-    """Ends computed by a library function (at most 4 ulp off), 8 ulp and then 1 more out."""
+    """Ends computed by a library function (at most 4 ulp off), 8 ulp and then 1 more out.
+
+    An end that overflowed stays sound: a lower end of +inf (exp(710)) becomes the largest
+    double (the true value lies above it), an upper end of -inf (log(0)) the most negative;
+    other infinite ends stay infinite (never NaN, as ``inf - inf`` would give)."""
     lo, hi = _clean(lo, hi)
+    lo = np.where(lo == _INF, _MAX, lo)
+    hi = np.where(hi == -_INF, -_MAX, hi)
     with np.errstate(invalid="ignore", over="ignore"):
-        lo = lo - (np.abs(lo) * _REL + _ABS)
-        hi = hi + (np.abs(hi) * _REL + _ABS)
+        lo = np.where(np.isfinite(lo), lo - (np.abs(lo) * _REL + _ABS), lo)
+        hi = np.where(np.isfinite(hi), hi + (np.abs(hi) * _REL + _ABS), hi)
     return np.nextafter(lo, -_INF), np.nextafter(hi, _INF)
 
 
@@ -226,12 +250,14 @@ def _atan2(y: Interval, x: Interval) -> Interval:
 
 
 def _atan2_jumps(y: Interval, x: Interval) -> np.ndarray:
-    # across the negative x axis atan2 jumps by 2π
-    return (x[0] < 0.0) & (y[0] <= 0.0) & (y[1] >= 0.0)
+    # across the negative x axis atan2 jumps by 2π, and at the origin it has no limit
+    return (x[0] <= 0.0) & (y[0] <= 0.0) & (y[1] >= 0.0)
 
 
 def _power(a: Interval, b: Interval) -> Interval:
-    """x**c: exact shape for a constant integer c, else exp(c log x) with x > 0."""
+    """x**y: the exact shape for a constant integer exponent, else the hull over the base's
+    parts: exp(y log x) on x >= 0 (0 included: 0**y is 0, 1 or inf), and on x < 0, where
+    only integer exponents give real values, ±|x|**k over the integers k of the exponent."""
     point = (b[0] == b[1]) & np.isfinite(b[0])
     c = np.where(point, b[0], 0.0)
     integer = point & (np.round(c) == c)
@@ -248,8 +274,40 @@ def _power(a: Interval, b: Interval) -> Interval:
         # a negative integer power of an interval holding 0 is unbounded
         pole = integer & (c < 0) & (lo <= 0) & (hi >= 0)
         int_lo, int_hi = np.where(pole, -_INF, int_lo), np.where(pole, _INF, int_hi)
-        general_lo, general_hi = _exp(_mul(b, _log(a)))
+        # the base's part x >= 0
+        nonnegative = hi >= 0
+        positive = (np.maximum(lo, 0.0), np.maximum(hi, 0.0))
+        pos_lo, pos_hi = _exp(_mul(b, _log_closed(positive)))
+        # the base's part x < 0: integer exponents k in [ceil(y_lo), floor(y_hi)] only
+        k_lo, k_hi = np.ceil(b[0]), np.floor(b[1])
+        negative = (lo < 0) & (k_lo <= k_hi)
+        magnitude = (np.maximum(-hi, 0.0), np.maximum(-lo, 0.0))
+        bound = _exp(_mul((k_lo, k_hi), _log_closed(magnitude)))[1]
+        neg_lo, neg_hi = -bound, bound
+        general_lo = np.minimum(np.where(nonnegative, pos_lo, _INF),
+                                np.where(negative, neg_lo, _INF))
+        general_hi = np.maximum(np.where(nonnegative, pos_hi, -_INF),
+                                np.where(negative, neg_hi, -_INF))
+        # no real value at all (a negative base, no integer exponent): the whole line
+        undefined = ~nonnegative & ~negative
+        general_lo = np.where(undefined, -_INF, general_lo)
+        general_hi = np.where(undefined, _INF, general_hi)
     return np.where(integer, int_lo, general_lo), np.where(integer, int_hi, general_hi)
+
+
+def _power_outside(a: Interval, b: Interval) -> np.ndarray:
+    """Where x**y may be undefined on the box: a negative base with an exponent that is not
+    one integer, or a base of 0 with a negative exponent."""
+    point = (b[0] == b[1]) & np.isfinite(b[0])
+    integer = point & (np.round(np.where(point, b[0], 0.0)) == b[0])
+    return ((a[0] < 0) & ~integer) | ((a[0] <= 0) & (a[1] >= 0) & (b[0] < 0))
+
+
+def _log_closed(a: Interval) -> Interval:
+    """log on [lo, hi] with lo >= 0, log(0) = -inf (what x**y needs at a base of 0)."""
+    with np.errstate(divide="ignore"):
+        lo, hi = _libm(np.log(a[0]), np.log(a[1]))
+    return np.where(a[0] == 0.0, -_INF, lo), np.where(a[1] == 0.0, -_INF, hi)
 
 
 _exp = _increasing(np.exp)
@@ -337,18 +395,247 @@ _BINARY: dict[str, Callable[[Interval, Interval], Interval]] = {
     "LT": _lt, "LE": _le, "EQ": _eq, "NE": _ne, "AND": _and, "OR": _or,
     "IF_ELSE_ZERO": _if_else_zero,
 }
-#: operations whose value can jump: their outcome undecided on a box means a possible jump
-_STEP_OPERATIONS = frozenset({"SIGN", "FLOOR", "CEIL", "LT", "LE", "EQ", "NE"})
-
+#: operations whose value can jump where their outcome is undecided on a box
+_STEP_OPERATIONS = frozenset({"SIGN", "FLOOR", "CEIL", "LT", "LE", "EQ", "NE", "NOT", "AND",
+                              "OR"})
 #: operations whose value is 0 or 1
 _LOGIC = frozenset({"LT", "LE", "EQ", "NE", "NOT", "AND", "OR"})
+#: operations with finitely many values: a piece per outcome (:func:`enclose_pieces`);
+#: IF_ELSE_ZERO's outcome is whether its condition is nonzero
+_DISCRETE = frozenset({"SIGN", "FLOOR", "CEIL", "IF_ELSE_ZERO"}) | _LOGIC
+#: floor and ceil are split into pieces only where they take at most this many values
+_MAX_OUTCOMES = 4
+#: no undecided discrete value on a box (keys are value numbers >= 0, or -1 - one)
+_NO_NODE = np.iinfo(np.int64).min
+
+
+def _outside_domain(op: str, args: list[Interval]) -> np.ndarray | None:
+    """Where ``op`` may be applied outside its domain on each box (None: defined everywhere)."""
+    if not args:
+        return None
+    a = args[0]
+    if op == "SQRT":
+        return a[0] < 0.0
+    if op == "LOG":
+        return a[0] <= 0.0
+    if op in ("ASIN", "ACOS"):
+        return (a[0] < -1.0) | (a[1] > 1.0)
+    if op == "INV":
+        return (a[0] <= 0.0) & (a[1] >= 0.0)
+    if op == "DIV":
+        return (args[1][0] <= 0.0) & (args[1][1] >= 0.0)
+    if op in ("POW", "CONSTPOW"):
+        return _power_outside(a, args[1])
+    if op == "TAN":
+        finite = np.isfinite(a[0]) & np.isfinite(a[1])
+        lo, hi = np.where(finite, a[0], 0.0), np.where(finite, a[1], 0.0)
+        return (~finite | (hi - lo >= math.pi) | _contains_phase(lo, hi, math.pi / 2)
+                | _contains_phase(lo, hi, -math.pi / 2))
+    return None
+
 
 #: the operations :func:`enclose` extends
 SUPPORTED = frozenset(_UNARY) | frozenset(_BINARY) | {"INPUT", "OUTPUT", "CONST"}
 
 
+@dataclass(frozen=True)
+class Hazard:
+    """An instruction of a tape that may break a Lipschitz argument on a box.
+
+    Attributes
+    ----------
+    instruction : int
+        Its number in the tape.
+    op : str
+        Its operation (CasADi's name: ``FLOOR``, ``LT``, ``IF_ELSE_ZERO``, ``SQRT``, ...).
+    kind : str
+        ``"jump"`` (its value may jump inside the box) or ``"domain"`` (it may be applied
+        outside its domain there).
+    """
+
+    instruction: int
+    op: str
+    kind: str
+
+    def describe(self) -> str:
+        """A few words: what may happen, and at which operation."""
+        name = _READABLE.get(self.op, self.op.lower())
+        if self.kind == "jump":
+            return f"{name} may switch"
+        return f"{name} may be undefined"
+
+
+_READABLE = {"LT": "a comparison <", "LE": "a comparison <=", "EQ": "a comparison ==",
+             "NE": "a comparison !=", "NOT": "'not'", "AND": "'and'", "OR": "'or'",
+             "IF_ELSE_ZERO": "an if_else (or 'a if c else b') condition",
+             "POW": "a power", "CONSTPOW": "a power", "DIV": "a division", "INV": "a division",
+             "ATAN2": "atan2"}
+
+
+@dataclass(frozen=True)
+class _Pattern:
+    """CasADi's derivative of fmin and fmax: ``c / (c + c')`` with ``c = (p <= q)`` and
+    ``c' = (q <= p)``: never both false, so the value is 1, 0, or 1/2 at a tie."""
+
+    numerator: int
+    other: int
+
+
+def _patterns(tape: Tape, reads: tuple[tuple[int, ...], ...], same: tuple[int, ...]
+              ) -> dict[int, _Pattern]:
+    """The instructions computing ``c / (c + c')`` of two complementary comparisons
+    (``same``: each instruction's value number)."""
+    instructions = tape.instructions
+    found = {}
+    for number, instruction in enumerate(instructions):
+        if instruction.op != "DIV":
+            continue
+        numerator, denominator = reads[number]
+        if denominator < 0 or instructions[denominator].op != "ADD":
+            continue
+        first, second = reads[denominator]
+        if numerator not in (first, second):
+            continue
+        other = second if numerator == first else first
+        if instructions[numerator].op == "LE" and instructions[other].op == "LE" and \
+                [same[r] for r in reads[numerator]] == [same[r] for r in reads[other][::-1]]:
+            found[number] = _Pattern(numerator=numerator, other=other)
+    return found
+
+
+def _outcomes(op: str, value: Interval, condition: Interval | None) -> np.ndarray:
+    """(N, _MAX_OUTCOMES) the values a discrete operation may take on each box (NaN-padded;
+    fewer than two: decided, or too many to split)."""
+    count = value[0].shape[0]
+    table = np.full((count, _MAX_OUTCOMES), np.nan)
+    if op == "IF_ELSE_ZERO":
+        assert condition is not None
+        nonzero, zero = _truth(condition)
+        undecided = ~nonzero & ~zero
+        table[undecided, 0], table[undecided, 1] = 0.0, 1.0
+        return table
+    lo, hi = value
+    with np.errstate(invalid="ignore"):
+        start, stop = np.ceil(lo), np.floor(hi)
+        few = np.isfinite(start) & np.isfinite(stop) & (stop - start < _MAX_OUTCOMES) & \
+            (stop > start)
+    for j in range(_MAX_OUTCOMES):
+        table[:, j] = np.where(few & (start + j <= stop), start + j, np.nan)
+    return table
+
+
+@dataclass
+class _Evaluation:
+    lo: np.ndarray
+    hi: np.ndarray
+    hazards: dict[Hazard, np.ndarray]
+    #: per box: the key of the first undecided discrete value (an instruction's value
+    #: number, or -1 - the value number of a condition whose truth it is; NO_NODE: none)
+    #: and its outcomes
+    open_node: np.ndarray
+    outcomes: np.ndarray
+    #: per box: the forced outcomes contradict each other (a piece with no points)
+    empty: np.ndarray
+
+
+def _evaluate(tape: Tape, lo: np.ndarray, hi: np.ndarray,
+              force: dict[int, np.ndarray] | None = None) -> _Evaluation:
+    lo = np.asarray(lo, dtype=float)
+    hi = np.asarray(hi, dtype=float)
+    count = lo.shape[0]
+    force = force or {}
+    reads = producers(tape)
+    same = value_numbers(tape)
+    patterns = _patterns(tape, reads, same)
+    values: list[Interval | None] = [None] * len(tape.instructions)
+    out_lo = np.empty((count, tape.n_out))
+    out_hi = np.empty((count, tape.n_out))
+    hazards: dict[Hazard, np.ndarray] = {}
+    open_node = np.full(count, _NO_NODE)
+    outcomes = np.full((count, _MAX_OUTCOMES), np.nan)
+    empty = np.zeros(count, dtype=bool)
+
+    def flag(number: int, op: str, kind: str, where: np.ndarray) -> None:
+        key = Hazard(number, op, kind)
+        hazards[key] = hazards.get(key, np.zeros(count, dtype=bool)) | where
+
+    def read(number: int) -> Interval:
+        value = values[number]
+        assert value is not None, "a tape reads only values it has written"
+        return value
+
+    for number, instruction in enumerate(tape.instructions):
+        op = instruction.op
+        args = [read(r) for r in reads[number]]
+        if op == "INPUT":
+            column = instruction.inputs[0]
+            value = (lo[:, column].copy(), hi[:, column].copy())
+        elif op == "CONST":
+            value = (np.full(count, instruction.constant), np.full(count, instruction.constant))
+        elif op == "OUTPUT":
+            out_lo[:, instruction.output], out_hi[:, instruction.output] = args[0]
+            continue
+        elif number in patterns:
+            pattern = patterns[number]
+            c, other = read(pattern.numerator), read(pattern.other)
+            # the outcomes (c, c') possible on the box, (0, 0) excluded: c + c' >= 1
+            c_can = (c[0] <= 0.0, c[1] >= 1.0)      # (may be 0, may be 1)
+            o_can = (other[0] <= 0.0, other[1] >= 1.0)
+            may_one = c_can[1] & o_can[0]
+            may_half = c_can[1] & o_can[1]
+            may_zero = c_can[0] & o_can[1]
+            empty |= ~(may_one | may_half | may_zero)
+            value = (np.where(may_zero, 0.0, np.where(may_half, 0.5, 1.0)),
+                     np.where(may_one, 1.0, np.where(may_half, 0.5, 0.0)))
+        elif op in _UNARY:
+            value = _UNARY[op](args[0])
+        elif op in _BINARY:
+            value = _BINARY[op](args[0], args[1])
+            if op == "ATAN2":
+                flag(number, op, "jump", _atan2_jumps(args[0], args[1]))
+        else:
+            raise UnsupportedOperation(f"no interval extension of CasADi's OP_{op}")
+        outside = _outside_domain(op, args)
+        if outside is not None:
+            flag(number, op, "domain", outside)
+        if op in _DISCRETE:
+            condition = args[0] if op == "IF_ELSE_ZERO" else None
+            possible = _outcomes(op, value, condition)
+            if op == "IF_ELSE_ZERO":
+                # no jump where the branch is exactly 0: both outcomes give 0
+                branch_zero = (args[1][0] == 0.0) & (args[1][1] == 0.0)
+                flag(number, op, "jump", ~np.isnan(possible[:, 1]) & ~branch_zero)
+            else:
+                flag(number, op, "jump", value[0] != value[1])
+            # outcomes are fixed per value: a comparison computed twice takes one outcome,
+            # and an if_else and a 'not' of the same condition share its truth
+            truth_of = op in ("IF_ELSE_ZERO", "NOT")
+            key = -1 - same[reads[number][0]] if truth_of else same[number]
+            forced = force.get(key)
+            if forced is not None:
+                chosen = ~np.isnan(forced)
+                if op == "IF_ELSE_ZERO":
+                    # the outcome is the condition's truth: the branch's value, or 0
+                    truth = chosen & (np.where(chosen, forced, 0.0) == 1.0)
+                    zero = chosen & ~truth
+                    branch = args[1]
+                    value = (np.where(zero, 0.0, np.where(truth, branch[0], value[0])),
+                             np.where(zero, 0.0, np.where(truth, branch[1], value[1])))
+                else:
+                    # 'not' is forced by its operand's truth t: its value is 1 - t
+                    point = 1.0 - forced if op == "NOT" else forced
+                    value = (np.where(chosen, point, value[0]),
+                             np.where(chosen, point, value[1]))
+                possible[chosen] = np.nan
+            first = (open_node < 0) & ~np.isnan(possible[:, 1])
+            open_node[first] = key
+            outcomes[first] = possible[first]
+        values[number] = value
+    return _Evaluation(out_lo, out_hi, hazards, open_node, outcomes, empty)
+
+
 def enclose(tape: Tape, lo: np.ndarray, hi: np.ndarray
-            ) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+            ) -> tuple[np.ndarray, np.ndarray, dict[Hazard, np.ndarray]]:
     """Interval enclosure of ``tape`` on a batch of boxes.
 
     Parameters
@@ -361,71 +648,68 @@ def enclose(tape: Tape, lo: np.ndarray, hi: np.ndarray
     -------
     out_lo, out_hi : (N, tape.n_out) arrays
         Rigorous bounds on every output entry over each box.
-    jumps : dict[str, (N,) bool array]
-        For each discontinuous operation of the tape, the boxes on which its value may
-        jump (an undecided comparison, floor, ceil or sign; atan2 across its branch cut).
+    hazards : dict[Hazard, (N,) bool array]
+        For each instruction that may jump or leave its domain, the boxes where it may.
 
     Raises
     ------
     UnsupportedOperation
         For an instruction with no extension here (naming it).
     """
+    evaluation = _evaluate(tape, lo, hi)
+    return evaluation.lo, evaluation.hi, evaluation.hazards
+
+
+def enclose_pieces(tape: Tape, lo: np.ndarray, hi: np.ndarray, *, max_pieces: int = 64
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Enclosures of ``tape`` on a batch of boxes, one per piece (module docstring).
+
+    Each box is split, outcome by outcome of its undecided discrete operations in tape
+    order, into at most ``max_pieces`` pieces; past that, the remaining ones stay intervals
+    (sound, wider). Pieces whose forced outcomes contradict each other (both comparisons of
+    an fmin's derivative false) hold no point and are dropped.
+
+    Parameters
+    ----------
+    tape : Tape
+    lo, hi : (N, tape.n_in) arrays
+    max_pieces : int
+
+    Returns
+    -------
+    out_lo, out_hi : (P, tape.n_out) arrays
+        The pieces' enclosures: together they hold every value of the tape on the boxes.
+    owner : (P,) int array
+        The box each piece belongs to (every box has at least one).
+    """
     lo = np.asarray(lo, dtype=float)
     hi = np.asarray(hi, dtype=float)
-    count = lo.shape[0]
-    slots: list[Interval | None] = [None] * tape.slots
-    out_lo = np.empty((count, tape.n_out))
-    out_hi = np.empty((count, tape.n_out))
-    jumps: dict[str, np.ndarray] = {}
-
-    def flag(name: str, where: np.ndarray) -> None:
-        jumps[name] = jumps.get(name, np.zeros(count, dtype=bool)) | where
-
-    # which slots hold a 0/1 value, and which hold the sum of two of them (by write number:
-    # slots are reused), for CasADi's derivative of fmin and fmax, c / (c + c'), c and c'
-    # comparisons: with intervals c / ([0, 1] + [0, 1]) would divide by [0, 2]
-    written = [-1] * tape.slots
-    boolean: set[int] = set()
-    boolean_sums: dict[int, tuple[int, int]] = {}
-    def slot(index: int) -> Interval:
-        value = slots[index]
-        assert value is not None, "a tape reads only slots it has written"
-        return value
-
-    for number, instruction in enumerate(tape.instructions):
-        op, args = instruction.op, instruction.inputs
-        if op == "DIV" and written[args[1]] in boolean_sums and \
-                written[args[0]] in boolean_sums[written[args[1]]]:
-            numerator = slot(args[0])
-            # c / (c + c') with c, c' in {0, 1} (0/0 is undefined) lies in [0, 1]
-            value = (np.where(numerator[0] >= 1.0, 0.5, 0.0),
-                     np.where(numerator[1] <= 0.0, 0.0, 1.0))
-            slots[instruction.output] = value
-            written[instruction.output] = number
-            continue
-        if op == "INPUT":
-            column = args[0]
-            value = (lo[:, column].copy(), hi[:, column].copy())
-        elif op == "CONST":
-            value = (np.full(count, instruction.constant), np.full(count, instruction.constant))
-        elif op == "OUTPUT":
-            out_lo[:, instruction.output], out_hi[:, instruction.output] = slot(args[0])
-            continue
-        elif op in _UNARY:
-            value = _UNARY[op](slot(args[0]))
-        elif op in _BINARY:
-            a, b = slot(args[0]), slot(args[1])
-            value = _BINARY[op](a, b)
-            if op == "ATAN2":
-                flag(op, _atan2_jumps(a, b))
-        else:
-            raise UnsupportedOperation(f"no interval extension of CasADi's OP_{op}")
-        if op in _STEP_OPERATIONS:
-            flag(op, value[0] != value[1])
-        if op in _LOGIC:
-            boolean.add(number)
-        if op == "ADD" and written[args[0]] in boolean and written[args[1]] in boolean:
-            boolean_sums[number] = (written[args[0]], written[args[1]])
-        slots[instruction.output] = value
-        written[instruction.output] = number
-    return out_lo, out_hi, jumps
+    owner = np.arange(lo.shape[0])
+    pieces = np.ones(lo.shape[0])
+    force: dict[int, np.ndarray] = {}
+    results_lo, results_hi, owners = [], [], []
+    while owner.size:
+        evaluation = _evaluate(tape, lo, hi, force)
+        counts = (~np.isnan(evaluation.outcomes)).sum(axis=1)
+        split = (evaluation.open_node != _NO_NODE) & (pieces * counts <= max_pieces) & \
+            ~evaluation.empty
+        done = ~split & ~evaluation.empty
+        results_lo.append(evaluation.lo[done])
+        results_hi.append(evaluation.hi[done])
+        owners.append(owner[done])
+        rows = np.flatnonzero(split)
+        if rows.size == 0:
+            break
+        copies = np.repeat(rows, counts[rows])
+        # the j-th copy of a row takes the row's j-th outcome
+        index = np.arange(copies.size) - np.repeat(np.cumsum(counts[rows]) - counts[rows],
+                                                   counts[rows])
+        chosen = evaluation.outcomes[copies, index]
+        nodes = evaluation.open_node[copies]
+        force = {k: v[copies] for k, v in force.items()}
+        for node in np.unique(nodes):
+            column = force.setdefault(int(node), np.full(copies.size, np.nan))
+            column[nodes == node] = chosen[nodes == node]
+        lo, hi, owner = lo[copies], hi[copies], owner[copies]
+        pieces = pieces[copies] * counts[copies]
+    return np.concatenate(results_lo), np.concatenate(results_hi), np.concatenate(owners)

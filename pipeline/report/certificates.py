@@ -45,6 +45,7 @@ ROWS = (
                                               "system=quadrotor_declared"), "metric"),
     Row("drag_hovercraft", ("system=drag_hovercraft",), "euclidean"),
     Row("drag_hovercraft, gap", ("scenario=drag_hovercraft_certified",), "metric"),
+    Row("saturated_double_integrator", ("system=saturated_double_integrator",), "euclidean"),
     Row("unicycle_declared (Aicardi)", ("system=unicycle_declared",), "euclidean"),
 )
 

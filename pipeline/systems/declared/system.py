@@ -22,8 +22,8 @@ from pipeline.errors import ParameterError
 from pipeline.systems.base import System
 from pipeline.systems.declared.declaration import Declaration, declare
 from pipeline.systems.declared.expressions import FUNCTIONS
-from pipeline.systems.declared.tape import dependence, tape_of
-from pipeline.systems.tape import JacobianTapes
+from pipeline.systems.declared.tape import tape_of
+from pipeline.systems.tape import JacobianTapes, dependence
 
 __all__ = ["DeclaredSystem"]
 
@@ -150,12 +150,11 @@ class DeclaredSystem(System):
         coordinate (what :mod:`pipeline.certify` encloses on a box)."""
         if self._tapes is None:
             x, u, f = self._model.x, self._model.u, self._model.successor
-            jacobian = ca.densify(ca.jacobian(f, x))
+            jacobian = tape_of(ca.Function("jac_x", [x, u], [ca.densify(ca.jacobian(f, x))]))
             self._tapes = JacobianTapes(
                 successor=tape_of(ca.Function("successor", [x, u], [ca.densify(f)])),
-                jacobian=tape_of(ca.Function("jac_x", [x, u], [jacobian])),
-                dependence=dependence(jacobian, ca.vertcat(x, u)),
-                names=(*self.state_names, *self.input_names))
+                jacobian=jacobian, dependence=dependence(jacobian),
+                names=(*self.state_names, *self.input_names), fields=self._model.fields)
         return self._tapes
 
     # --- evaluation ---------------------------------------------------------------------------

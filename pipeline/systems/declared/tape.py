@@ -11,7 +11,7 @@ import casadi as ca
 
 from pipeline.systems.tape import Instruction, Tape
 
-__all__ = ["dependence", "tape_of"]
+__all__ = ["tape_of"]
 
 _NAMES = {getattr(ca, name): name[3:] for name in dir(ca) if name.startswith("OP_")}
 
@@ -48,23 +48,3 @@ def tape_of(function: ca.Function) -> Tape:
                 shape_out=(int(function.size_out(0)[0]), int(function.size_out(0)[1])),
                 slots=int(function.sz_w()),
                 instructions=tuple(instructions))
-
-
-def dependence(expression: ca.SX, symbols: ca.SX) -> tuple[str, ...]:
-    """How ``expression`` depends on each entry of ``symbols``: ``"none"``, ``"affine"``
-    (its derivative in that entry does not involve the entry: affine in it for the others
-    fixed) or ``"general"``.
-
-    Symbolic dependence is structural: an entry that cancels in exact arithmetic may still
-    be reported as a dependence, which only makes a caller more careful, never less."""
-    flat = ca.vec(expression)
-    kinds = []
-    for i in range(symbols.numel()):
-        entry = symbols[i]
-        if not ca.depends_on(flat, entry):
-            kinds.append("none")
-        elif not ca.depends_on(ca.jacobian(flat, entry), entry):
-            kinds.append("affine")
-        else:
-            kinds.append("general")
-    return tuple(kinds)
