@@ -28,13 +28,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pipeline.certify.intervals import Hazard, enclose
+from pipeline.certify.intervals import Hazard, discrete_values, enclose
 from pipeline.systems.tape import JacobianTapes, Tape, outputs_reached
 
 __all__ = ["BUDGET", "Finding", "carried_region", "findings"]
 
 #: sub-boxes examined for a hazard before it is taken as real
 BUDGET = 1 << 16
+#: at most this many rounds of bisection (a real switch leaves a thin layer of flagged
+#: sub-boxes, a few per round, which the budget alone would let run for tens of thousands)
+ROUNDS = 60
+#: points where the discrete operations are evaluated first: two outcomes seen is a switch
+POINTS = 512
 
 
 @dataclass(frozen=True)
@@ -90,9 +95,12 @@ def findings(tape: Tape, low: np.ndarray, high: np.ndarray, *, budget: int = BUD
     finite = np.isfinite(low) & np.isfinite(high)
     width = np.where(finite, np.maximum(high - low, np.finfo(float).tiny), 1.0)
     reached = outputs_reached(tape)
+    seen = _seen_at_points(tape, low, high, reached)
+    if seen:
+        return seen[:limit]
     boxes_lo, boxes_hi = low[None].copy(), high[None].copy()
     evaluated = 0
-    while True:
+    for _ in range(ROUNDS):
         _, _, hazards = enclose(tape, boxes_lo, boxes_hi)
         evaluated += boxes_lo.shape[0]
         flagged = np.zeros(boxes_lo.shape[0], dtype=bool)
@@ -113,6 +121,43 @@ def findings(tape: Tape, low: np.ndarray, high: np.ndarray, *, budget: int = BUD
         left_hi[rows, axis] = middle
         right_lo[rows, axis] = middle
         boxes_lo, boxes_hi = np.concatenate([lo, right_lo]), np.concatenate([left_hi, hi])
+    return _report(hazards, boxes_lo, boxes_hi, reached, limit)
+
+
+def _seen_at_points(tape: Tape, low: np.ndarray, high: np.ndarray,
+                    reached: tuple[frozenset[int], ...]) -> list[Finding]:
+    """Hazards shown real at points of the box: a discrete operation with two different
+    values, or a domain error at a point. (Cheap, and decisive where f truly switches,
+    which bisection alone can only approach.)"""
+    rng = np.random.default_rng(0)
+    lo = np.where(np.isfinite(low), low, np.where(np.isfinite(high), high - 1e6, -1e6))
+    hi = np.where(np.isfinite(high), high, np.where(np.isfinite(low), low + 1e6, 1e6))
+    points = rng.uniform(lo, hi, (POINTS, low.size))
+    # an unbounded coordinate also at growing magnitudes (wrap and floor switch out there)
+    magnitudes = np.array([0.0, 1.0, 10.0, 1e3, 1e6])
+    for i in np.flatnonzero(~(np.isfinite(low) & np.isfinite(high))):
+        if np.isfinite(low[i]):
+            ladder = low[i] + magnitudes
+        elif np.isfinite(high[i]):
+            ladder = high[i] - magnitudes
+        else:
+            ladder = np.concatenate([magnitudes, -magnitudes[1:]])
+        points[:ladder.size * 8, i] = np.repeat(ladder, 8)
+    corners = np.where(rng.random((64, low.size)) < 0.5, lo, hi)
+    points = np.concatenate([points, corners, ((lo + hi) / 2)[None]])
+    values, hazards = discrete_values(tape, points)
+    found = []
+    for number, value in sorted(values.items()):
+        defined = ~np.isnan(value)
+        if defined.any() and np.unique(value[defined]).size > 1:
+            op = tape.instructions[number].op
+            row = int(np.flatnonzero(defined & (value != value[defined][0]))[0])
+            found.append(Finding(Hazard(number, op, "jump"), reached[number], points[row]))
+    for hazard, where in sorted(hazards.items(), key=lambda item: item[0].instruction):
+        if where.any():
+            found.append(Finding(hazard, reached[hazard.instruction],
+                                 points[int(np.flatnonzero(where)[0])]))
+    return found
 
 
 def _report(hazards: dict[Hazard, np.ndarray], boxes_lo: np.ndarray, boxes_hi: np.ndarray,

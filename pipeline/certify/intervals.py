@@ -49,7 +49,7 @@ import numpy as np
 
 from pipeline.systems.tape import Tape, producers, value_numbers
 
-__all__ = ["Hazard", "UnsupportedOperation", "enclose", "enclose_pieces"]
+__all__ = ["Hazard", "UnsupportedOperation", "discrete_values", "enclose", "enclose_pieces"]
 
 _INF = np.inf
 #: relative widening of a transcendental function's ends (8 ulp) and an absolute floor
@@ -460,12 +460,15 @@ class Hazard:
     def describe(self) -> str:
         """A few words: what may happen, and at which operation."""
         name = _READABLE.get(self.op, self.op.lower())
+        if self.op == "CONST":
+            return f"{name} (such as sqrt(-0.01) or 1 / (a - a))"
         if self.kind == "jump":
             return f"{name} may switch"
         return f"{name} may be undefined"
 
 
-_READABLE = {"LT": "a comparison <", "LE": "a comparison <=", "EQ": "a comparison ==",
+_READABLE = {"CONST": "a constant folded from the expression is not a finite number",
+             "LT": "a comparison <", "LE": "a comparison <=", "EQ": "a comparison ==",
              "NE": "a comparison !=", "NOT": "'not'", "AND": "'and'", "OR": "'or'",
              "IF_ELSE_ZERO": "an if_else (or 'a if c else b') condition",
              "POW": "a power", "CONSTPOW": "a power", "DIV": "a division", "INV": "a division",
@@ -536,6 +539,9 @@ class _Evaluation:
     outcomes: np.ndarray
     #: per box: the forced outcomes contradict each other (a piece with no points)
     empty: np.ndarray
+    #: per discrete instruction: its value's lower end on each box (on a point: its value;
+    #: for an if_else, whether its condition holds)
+    discrete: dict[int, np.ndarray]
 
 
 def _evaluate(tape: Tape, lo: np.ndarray, hi: np.ndarray,
@@ -554,6 +560,7 @@ def _evaluate(tape: Tape, lo: np.ndarray, hi: np.ndarray,
     open_node = np.full(count, _NO_NODE)
     outcomes = np.full((count, _MAX_OUTCOMES), np.nan)
     empty = np.zeros(count, dtype=bool)
+    discrete: dict[int, np.ndarray] = {}
 
     def flag(number: int, op: str, kind: str, where: np.ndarray) -> None:
         key = Hazard(number, op, kind)
@@ -572,6 +579,9 @@ def _evaluate(tape: Tape, lo: np.ndarray, hi: np.ndarray,
             value = (lo[:, column].copy(), hi[:, column].copy())
         elif op == "CONST":
             value = (np.full(count, instruction.constant), np.full(count, instruction.constant))
+            if not math.isfinite(instruction.constant):
+                # CasADi folds sqrt(-0.01) or x / (a - a) into a NaN or infinite constant
+                flag(number, op, "domain", np.ones(count, dtype=bool))
         elif op == "OUTPUT":
             out_lo[:, instruction.output], out_hi[:, instruction.output] = args[0]
             continue
@@ -627,11 +637,13 @@ def _evaluate(tape: Tape, lo: np.ndarray, hi: np.ndarray,
                     value = (np.where(chosen, point, value[0]),
                              np.where(chosen, point, value[1]))
                 possible[chosen] = np.nan
-            first = (open_node < 0) & ~np.isnan(possible[:, 1])
+            discrete[number] = (_truth(args[0])[0].astype(float) if op == "IF_ELSE_ZERO"
+                                else value[0])
+            first = (open_node == _NO_NODE) & ~np.isnan(possible[:, 1])
             open_node[first] = key
             outcomes[first] = possible[first]
         values[number] = value
-    return _Evaluation(out_lo, out_hi, hazards, open_node, outcomes, empty)
+    return _Evaluation(out_lo, out_hi, hazards, open_node, outcomes, empty, discrete)
 
 
 def enclose(tape: Tape, lo: np.ndarray, hi: np.ndarray
@@ -658,6 +670,27 @@ def enclose(tape: Tape, lo: np.ndarray, hi: np.ndarray
     """
     evaluation = _evaluate(tape, lo, hi)
     return evaluation.lo, evaluation.hi, evaluation.hazards
+
+
+def discrete_values(tape: Tape, points: np.ndarray
+                    ) -> tuple[dict[int, np.ndarray], dict[Hazard, np.ndarray]]:
+    """The value of every discrete instruction at each point (for an if_else: whether its
+    condition holds), and the hazards flagged at the points (on a point only a domain
+    error, or atan2 on its cut, is flagged).
+
+    Parameters
+    ----------
+    tape : Tape
+    points : (N, tape.n_in) array
+
+    Returns
+    -------
+    values : dict[int, (N,) array]
+        Per discrete instruction (by number).
+    hazards : dict[Hazard, (N,) bool array]
+    """
+    evaluation = _evaluate(tape, points, points)
+    return evaluation.discrete, evaluation.hazards
 
 
 def enclose_pieces(tape: Tape, lo: np.ndarray, hi: np.ndarray, *, max_pieces: int = 64
