@@ -68,7 +68,8 @@ def run_tubes(cfg: config.RunConfig, out_dir: Path) -> list[Path]:
                              cfg.tubes_settings.reference_width),
     ]
     print(f"{cfg.system.name}: T = {cfg.T}, δ = {cfg.delta:g}, {result.noise} "
-          f"[{result.noise_source}], L = {result.L:.6g} [{result.lipschitz_source}]")
+          f"[{result.noise_source}], L = {result.L:.6g} [{result.lipschitz_source}]; every "
+          f"row in the {result.summary['norm'].iloc[0]} norm (σ = {result.sigma:.4g})")
     table = result.summary.assign(
         level=result.summary["trajectory_level"].map({True: "all t", False: "each t"}),
         miss_rate=[f"{1 - c:.2e} [{1 - hi:.1e}, {1 - lo:.1e}]" for c, lo, hi in

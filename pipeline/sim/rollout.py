@@ -35,8 +35,12 @@ def error_norms(
     n_trajectories: int,
     rng: np.random.Generator,
     policy: Policy | None = None,
+    weight: np.ndarray | None = None,
 ) -> np.ndarray:
     """Simulate ``N`` pairs ``X_{t+1} = f(X_t, u_t) + w_t``, ``x_{t+1} = f(x_t, u_t)``.
+
+    With ``weight`` (a metric M, n × n) the norms are ``sqrt(eᵀ M e)`` of the whole error,
+    the norm a metric tube bounds.
 
     The input ``u_t = policy(X_t, t)`` is a feedback of the measured state and is applied to
     both, as in the paper (Sec. III-D), so ``e_t = X_t - x_t`` evolves with the open-loop f.
@@ -58,7 +62,11 @@ def error_norms(
         u = policy(X, t)
         X = system.add_noise(system.step(X, u), noise.sample(rng, n_trajectories))
         x = system.step(x, u)
-        norms[:, t + 1] = np.linalg.norm(system.difference(X, x)[:, tracked], axis=-1)
+        e = system.difference(X, x)
+        if weight is None:
+            norms[:, t + 1] = np.linalg.norm(e[:, tracked], axis=-1)
+        else:
+            norms[:, t + 1] = np.sqrt(np.maximum(np.einsum("bi,ij,bj->b", e, weight, e), 0.0))
     return norms
 
 

@@ -37,6 +37,7 @@ class TubeComparison:
     L : float
     lipschitz_source : str
     sigma : float
+        The noise's sub-Gaussian parameter in the norm of the rows (σ_M for a metric).
     noise : str
     noise_source : str
     """
@@ -60,18 +61,31 @@ def compare(cfg: RunConfig) -> TubeComparison:
     policy only; left out of the width panel for δ below ``1 / empirical_samples``), the other
     checks every bound's coverage. Under u = 0 the error obeys the open-loop f, so a bound
     whose L is valid must cover these rollouts with probability >= 1 - δ.
+
+    With a metric bound (``liu_metric``, ``liu_certified``) every row is in the metric's
+    norm: each formula with L_M and σ_M = sqrt(λ_max(M)) σ, each coverage measured as
+    ``sqrt(eᵀ M e)`` (the ``norm`` column says which).
     """
     settings = cfg.tubes_settings
     model = build_model(cfg)
     system, noise, noise_source = model.system, model.noise, model.noise_source
     L, source = model.L, model.lipschitz_source
-    common: dict[str, Any] = {"L": L, "sigma": noise.sigma, "n": system.n, "T": cfg.T}
+    # one norm for every row, with its own constants: a metric bound's L_M holds for
+    # z = M^½ e, whose noise is sub-Gaussian with σ_M² = λ_max(M) σ², so every formula is
+    # evaluated for z and every coverage check measures sqrt(eᵀ M e) (never L_M with the
+    # Euclidean σ and norm)
+    weight = None if model.metric is None else model.metric.M
+    sigma = noise.sigma if weight is None else \
+        noise.sigma * float(np.sqrt(np.linalg.eigvalsh(weight).max()))
+    norm = "euclidean" if model.metric is None else \
+        f"metric M (cond {model.metric.condition:.3g})"
+    common: dict[str, Any] = {"L": L, "sigma": sigma, "n": system.n, "T": cfg.T}
     fit_rng, check_rng = (np.random.default_rng(s)
                           for s in np.random.SeedSequence(cfg.seed).spawn(2))
     x0 = np.asarray(cfg.system.x0)
     samples = settings.empirical_samples
-    norms = error_norms(system, noise, x0, cfg.T, samples, fit_rng)
-    check_norms = error_norms(system, noise, x0, cfg.T, samples, check_rng)
+    norms = error_norms(system, noise, x0, cfg.T, samples, fit_rng, weight=weight)
+    check_norms = error_norms(system, noise, x0, cfg.T, samples, check_rng, weight=weight)
 
     def tube_at(name: str, delta: float) -> tubes.Tube | None:
         options = cfg.bound.formula_options() if name == cfg.bound.name else {}
@@ -97,7 +111,7 @@ def compare(cfg: RunConfig) -> TubeComparison:
                 "system": system.name, "bound": name,
                 "trajectory_level": tube.trajectory_level, "guaranteed": tube.guaranteed,
                 "t": np.arange(cfg.T + 1), "radius": tube.radii, "delta": cfg.delta,
-                "L": L, "lipschitz_source": source, "sigma": noise.sigma,
+                "L": L, "lipschitz_source": source, "sigma": sigma, "norm": norm,
                 "noise": noise.describe(), "noise_source": noise_source, "n": system.n,
                 "T": cfg.T, "eps": tube.params.get("eps", np.nan),
                 "dt": tube.params.get("dt"), "seed": cfg.seed, "git_commit": commit,
@@ -115,17 +129,17 @@ def compare(cfg: RunConfig) -> TubeComparison:
             if tube is not None:
                 rows.append({"system": system.name, "bound": name,
                              "trajectory_level": tube.trajectory_level, "delta": float(delta),
-                             "width": 2.0 * tube.max_radius, "L": L, "sigma": noise.sigma,
+                             "width": 2.0 * tube.max_radius, "L": L, "sigma": sigma,
                              "T": cfg.T})
     return TubeComparison(tubes=at_delta, curves=curves, widths=pd.DataFrame(rows),
                           summary=_summary(system.name, at_delta, check_norms, L, source,
-                                           noise.sigma, noise.describe()), L=L,
-                          lipschitz_source=source, sigma=noise.sigma, noise=noise.describe(),
+                                           sigma, noise.describe(), norm), L=L,
+                          lipschitz_source=source, sigma=sigma, noise=noise.describe(),
                           noise_source=noise_source)
 
 
 def _summary(system: str, at_delta: dict[str, tubes.Tube], norms: np.ndarray, L: float,
-             source: str, sigma: float, noise: str) -> pd.DataFrame:
+             source: str, sigma: float, noise: str, norm: str) -> pd.DataFrame:
     """One row per bound: its tube at δ and its coverage of the check rollouts."""
     rows = []
     n_samples = norms.shape[0]
@@ -139,7 +153,7 @@ def _summary(system: str, at_delta: dict[str, tubes.Tube], norms: np.ndarray, L:
             "guaranteed": tube.guaranteed, "delta": tube.delta, "r_T": float(tube.radii[-1]),
             "max_radius": tube.max_radius, "width": 2.0 * tube.max_radius,
             "eps": tube.params.get("eps", np.nan), "dt": tube.params.get("dt"), "L": L,
-            "lipschitz_source": source, "sigma": sigma, "noise": noise,
+            "lipschitz_source": source, "sigma": sigma, "norm": norm, "noise": noise,
             "check_samples": n_samples, "coverage_all_t": inside_all / n_samples,
             "coverage_worst_t": float(inside_per_t.min()) / n_samples,
             "coverage_ci_low": low, "coverage_ci_high": high,
