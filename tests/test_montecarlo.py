@@ -65,3 +65,32 @@ def test_monte_carlo_of_the_mpc_is_safe_and_reports_its_confidence():
     per_trajectory = result.trajectories
     assert per_trajectory["lipschitz_exceeded"].sum() == round(
         row["lipschitz_exceeded_fraction"] * row["lipschitz_checked_steps"])
+
+
+def test_the_safety_rate_counts_path_constraints():
+    """ampyc's segway in its state box, no obstacles: the stabiliser alone leaves the box in
+    some trajectories, and the safety rate (every constraint) says so; obstacles alone would
+    have called every trajectory safe."""
+    result = run_closed_loop(config.parse(compose_raw("scenario=ampyc_segway_box",
+                                                      "sim.n_trajectories=200")), {})
+    row = result.runs.iloc[0]
+    assert row["obstacle_safety_rate"] == 1.0
+    assert row["path_safety_rate"] < 1.0 and row["path_max_excess"] > 0.0
+    assert row["safety_rate"] == row["path_safety_rate"]
+    assert row["safety_ci_high"] < row["target_safety"]
+    frame = result.trajectories
+    assert (frame["safe"] == (frame["obstacle_safe"] & frame["path_safe"])).all()
+    assert ((frame["path_excess"] > 0) == ~frame["path_safe"]).all()
+
+
+def test_a_state_box_is_validated_in_one_line():
+    from pipeline.assemble import build_system
+    from pipeline.errors import ParameterError
+
+    for bad, field in (("{low: [0.1], high: [0.2, 0.3]}", "system.state_box.low"),
+                       ("{low: [0.5, null], high: [0.2, 0.3]}", "system.state_box"),
+                       ("{low: [0, 0], high: [0, 1]}", "system.state_box")):
+        with pytest.raises(ParameterError, match=field.replace(".", r"\.")) as error:
+            build_system(config.parse(compose_raw("scenario=ampyc_segway_box",
+                                                  f"system.state_box={bad}")).system)
+        assert "\n" not in str(error.value)

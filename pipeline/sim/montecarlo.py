@@ -41,7 +41,15 @@ class TrajectoryOutcome:
     ----------
     index : int
     safe : bool
+        Every constraint kept: ``obstacle_safe`` and ``path_safe``.
+    obstacle_safe : bool
         Every X_t's body position, t <= T, strictly outside every true obstacle.
+    path_safe : bool
+        The system's own path constraints (a declared ``state_box``, a class's rows) kept by
+        every ``(X_t, u_t)``, t < T, and their state-only rows by X_T.
+    path_excess : float
+        The largest ``G X_t + H u_t - g`` over the rows and steps (<= 0: kept; -inf without
+        path constraints).
     covered : bool
         ``‖X_t - x_t‖ <= r_t`` for every t (the tube held, in the full state).
     covered_position : bool
@@ -86,6 +94,9 @@ class TrajectoryOutcome:
 
     index: int
     safe: bool
+    obstacle_safe: bool
+    path_safe: bool
+    path_excess: float
     covered: bool
     covered_position: bool
     feasible: bool
@@ -173,8 +184,12 @@ class TrajectoryJudge:
         ratios = visited_ratios(self.system, loop.X, loop.x, loop.u, weight=erosion.weight,
                                 coordinates=erosion.coordinates)
         residual = self.system.exactness_residual(loop.X[:T], loop.u)
+        obstacle_safe = bool(np.all(clearance > 0))
+        path_excess = _path_excess(self.system, loop.X, loop.u)
         return TrajectoryOutcome(
-            index=index, safe=bool(np.all(clearance > 0)),
+            index=index, safe=obstacle_safe and path_excess <= 0.0,
+            obstacle_safe=obstacle_safe, path_safe=path_excess <= 0.0,
+            path_excess=path_excess,
             covered=bool(np.all(error <= radii + 1e-12)),
             covered_position=bool(np.all(position_error <= radii + 1e-12)),
             feasible=bool(statuses) and statuses[0] == StepStatus.SOLVED,
@@ -197,6 +212,20 @@ class TrajectoryJudge:
             error_path=error,
             exactness_residual=float("nan") if residual is None else float(np.max(residual)),
             loop=loop if keep else None)
+
+
+def _path_excess(system: System, X: np.ndarray, u: np.ndarray) -> float:
+    """How far the actual trajectory exceeded the system's path constraints at worst."""
+    path = system.path_constraints()
+    if path is None:
+        return float("-inf")
+    T = u.shape[0]
+    excess = X[:T] @ path.G.T + u @ path.H.T - path.g
+    worst = float(excess.max()) if excess.size else float("-inf")
+    state_only = ~np.any(path.H != 0.0, axis=1)
+    if state_only.any():  # X_T has no input: only its state rows
+        worst = max(worst, float((path.G[state_only] @ X[T] - path.g[state_only]).max()))
+    return worst
 
 
 # --- worker processes --------------------------------------------------------------------------

@@ -125,9 +125,13 @@ RUNS_SCHEMA = pa.schema(
         ("metric_condition", pa.float64()),
         ("metric_samples", pa.int64()),
         ("n_trajectories", pa.int32()),
+        # every constraint: obstacles and path constraints (each also separately)
         ("safety_rate", pa.float64()),
         ("safety_ci_low", pa.float64()),
         ("safety_ci_high", pa.float64()),
+        ("obstacle_safety_rate", pa.float64()),
+        ("path_safety_rate", pa.float64()),
+        ("path_max_excess", pa.float64()),
         ("target_safety", pa.float64()),
         ("confirmable_delta", pa.float64()),
         ("coverage_rate", pa.float64()),
@@ -183,6 +187,9 @@ TRAJECTORIES_SCHEMA = pa.schema(
     [
         ("trajectory", pa.int32()),
         ("safe", pa.bool_()),
+        ("obstacle_safe", pa.bool_()),
+        ("path_safe", pa.bool_()),
+        ("path_excess", pa.float64()),
         ("covered", pa.bool_()),
         ("covered_position", pa.bool_()),
         ("feasible", pa.bool_()),

@@ -246,9 +246,14 @@ class MonteCarloSummary:
     """What the run's trajectories measured (each one a :class:`TrajectoryOutcome`)."""
 
     n_trajectories: int
+    #: every constraint kept: the obstacles and the system's path constraints
     safety_rate: float
     safety_ci_low: float
     safety_ci_high: float
+    #: each kind separately: obstacles only, path constraints (state box, input rows) only
+    obstacle_safety_rate: float
+    path_safety_rate: float
+    path_max_excess: float
     target_safety: float
     #: With zero failures in N, the one-sided 95% bound 0.05^(1/N) is all N can confirm.
     confirmable_delta: float
@@ -472,7 +477,8 @@ def _thm2(cfg: RunConfig, model: Model) -> float:
 
 #: trajectories.parquet column -> TrajectoryOutcome attribute
 _TRAJECTORY_COLUMNS = {
-    "trajectory": "index", "safe": "safe", "covered": "covered",
+    "trajectory": "index", "safe": "safe", "obstacle_safe": "obstacle_safe",
+    "path_safe": "path_safe", "path_excess": "path_excess", "covered": "covered",
     "covered_position": "covered_position", "feasible": "feasible",
     "solved_every_step": "solved_every_step",
     "terminal_reached": "terminal_reached", "min_clearance": "min_clearance",
@@ -562,6 +568,9 @@ def _measured(cfg: RunConfig, model: Model, erosion: Erosion,
     return MonteCarloSummary(
         n_trajectories=N,
         safety_rate=safe / N, safety_ci_low=safety_low, safety_ci_high=safety_high,
+        obstacle_safety_rate=sum(o.obstacle_safe for o in outcomes) / N,
+        path_safety_rate=sum(o.path_safe for o in outcomes) / N,
+        path_max_excess=float(max(o.path_excess for o in outcomes)),
         target_safety=1.0 - cfg.delta,
         confirmable_delta=1.0 - 0.05 ** (1.0 / N),
         coverage_rate=covered / N, coverage_ci_low=coverage_low,

@@ -78,7 +78,9 @@ def print_summary(summary: RunSummary) -> None:
           f"[{run.lipschitz_source}], noise {run.noise}")
     if m.n_trajectories > 1:
         print(f"  {m.n_trajectories} trajectories: safe {m.safety_rate:.4f} "
-              f"(95% CI {m.safety_ci_low:.4f}-{m.safety_ci_high:.4f}; target 1 - δ = "
+              f"(obstacles {m.obstacle_safety_rate:.4f}, path constraints "
+              f"{m.path_safety_rate:.4f}; "
+              f"95% CI {m.safety_ci_low:.4f}-{m.safety_ci_high:.4f}; target 1 - δ = "
               f"{m.target_safety:.4g}; this N confirms δ >= {m.confirmable_delta:.2g} "
               f"at best), tube held {m.coverage_rate:.4f} (95% CI "
               f"{m.coverage_ci_low:.4f}-{m.coverage_ci_high:.4f}; in position "

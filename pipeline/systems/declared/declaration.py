@@ -16,6 +16,8 @@ A declaration is the ``system`` block of a config (``conf/system/*.yaml``) with 
     goal: [0, 0, 0, 0]                    # where the stabiliser steers (default the origin)
     stabiliser: {kind: lqr, q: [...], r: [...]}   # optional; or write it into the expressions
     body: [p_x, p_y]                      # optional: the point that avoids the obstacles
+    state_box: {low: [...], high: [...]}  # optional: bounds the actual state must keep at
+                                          #   every step (null: unbounded); counted in safety
 
 With ``stabiliser: {kind: lqr}`` the declared inputs are corrections about the goal's
 equilibrium (``f(goal, 0) = goal`` is checked) and the system the MPC sees is
@@ -45,6 +47,7 @@ __all__ = ["DECLARATION_KEYS", "RUN_KEYS", "Declaration", "declare", "is_declara
 #: The keys that make a ``system`` block a declaration (besides the run's T, x0, ...).
 DECLARATION_KEYS = ("states", "inputs", "angles", "params", "definitions", "rate", "next",
                     "eta", "integrator", "input_box", "u_max", "goal", "stabiliser", "body",
+                    "state_box",
                     "plane_names", "paper_lipschitz")
 #: Keys every system block may carry that are not part of the dynamics (``lipschitz``: the
 #: system's default Lipschitz choice, which the run's top-level ``lipschitz`` reads).
@@ -79,6 +82,8 @@ class Declaration:
     goal : numpy.ndarray
     gain, riccati : numpy.ndarray or None
         The LQR gain K (p, n) and Riccati matrix P of ``stabiliser: {kind: lqr}``.
+    state_low, state_high : numpy.ndarray
+        The declared ``state_box`` (``±inf`` where unbounded, or everywhere without one).
     body : casadi.SX or None
         The obstacle-avoiding point's expressions (2), None: the first two coordinates.
     plane_names : tuple of str or None
@@ -102,6 +107,8 @@ class Declaration:
     gain: np.ndarray | None
     riccati: np.ndarray | None
     body: ca.SX | None
+    state_low: np.ndarray
+    state_high: np.ndarray
     plane_names: tuple[str, str] | None
     paper_lipschitz: float | None
     source: dict[str, Any]
@@ -258,6 +265,7 @@ def declare(raw: Mapping[str, Any]) -> Declaration:
                             for i, e in enumerate(body_raw)])
         if ca.depends_on(body, v):
             raise ParameterError("system.body", list(body_raw), "expressions of the state only")
+    state_low, state_high = _state_box(raw.get("state_box"), len(states))
     plane = raw.get("plane_names")
     if plane is not None and (isinstance(plane, str) or len(plane) != 2):
         raise ParameterError("system.plane_names", plane, "2 axis names")
@@ -265,11 +273,32 @@ def declare(raw: Mapping[str, Any]) -> Declaration:
     return Declaration(
         name=name, state_names=states, input_names=inputs, angle_indices=angle_indices, x=x,
         u=v, successor=successor, fields=fields, texts=texts, u_low=u_low, u_high=u_high, goal=goal,
-        gain=gain, riccati=riccati, body=body,
+        gain=gain, riccati=riccati, body=body, state_low=state_low, state_high=state_high,
         plane_names=None if plane is None else (str(plane[0]), str(plane[1])),
         paper_lipschitz=None if paper_l is None else check_range("system.paper_lipschitz",
                                                                  paper_l, low=0.0),
         source={k: raw[k] for k in raw if k in DECLARATION_KEYS or k == "name"})
+
+
+def _state_box(raw: Any, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``state_box: {low, high}``, each n numbers or nulls (unbounded)."""
+    if raw is None:
+        return np.full(n, -np.inf), np.full(n, np.inf)
+    allowed = (f"{{low: [{n} numbers or null], high: [{n} numbers or null]}} with low < high "
+               "where both are given")
+    if not isinstance(raw, Mapping) or set(raw) != {"low", "high"}:
+        raise ParameterError("system.state_box", raw, allowed)
+    ends = []
+    for key, infinite in (("low", -np.inf), ("high", np.inf)):
+        values = raw[key]
+        if isinstance(values, str) or not isinstance(values, Sequence) or len(values) != n:
+            raise ParameterError(f"system.state_box.{key}", values, allowed)
+        given = [v for v in values if v is not None]
+        check_vector(f"system.state_box.{key}", given)
+        ends.append(np.array([infinite if v is None else float(v) for v in values]))
+    if np.any(ends[0] >= ends[1]):
+        raise ParameterError("system.state_box", dict(raw), allowed)
+    return ends[0], ends[1]
 
 
 def _input_box(raw: Mapping[str, Any], p: int) -> tuple[np.ndarray, np.ndarray]:

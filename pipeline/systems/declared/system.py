@@ -19,7 +19,7 @@ import casadi as ca
 import numpy as np
 
 from pipeline.errors import ParameterError
-from pipeline.systems.base import System
+from pipeline.systems.base import PathConstraints, System
 from pipeline.systems.declared.declaration import Declaration, declare
 from pipeline.systems.declared.expressions import FUNCTIONS
 from pipeline.systems.declared.tape import tape_of
@@ -183,6 +183,23 @@ class DeclaredSystem(System):
         """``(∂f/∂x, ∂f/∂u)`` in one call."""
         jx, ju = self._columns(self._jacobians, x, u)
         return jx, ju
+
+    def path_constraints(self) -> PathConstraints | None:
+        """The declared ``state_box`` as rows ``±x_i <= ±bound`` (None without one)."""
+        low, high = self._model.state_low, self._model.state_high
+        rows, bounds = [], []
+        for i in range(self.n):
+            if np.isfinite(high[i]):
+                rows.append(np.eye(self.n)[i])
+                bounds.append(high[i])
+            if np.isfinite(low[i]):
+                rows.append(-np.eye(self.n)[i])
+                bounds.append(-low[i])
+        if not rows:
+            return None
+        G = np.array(rows)
+        return PathConstraints(G=G, H=np.zeros((G.shape[0], self.p)), g=np.array(bounds),
+                               label="state box")
 
     def body_position(self, states: np.ndarray) -> np.ndarray:
         if self._body is None:
