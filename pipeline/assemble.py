@@ -14,12 +14,14 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numpy as np
+
 from pipeline import bounds, tubes
 from pipeline.config import NoiseConfig, RunConfig, SystemConfig
 from pipeline.erosion import Erosion, erosion_of
 from pipeline.metric import Metric
 from pipeline.mpc import Controller, StabiliserOnly, controller_class
-from pipeline.noise import NoiseModel
+from pipeline.noise import GaussianNoise, NoiseModel
 from pipeline.noise import build as build_noise_model
 from pipeline.sinks.metric_cache import metric_cache
 from pipeline.systems import System
@@ -68,14 +70,17 @@ class Model:
         return erosion_of(self.tube)
 
 
-def resolve_bound(cfg: RunConfig, system: System, sigma: float) -> bounds.ResolvedBound:
-    """Resolve ``cfg``'s bound for ``system`` at ``cfg``'s δ and T."""
+def resolve_bound(cfg: RunConfig, system: System, sigma: float,
+                  covariance: np.ndarray | None = None) -> bounds.ResolvedBound:
+    """Resolve ``cfg``'s bound for ``system`` at ``cfg``'s δ and T (``covariance``: the
+    noise's, when it is Gaussian)."""
     metric_settings = cfg.bound.options.get("metric")
     cache = metric_cache(metric_settings) if metric_settings is not None else None
     request = bounds.BoundRequest(
         system=system, sigma=sigma, T=cfg.T, delta=cfg.delta, lipschitz=cfg.lipschitz,
         region=(cfg.system.lipschitz_low, cfg.system.lipschitz_high), seed=cfg.seed,
-        system_key=cfg.system.cache_key(), metric_cache=cache, certificate=cfg.certificate)
+        system_key=cfg.system.cache_key(), metric_cache=cache, certificate=cfg.certificate,
+        covariance=covariance)
     return bounds.get(cfg.bound.name).resolve(request, cfg.bound.options)
 
 
@@ -83,10 +88,15 @@ def build_model(cfg: RunConfig) -> Model:
     """Build the system and noise of ``cfg`` and resolve its bound (tube and L)."""
     system = build_system(cfg.system)
     noise, noise_source = build_noise(cfg.noise, cfg.system, system.n)
-    resolved = resolve_bound(cfg, system, noise.sigma)
+    resolved = resolve_bound(cfg, system, noise.sigma, gaussian_covariance(noise))
     return Model(system=system, noise=noise, noise_source=noise_source, L=resolved.L,
                  lipschitz_source=resolved.lipschitz_source, tube=resolved.tube,
                  metric=resolved.metric)
+
+
+def gaussian_covariance(noise: NoiseModel) -> np.ndarray | None:
+    """The covariance of Gaussian noise (None for any other noise)."""
+    return noise.cov if isinstance(noise, GaussianNoise) else None
 
 
 def at_delta(cfg: RunConfig, delta: float) -> RunConfig:

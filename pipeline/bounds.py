@@ -12,7 +12,10 @@ erodes with and the Lipschitz constant that tube used (:class:`ResolvedBound`):
 - ``liu_certified`` is a :class:`CertifiedMetricBound`: the same fits on a box, each metric's
   L_M certified over the whole box and every input (:mod:`pipeline.certify`, or the
   quadrotor's own derivation), and the tube carries the box as the region the MPC keeps the
-  nominal in.
+  nominal in;
+- ``prs`` and ``prs_union`` are :class:`PRSBound` s: the covariance-propagated reachable
+  sets of the peers' stochastic MPC (:mod:`pipeline.prs`), per time and for all t; sound
+  only for linear dynamics with Gaussian noise (``guaranteed`` says whether the run's are).
 
 Adding a bound means registering one more :class:`Bound` here (or a formula in
 :mod:`pipeline.tubes`); nothing elsewhere tests a bound's name.
@@ -28,7 +31,7 @@ from typing import Any, Protocol, cast
 
 import numpy as np
 
-from pipeline import certify, lipschitz, tubes
+from pipeline import certify, lipschitz, prs, tubes
 from pipeline.errors import ParameterError, check_range
 from pipeline.lipschitz import LipschitzEstimate
 from pipeline.metric import (
@@ -42,7 +45,7 @@ from pipeline.metric import (
 from pipeline.systems import ErrorModel, System
 
 __all__ = ["Bound", "BoundRequest", "CertifiedMetricBound", "FormulaBound", "MetricBound",
-           "ResolvedBound", "available",
+           "PRSBound", "ResolvedBound", "available",
            "get", "parse_metric_settings", "register"]
 
 
@@ -71,6 +74,8 @@ class BoundRequest:
         Where fitted metrics are kept between runs.
     certificate : CertificateSettings
         When ``lipschitz: certified`` stops refining its bound.
+    covariance : (n, n) array or None
+        The noise covariance if the noise is Gaussian.
     """
 
     system: System
@@ -84,6 +89,8 @@ class BoundRequest:
     metric_cache: MetricCache | None = None
     certificate: certify.CertificateSettings = field(
         default_factory=certify.CertificateSettings)
+    #: The noise's covariance when it is Gaussian (None: another noise), for ``prs``.
+    covariance: np.ndarray | None = None
 
     def estimate_lipschitz(self) -> LipschitzEstimate:
         """The sampled Lipschitz estimate over the region."""
@@ -438,6 +445,71 @@ class CertifiedMetricBound:
         return certified
 
 
+@dataclass(frozen=True)
+class PRSBound:
+    """``prs`` / ``prs_union``: reachable sets of the linear(ised) error's covariance.
+
+    The error's dynamics are ∂f/∂x at the system's goal (u = 0). They are exact, and the
+    tube ``guaranteed``, only if that Jacobian is the same at every sampled point of the
+    Lipschitz region and every vertex of U (f affine in x) and the noise is Gaussian. The
+    tube is measured in ``sqrt(eᵀ Σ_∞⁻¹ e)``, and its L is the error's contraction in that
+    norm, ``‖Σ_∞^{-½} A Σ_∞^{½}‖₂`` (at most 1: the stationary covariance is a Lyapunov
+    matrix of A), which the closed loop checks on its visited states like any other L.
+    """
+
+    union: bool
+
+    @property
+    def name(self) -> str:
+        """``prs_union`` (all t) or ``prs`` (per time)."""
+        return "prs_union" if self.union else "prs"
+
+    def parse_options(self, raw: Mapping[str, Any], T: int) -> dict[str, Any]:
+        """No options: any key besides ``name`` must be null."""
+        for key, value in raw.items():
+            if key != "name" and value is not None:
+                raise ParameterError(f"bound.{key}", value, f"null (the {self.name} bound "
+                                     "takes no options)")
+        return {}
+
+    def resolve(self, request: BoundRequest, options: Mapping[str, Any]) -> ResolvedBound:
+        """The reachable sets of the run's error at δ over T."""
+        system = request.system
+        goal = np.asarray(getattr(system, "goal", np.zeros(system.n)), dtype=float)
+        A = system.jac_x(goal, np.zeros(system.p))
+        linear = self._is_linear(request, A)
+        gaussian = request.covariance is not None
+        W = (np.asarray(request.covariance, dtype=float) if gaussian
+             else request.sigma**2 * np.eye(system.n))
+        tube = prs.prs_tube(A, W, request.T, request.delta, union=self.union,
+                            exact=linear and gaussian)
+        assert tube.weight is not None
+        root = _root(tube.weight)
+        L = float(np.linalg.norm(root @ A @ np.linalg.inv(root), ord=2))
+        why = ("exact: f is affine in x and the noise Gaussian" if linear and gaussian else
+               "not a guarantee: " + ("f is not affine in x (a linearisation at the goal)"
+                                      if not linear else "the noise is not Gaussian"))
+        return ResolvedBound(tube=tube, L=L, lipschitz_source=(
+            f"{self.name}: covariance-propagated reachable sets of ∂f/∂x at the goal "
+            f"(spectral radius {np.max(np.abs(np.linalg.eigvals(A))):.4g}), {why}; L is "
+            f"the contraction in the tube's norm"))
+
+    @staticmethod
+    def _is_linear(request: BoundRequest, A: np.ndarray) -> bool:
+        """Whether ∂f/∂x equals A at sampled states of the region and vertices of U."""
+        system = request.system
+        low, high = (np.asarray(v, dtype=float) for v in request.region)
+        rng = np.random.default_rng(request.seed)
+        states = rng.uniform(low, high, (200, system.n))
+        corners = np.array(np.meshgrid(*zip(system.u_low, system.u_high, strict=True))
+                           ).reshape(system.p, -1).T
+        for u in corners:
+            J = system.jac_x(states, np.broadcast_to(u, (states.shape[0], system.p)))
+            if np.max(np.abs(J - A)) > 1e-12 * max(1.0, float(np.abs(A).max())):
+                return False
+        return True
+
+
 def _root(M: np.ndarray) -> np.ndarray:
     """The symmetric square root of a positive definite M."""
     w, v = np.linalg.eigh(M)
@@ -483,3 +555,5 @@ for _name in tubes.available():
     register(FormulaBound(_name))
 register(MetricBound())
 register(CertifiedMetricBound())
+register(PRSBound(union=False))
+register(PRSBound(union=True))

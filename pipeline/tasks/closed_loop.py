@@ -17,7 +17,14 @@ import numpy as np
 import pandas as pd
 
 from pipeline import tubes
-from pipeline.assemble import Model, at_delta, build_controller_factory, build_model, resolve_bound
+from pipeline.assemble import (
+    Model,
+    at_delta,
+    build_controller_factory,
+    build_model,
+    gaussian_covariance,
+    resolve_bound,
+)
 from pipeline.config import RunConfig
 from pipeline.erosion import Erosion
 from pipeline.errors import ParameterError
@@ -457,7 +464,8 @@ def _coverage(cfg: RunConfig, model: Model, outcomes: list[TrajectoryOutcome]
             tube = metric_tube(model.metric, model.noise.sigma, model.system.n, cfg.T, delta,
                                **options)
         else:
-            tube = resolve_bound(at_delta(fixed, delta), model.system, model.noise.sigma).tube
+            tube = resolve_bound(at_delta(fixed, delta), model.system, model.noise.sigma,
+                                 gaussian_covariance(model.noise)).tube
         checks.append(check_coverage(errors, tube, cfg.bound.name))
     return coverage_frame(checks)
 

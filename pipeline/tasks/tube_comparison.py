@@ -62,9 +62,10 @@ def compare(cfg: RunConfig) -> TubeComparison:
     checks every bound's coverage. Under u = 0 the error obeys the open-loop f, so a bound
     whose L is valid must cover these rollouts with probability >= 1 - δ.
 
-    With a metric bound (``liu_metric``, ``liu_certified``) every row is in the metric's
-    norm: each formula with L_M and σ_M = sqrt(λ_max(M)) σ, each coverage measured as
-    ``sqrt(eᵀ M e)`` (the ``norm`` column says which).
+    With a bound whose tube has its own norm (``liu_metric``, ``liu_certified``: a metric
+    M; ``prs``: the stationary covariance's inverse) every row is in that norm: each formula
+    with the L in it and σ_W = sqrt(λ_max(W)) σ, each coverage measured as ``sqrt(eᵀ W e)``
+    (the ``norm`` column says which), and the run's own tube is a row too.
     """
     settings = cfg.tubes_settings
     model = build_model(cfg)
@@ -74,11 +75,15 @@ def compare(cfg: RunConfig) -> TubeComparison:
     # z = M^½ e, whose noise is sub-Gaussian with σ_M² = λ_max(M) σ², so every formula is
     # evaluated for z and every coverage check measures sqrt(eᵀ M e) (never L_M with the
     # Euclidean σ and norm)
-    weight = None if model.metric is None else model.metric.M
+    weight = model.tube.weight
     sigma = noise.sigma if weight is None else \
         noise.sigma * float(np.sqrt(np.linalg.eigvalsh(weight).max()))
-    norm = "euclidean" if model.metric is None else \
-        f"metric M (cond {model.metric.condition:.3g})"
+    if weight is None:
+        norm = "euclidean"
+    elif model.metric is not None:
+        norm = f"metric M (cond {model.metric.condition:.3g})"
+    else:
+        norm = f"{cfg.bound.name}'s W (cond {np.linalg.cond(weight):.3g})"
     common: dict[str, Any] = {"L": L, "sigma": sigma, "n": system.n, "T": cfg.T}
     fit_rng, check_rng = (np.random.default_rng(s)
                           for s in np.random.SeedSequence(cfg.seed).spawn(2))
@@ -103,6 +108,9 @@ def compare(cfg: RunConfig) -> TubeComparison:
                 "tubes.empirical_samples", settings.empirical_samples,
                 f"at least 1/delta = {int(np.ceil(1 / cfg.delta))} for the empirical tube")
         at_delta[name] = tube
+    if cfg.bound.name not in at_delta:
+        # the run's own bound (a metric's, prs) beside the formulas, in the same norm
+        at_delta[cfg.bound.name] = model.tube
 
     commit, version = git_commit(), package_versions()["erosion-mpc"]
     curves = pd.concat(
