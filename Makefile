@@ -9,7 +9,7 @@ OUT    := results/reproduce
 # dev extra) to the versions the committed results were made with; `make lock` refreshes it.
 LOCK := requirements.lock
 
-.PHONY: docs test test-fast test-slurm lint lock golden reproduce reproduce-full claims-runs soundness-runs sound-runs certificates bench bench-scaling bench-agreement view clean
+.PHONY: docs test test-fast test-slurm lint lock golden reproduce reproduce-full claims-runs soundness-runs sound-runs certificates bench bench-scaling bench-agreement peers falsify view clean
 
 $(STAMP): pyproject.toml $(LOCK)
 	$(PYTHON) -m venv $(VENV)
@@ -151,6 +151,18 @@ CERTIFIED_N ?= 1000
 certificates: $(STAMP)
 	$(PY) -m pipeline.report.certificates --out $(OUT)/certificates.md
 	$(RUN) scenario=drag_hovercraft_certified sim.n_trajectories=$(CERTIFIED_N) sim.workers=2 hydra.run.dir=$(OUT)/certified/drag_hovercraft_mpc
+
+# Our tubes against ETH's ampyc on its own segway example (pipeline/report/peers.py): ampyc
+# 0.0.3's own compute_prs, in an environment of its own (it pulls in Jupyter and Qt, so it stays
+# out of .venv and make test), beside bound=prs, prs_union and liu_metric and the exact
+# tightening from 400 000 simulated error trajectories. Writes the committed results/peers.md.
+PEERS_VENV := .venv-peers
+$(PEERS_VENV)/.installed-stamp:
+	$(PYTHON) -m venv $(PEERS_VENV)
+	$(PEERS_VENV)/bin/python -m pip install --quiet ampyc==0.0.3
+	touch $@
+peers: $(STAMP) $(PEERS_VENV)/.installed-stamp
+	$(PY) -m pipeline.report.peers --out results/peers.md --ampyc $(PEERS_VENV)/bin/python
 
 # The paper's numbers at the paper's sizes: the quadrotor MPC and the stabiliser alone at
 # 1000 x 2000 steps, every unicycle cell at 1000 (the main one at 3000), and the quadrotor

@@ -1,0 +1,140 @@
+"""Our tubes against a peer's, on the peer's own example: ETH's ampyc segway (``make peers``).
+
+For each δ, the largest tightening over t = 0..T of the constraints ``|x1| <= 30°`` and
+``|x2| <= 45°``, in degrees, by
+
+- **exact**: the tightest any method could be, from ``--samples`` simulated error
+  trajectories (``e_{t+1} = (A + BK) e_t + w_t``): per row, the (1 - δ) quantile of
+  ``max_t |e_{t,i}|`` (each constraint alone), and jointly, the smallest common multiple of
+  the stationary standard deviations that holds for both rows and all t at once (what a
+  trajectory-level guarantee for the whole constraint set needs; the ratios are to it);
+- **ampyc** (its own ``compute_prs``, run in its own environment, ``--ampyc PYTHON``): at
+  ``p = 1 - δ`` (per time: what its SMPC uses) and ``p = 1 - δ/T`` (all t);
+- **ours**: ``bound=prs`` and ``bound=prs_union`` (the same sets, enclosed in the stationary
+  covariance's shape), and our tube for any system, ``bound=liu_metric`` (the Liu tube in a
+  fitted contraction metric), each through the config path on ``system=ampyc_segway``. An
+  ellipsoid ``{eᵀ W e <= r²}`` tightens row i by ``r sqrt((W⁻¹)_ii)``.
+
+The exact quantile is a ground truth for this linear system, not a bound; the ratios say how
+far each bound is above it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pipeline import assemble, config, prs
+from pipeline.compose import compose_raw
+from pipeline.tubes import Tube
+
+__all__ = ["exact_quantiles", "main", "tightening"]
+
+DELTAS = (0.1, 0.01, 0.001)
+REPO = Path(__file__).resolve().parents[2]
+
+
+def tightening(tube: Tube) -> np.ndarray:
+    """The largest tightening over t of each coordinate row ``±x_i`` by the tube."""
+    reach = float(np.max(tube.radii))
+    if tube.weight is None:
+        return np.full(2, reach)
+    return reach * np.sqrt(np.diag(np.linalg.inv(tube.weight)))
+
+
+def exact_quantiles(A: np.ndarray, covariance: np.ndarray, T: int, deltas: tuple[float, ...],
+                    samples: int, seed: int
+                    ) -> tuple[dict[float, np.ndarray], dict[float, np.ndarray]]:
+    """By simulation: per row, the (1 - δ) quantile of ``max_t |e_{t,i}|``; and jointly, the
+    smallest tightening ``s h`` (h: the stationary standard deviations) that holds for both
+    rows and all t at once with probability 1 - δ."""
+    rng = np.random.default_rng(seed)
+    chol = np.linalg.cholesky(covariance)
+    shape = np.sqrt(np.diag(prs.stationary_covariance(A, covariance)))
+    worst = np.zeros((samples, A.shape[0]))
+    e = np.zeros((samples, A.shape[0]))
+    for _ in range(T):
+        e = e @ A.T + rng.standard_normal(e.shape) @ chol.T
+        worst = np.maximum(worst, np.abs(e))
+    joint = (worst / shape).max(axis=1)
+    return ({d: np.quantile(worst, 1.0 - d, axis=0) for d in deltas},
+            {d: np.quantile(joint, 1.0 - d) * shape for d in deltas})
+
+
+def _ours(bound: str, delta: float) -> Tube:
+    cfg = config.parse(compose_raw("system=ampyc_segway", f"bound={bound}", f"delta={delta}"))
+    return assemble.build_model(cfg).tube
+
+
+def _ampyc(python: str | None) -> dict[str, Any] | None:
+    if python is None:
+        return None
+    script = REPO / "tests" / "peers" / "ampyc_segway.py"
+    out = subprocess.run([python, str(script), *map(str, DELTAS)], check=True,
+                         capture_output=True, text=True, cwd=REPO)
+    # ampyc prints its own progress lines first: the JSON is the last line
+    result: dict[str, Any] = json.loads(out.stdout.strip().splitlines()[-1])
+    return result
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Write the side-by-side table to ``--out``."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--ampyc", help="a Python with ampyc 0.0.3 installed")
+    parser.add_argument("--samples", type=int, default=400_000)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    cfg = config.parse(compose_raw("system=ampyc_segway"))
+    model = assemble.build_model(cfg)
+    system = model.system
+    A = system.jac_x(np.zeros(system.n), np.zeros(system.p))
+    covariance = assemble.gaussian_covariance(model.noise)
+    assert covariance is not None
+    per_row, exact = exact_quantiles(A, covariance, cfg.T, DELTAS, args.samples, args.seed)
+    peer = _ampyc(args.ampyc)
+    degrees = np.degrees
+    header = ["δ", "exact, each row alone (all t)", "exact, both rows (all t)"]
+    if peer is not None:
+        header += ["ampyc p = 1 - δ (per t)", "ampyc p = 1 - δ/T (all t)"]
+    header += ["prs (per t)", "prs_union (all t)", "liu_metric (all t)"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for delta in DELTAS:
+        truth = exact[delta]
+
+        def cell(values: np.ndarray, truth: np.ndarray = truth) -> str:
+            ratio = values / truth
+            return (f"{degrees(values[0]):.2f} / {degrees(values[1]):.2f} "
+                    f"({ratio[0]:.2f}× / {ratio[1]:.2f}×)")
+
+        alone = per_row[delta]
+        row = [f"{delta:g}", f"{degrees(alone[0]):.2f} / {degrees(alone[1]):.2f}",
+               f"{degrees(truth[0]):.2f} / {degrees(truth[1]):.2f}"]
+        if peer is not None:
+            # ampyc's rows: +x1, -x1, +x2, -x2
+            row += [cell(np.asarray(peer[key][str(delta)])[[0, 2]])
+                    for key in ("per_time", "union")]
+        row += [cell(tightening(_ours(b, delta))) for b in ("prs", "prs_union", "liu_metric")]
+        lines.append("| " + " | ".join(row) + " |")
+    K = None if peer is None else ", ".join(f"{k:.4g}" for k in peer["K"])
+    notes = [
+        "",
+        f"*Largest tightening over t = 0..{cfg.T} of |x1| <= 30° / |x2| <= 45°, degrees "
+        f"(in brackets: the ratio to the exact tightening for both rows at once). Exact: {args.samples} simulated "
+        f"error trajectories, seed {args.seed}. ampyc 0.0.3's compute_prs"
+        + (f" (its tube gain K = [{K}])" if K else " was not run (no --ampyc)")
+        + "; ours through `system=ampyc_segway` (A + BK with K = [-13.058, -9.451]).*",
+    ]
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    text = "\n".join(lines + notes) + "\n"
+    args.out.write_text(text)
+    print(text, end="")
+
+
+if __name__ == "__main__":
+    main()
