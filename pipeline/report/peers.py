@@ -125,8 +125,9 @@ def main(argv: list[str] | None = None) -> None:
     notes = [
         "",
         f"*Largest tightening over t = 0..{cfg.T} of |x1| <= 30° / |x2| <= 45°, degrees "
-        f"(in brackets: the ratio to the exact tightening for both rows at once). Exact: {args.samples} simulated "
-        f"error trajectories, seed {args.seed}. ampyc 0.0.3's compute_prs"
+        f"(in brackets: the ratio to the exact tightening for both rows at once). Exact: "
+        f"{args.samples} simulated error trajectories, seed {args.seed}. ampyc 0.0.3's "
+        f"compute_prs"
         + (f" (its tube gain K = [{K}])" if K else " was not run (no --ampyc)")
         + "; ours through `system=ampyc_segway` (A + BK with K = [-13.058, -9.451]).*",
     ]
