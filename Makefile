@@ -152,6 +152,16 @@ certificates: $(STAMP)
 	$(PY) -m pipeline.report.certificates --out $(OUT)/certificates.md
 	$(RUN) scenario=drag_hovercraft_certified sim.n_trajectories=$(CERTIFIED_N) sim.workers=2 hydra.run.dir=$(OUT)/certified/drag_hovercraft_mpc
 
+# The certificate against generated systems (tests/falsification): 10 000 declared systems over
+# the whole grammar, each certified and checked by an oracle that never reads the symbolic
+# Jacobian; resumable (results/falsification.json), then its counts into the committed
+# results/falsification.md and the marked block of docs/bounds.md. About 30 min on one core.
+FALSIFY_SYSTEMS ?= 10000
+falsify: $(STAMP)
+	$(PY) -m tests.falsification.run --systems $(FALSIFY_SYSTEMS) --seed 0 --out results/falsification.json
+	$(PY) -m tests.falsification.report results/falsification.json \
+	  --markdown results/falsification.md --docs docs/bounds.md
+
 # Our tubes against ETH's ampyc on its own segway example (pipeline/report/peers.py): ampyc
 # 0.0.3's own compute_prs, in an environment of its own (it pulls in Jupyter and Qt, so it stays
 # out of .venv and make test), beside bound=prs, prs_union and liu_metric and the exact
