@@ -132,3 +132,16 @@ def test_daqp_backend_keeps_phase_one_on_clarabel():
                         replace(controller.settings, backend="daqp"))
     assert isinstance(mpc.problem(20), DenseQPRestriction)
     assert isinstance(mpc.problem(20, soft=True), DirectRestriction)
+
+
+def test_a_back_off_never_shrinks_the_terminal_set_to_a_point():
+    """mpc.rti_backoff (0.03) above a terminal radius (0.02) used to leave a radius of 0,
+    and the dense QP's multiplier search divided by it (ZeroDivisionError)."""
+    from pipeline.mpc.terminal_forms import dense_form
+    from pipeline.terminal import BallTerminal
+
+    terminal = BallTerminal(center=np.zeros(2), radius=0.02, p=1)
+    form = dense_form(terminal, 3, (0, 1))
+    assert form.radius(0.03) == pytest.approx(0.01)
+    assert form.radius(0.005) == pytest.approx(0.015)
+    assert form.radius(0.0) == 0.02

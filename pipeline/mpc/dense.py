@@ -223,6 +223,8 @@ class DenseQPRestriction:
         y, norm = self._closest_witness(y, norm)
         if norm <= radius:  # the cone is inactive at the optimum
             return self._keep(status, y, objective, 0.0)
+        if radius <= 0.0:  # a point: no finite multiplier reaches it (ψ = 1/ρ - 1/‖·‖)
+            return SolverStatus.INFEASIBLE_INACCURATE
         low, psi_low = 0.0, 1.0 / radius - 1.0 / norm  # > 0: the infeasible side
         high = self._multiplier if self._multiplier > 0 else self.first_multiplier
         while True:  # the feasible side: grow μ until the cone holds

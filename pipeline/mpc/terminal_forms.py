@@ -16,7 +16,8 @@ reference h, reloaded every solve.
 
 Every form takes a per-solve ``margin`` >= 0 that backs the set off inside the subproblem only
 (plans are always verified on the true set): the ball's radius shrinks by ``margin``; the
-hover ellipsoid's ``sqrt(c)`` shrinks by the fraction ``margin``.
+hover ellipsoid's ``sqrt(c)`` shrinks by the fraction ``margin``; neither by more than half (a
+back-off at or above the size would leave a point).
 """
 
 from __future__ import annotations
@@ -107,6 +108,14 @@ def dense_form(terminal: TerminalSet, n: int, position: tuple[int, int]) -> Dens
 _NO_ROWS = (np.zeros((0, 0)), np.zeros(0), np.zeros(0))
 
 
+def _shrunk(size: float, margin: float) -> float:
+    """A terminal set's size less the subproblem's back-off, never below half of it: the
+    back-off is a margin for one linearisation (plans are verified against the true set), and
+    one at or above the size would leave a point, which the dense QP's multiplier search
+    cannot reach (a radius of 0 divided by zero)."""
+    return size - min(margin, 0.5 * size)
+
+
 @cvxpy_form.register
 def _(terminal: BallTerminal, x_last: cp.Expression,
       slack: cp.Expression | float) -> TerminalForm:
@@ -115,7 +124,7 @@ def _(terminal: BallTerminal, x_last: cp.Expression,
     constraint = cp.norm(x_last[i:j + 1] - terminal.center, 2) <= radius + slack
 
     def load(witness: np.ndarray | None, inflation: float, margin: float) -> None:
-        radius.value = max(terminal.radius - margin, 0.0)
+        radius.value = _shrunk(terminal.radius, margin)
 
     return TerminalForm([constraint], load=load, witness=lambda: None)
 
@@ -132,7 +141,7 @@ def _(terminal: BallTerminal, template: ConicTemplate, x_last: np.ndarray,
 
     def load(program: ConicProgram, witness: np.ndarray | None, inflation: float,
              margin: float) -> None:
-        program.b[rows[0]] = max(terminal.radius - margin, 0.0)
+        program.b[rows[0]] = _shrunk(terminal.radius, margin)
 
     return ConicTerminalForm(load=load, witness=lambda x: None)
 
@@ -143,7 +152,7 @@ def _(terminal: BallTerminal, n: int, position: tuple[int, int]) -> DenseTermina
     return DenseTerminalForm(
         n_witness=0,
         cone=lambda G, d: (G[select], d[select] - terminal.center),
-        radius=lambda margin: max(terminal.radius - margin, 0.0),
+        radius=lambda margin: _shrunk(terminal.radius, margin),
         rows=lambda witness, inflation: _NO_ROWS,
         witness=lambda w: None)
 
@@ -175,7 +184,7 @@ def _(terminal: HoverTerminal, x_last: cp.Expression,
         constraints.append(normals @ h >= offsets - slack)
 
     def load(witness: np.ndarray | None, inflation: float, margin: float) -> None:
-        size.value = np.sqrt(terminal.level) * max(1.0 - margin, 0.0)
+        size.value = np.sqrt(terminal.level) * _shrunk(1.0, margin)
         if normals is not None and offsets is not None:
             normals.value, offsets.value = _hover_halfspaces(terminal, witness, inflation)
 
@@ -211,7 +220,7 @@ def _(terminal: HoverTerminal, template: ConicTemplate, x_last: np.ndarray,
 
     def load(program: ConicProgram, witness: np.ndarray | None, inflation: float,
              margin: float) -> None:
-        program.b[rows[0]] = np.sqrt(terminal.level) * max(1.0 - margin, 0.0)
+        program.b[rows[0]] = np.sqrt(terminal.level) * _shrunk(1.0, margin)
         if block is not None:
             normals, offsets = _hover_halfspaces(terminal, witness, inflation)
             program.set(block, -normals)
