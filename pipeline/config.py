@@ -96,8 +96,8 @@ class NoiseConfig:
     kind: str
     #: The paper reading that sets the scale when no explicit value is given.
     reading: str
-    #: Gaussian variance per coordinate (overrides ``reading``).
-    variance: float | None
+    #: Gaussian variance per coordinate, or a covariance matrix (overrides ``reading``).
+    variance: float | tuple[tuple[float, ...], ...] | None
     #: Uniform half-width per coordinate (overrides ``reading``).
     half_width: float | None
 
@@ -325,6 +325,20 @@ def parse_system(raw: Mapping[str, Any]) -> SystemConfig:
                         target=target)
 
 
+def _noise_variance(value: Any) -> float | tuple[tuple[float, ...], ...]:
+    """A variance per coordinate (> 0), or a covariance matrix as a list of rows (its
+    symmetry and definiteness are checked where n is known, by the noise model)."""
+    if isinstance(value, Sequence) and not isinstance(value, str):
+        allowed = "a positive number, or a covariance matrix as a list of equal-length rows"
+        rows = [row for row in value]
+        if not rows or any(isinstance(r, str) or not isinstance(r, Sequence) for r in rows):
+            raise ParameterError("noise.variance", list(value), allowed)
+        matrix = [check_vector(f"noise.variance[{i}]", list(r), len(rows))
+                  for i, r in enumerate(rows)]
+        return tuple(tuple(float(v) for v in row) for row in matrix)
+    return check_range("noise.variance", value, low=0.0, low_open=True)
+
+
 def _parse_noise(raw: Mapping[str, Any]) -> NoiseConfig:
     kind = _get(raw, "kind", "noise.")
     if kind not in ("gaussian", "uniform"):
@@ -333,8 +347,7 @@ def _parse_noise(raw: Mapping[str, Any]) -> NoiseConfig:
     if reading not in NOISE_READINGS:
         raise ParameterError("noise.reading", reading, f"one of {', '.join(NOISE_READINGS)}")
     positive: dict[str, Any] = {"low": 0.0, "low_open": True}
-    variance = _optional(raw.get("variance"), lambda v: check_range("noise.variance", v,
-                                                                    **positive))
+    variance = _optional(raw.get("variance"), _noise_variance)
     half_width = _optional(raw.get("half_width"), lambda v: check_range("noise.half_width", v,
                                                                         **positive))
     return NoiseConfig(kind=kind, reading=reading, variance=variance, half_width=half_width)

@@ -62,7 +62,9 @@ class GaussianNoise(NoiseModel):
         return rng.standard_normal((*size, self.n)) @ self._chol.T
 
     def describe(self) -> str:
-        return f"gaussian(σ²={self.sigma**2:.4g})"
+        if np.allclose(self.cov, self.cov[0, 0] * np.eye(self.n)):
+            return f"gaussian(σ²={self.sigma**2:.4g})"
+        return f"gaussian(Σ, λ_max = σ² = {self.sigma**2:.4g})"
 
 
 class UniformNoise(NoiseModel):

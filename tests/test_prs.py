@@ -68,3 +68,18 @@ def test_prs_is_guaranteed_only_for_linear_gaussian_systems(load_config):
     nonlinear = build_model(load_config("system=drag_hovercraft", "bound=prs_union"))
     assert not nonlinear.tube.guaranteed
     assert "not affine" in nonlinear.lipschitz_source
+
+
+def test_noise_variance_takes_a_covariance_matrix(load_config):
+    """noise.variance as a matrix reaches the noise model and the reachable sets; a bad one
+    is refused in one line naming the field."""
+    model = build_model(load_config("system=ampyc_segway", "bound=prs_union",
+                                    "noise.variance=[[5e-4,1e-4],[1e-4,5e-4]]"))
+    assert np.allclose(model.noise.cov, [[5e-4, 1e-4], [1e-4, 5e-4]])
+    assert model.noise.sigma == pytest.approx(np.sqrt(6e-4))
+    isotropic = build_model(load_config("system=ampyc_segway", "bound=prs_union"))
+    assert model.tube.max_radius != isotropic.tube.max_radius
+    for bad in ("[[5e-4,1e-4],[1e-4]]", "[[1,2],[3,4]]", "[[1,0],[0,-1]]"):
+        with pytest.raises(ParameterError, match=r"^noise\.variance") as error:
+            build_model(load_config("system=ampyc_segway", f"noise.variance={bad}"))
+        assert "\n" not in str(error.value)
