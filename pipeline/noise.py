@@ -94,9 +94,10 @@ class UniformNoise(NoiseModel):
         return f"uniform(a={self.sigma:.4g})"
 
 
-def build(kind: str, n: int, *, variance: float | None = None,
+def build(kind: str, n: int, *, variance: float | Sequence[Sequence[float]] | None = None,
           half_width: float | None = None) -> NoiseModel:
-    """Build a noise model by kind (``gaussian`` needs ``variance``, ``uniform`` ``half_width``)."""
+    """Build a noise model by kind (``gaussian`` needs ``variance``, a number or a covariance
+    matrix; ``uniform`` needs ``half_width``)."""
     if kind == "gaussian":
         if variance is None:
             raise ParameterError("noise.variance", None, "a positive number for gaussian noise")
