@@ -159,7 +159,7 @@ certificates: $(STAMP)
 FALSIFY_SYSTEMS ?= 10000
 falsify: $(STAMP)
 	$(PY) -m tests.falsification.run --systems $(FALSIFY_SYSTEMS) --seed 0 --out results/falsification.json
-	$(PY) -m tests.falsification.report results/falsification.json \
+	$(PY) -m tests.falsify_report results/falsification.json \
 	  --markdown results/falsification.md --docs docs/bounds.md
 
 # Our tubes against ETH's ampyc on its own segway example (pipeline/report/peers.py): ampyc

@@ -1,6 +1,6 @@
 """The falsification run's counts as Markdown: a committed table and the block in docs/bounds.md.
 
-    python -m tests.falsification.report results/falsification.json \\
+    python -m tests.falsify_report results/falsification.json \\
         --markdown results/falsification.md --docs docs/bounds.md
 
 The docs block lies between ``<!-- falsify:begin -->`` and ``<!-- falsify:end -->`` and is
