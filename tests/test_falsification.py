@@ -74,7 +74,8 @@ def test_random_systems_are_never_certified_below_the_oracle(case: Case) -> None
 
 
 @pytest.mark.slow
-@settings(max_examples=400, **_SETTINGS)
+# 150 more (make test stays within its 10 minutes; make falsify runs 10 000)
+@settings(max_examples=150, **_SETTINGS)
 @given(case=cases())
 def test_more_random_systems_are_never_certified_below_the_oracle(case: Case) -> None:
     assert_sound(case, check_case(case, CheckSettings(seed=1)))
