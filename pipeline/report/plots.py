@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import matplotlib
@@ -19,6 +20,10 @@ BOUND_STYLE = {
     "kohler": ("tab:red", "--", "Köhler-style (per time only)"),
     "kohler_union": ("tab:orange", "-.", "Köhler + union bound (trajectory-level)"),
     "empirical": ("black", ":", "empirical, stabiliser only (estimate)"),
+    "liu_metric": ("tab:cyan", "-", "Liu et al. in a contraction metric (trajectory-level)"),
+    "liu_certified": ("tab:cyan", "-", "Liu et al., certified metric (trajectory-level)"),
+    "prs": ("tab:purple", "--", "reachable sets, per time (linear Gaussian only)"),
+    "prs_union": ("tab:purple", "-", "reachable sets + union bound (linear Gaussian only)"),
 }
 
 
@@ -67,11 +72,12 @@ def plot_tube_comparison(curves: pd.DataFrame, widths: pd.DataFrame, path: str |
     ax_d.set_title("path width each bound needs")
     ax_d.grid(alpha=0.3, which="both")
     ax_d.legend(fontsize=8, loc="upper left")
-    fig.suptitle(
-        f"{first['system']}: n = {first['n']}, T = {first['T']}, {first['noise']} "
-        f"({first['noise_source']}), L = {first['L']:.4g} ({first['lipschitz_source']})",
-        fontsize=10,
-    )
+    # the source of L can be a sentence: wrapped, so the title is never cut at the edges
+    norm = f", radii in the {first['norm']} norm" if "norm" in first else ""
+    title = (f"{first['system']}: n = {first['n']}, T = {first['T']}, {first['noise']} "
+             f"({first['noise_source']}), L = {first['L']:.4g}{norm}\n"
+             + textwrap.fill(f"L: {first['lipschitz_source']}", width=150))
+    fig.suptitle(title, fontsize=9)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=130)
