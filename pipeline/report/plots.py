@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import textwrap
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -14,20 +15,22 @@ import pandas as pd
 
 __all__ = ["BOUND_STYLE", "plot_feasibility", "plot_tube_comparison", "save_figure"]
 
+#: dashed where a metric bound's curve lies on top of another's (the liu row in its norm)
+_OVERLAY = (0, (4, 3))
 #: Colour, line style and legend label of each bound, shared by every figure.
-BOUND_STYLE = {
+BOUND_STYLE: dict[str, tuple[str, Any, str]] = {
     "liu": ("tab:blue", "-", "Liu et al. (ours, trajectory-level)"),
     "kohler": ("tab:red", "--", "Köhler-style (per time only)"),
     "kohler_union": ("tab:orange", "-.", "Köhler + union bound (trajectory-level)"),
     "empirical": ("black", ":", "empirical, stabiliser only (estimate)"),
-    "liu_metric": ("tab:cyan", "-", "Liu et al. in a contraction metric (trajectory-level)"),
-    "liu_certified": ("tab:cyan", "-", "Liu et al., certified metric (trajectory-level)"),
+    "liu_metric": ("tab:cyan", _OVERLAY, "Liu et al. in a contraction metric (trajectory-level)"),
+    "liu_certified": ("tab:cyan", _OVERLAY, "Liu et al., certified metric (trajectory-level)"),
     "prs": ("tab:purple", "--", "reachable sets, per time (linear Gaussian only)"),
     "prs_union": ("tab:purple", "-", "reachable sets + union bound (linear Gaussian only)"),
 }
 
 
-def _style(bound: str) -> tuple[str, str, str]:
+def _style(bound: str) -> tuple[str, Any, str]:
     return BOUND_STYLE.get(bound, ("tab:gray", "-", bound))
 
 
