@@ -147,10 +147,12 @@ def test_ampyc_segway_within_two_and_a_half_times_the_exact_joint_quantile(load_
         model = build_model(cfg)
         assert model.tube.guaranteed and "proved on its tape" in model.lipschitz_source
         covariance = 5e-4 * np.eye(2)
-        _, joint = exact_quantiles(SEGWAY, covariance, cfg.T, (delta,), 60_000, seed=1)
-        ratio = tightening(model.tube) / joint[delta]
-        assert np.all(ratio <= 2.5), ratio
-        assert np.all(ratio >= 1.0), ratio  # a sound tube cannot beat the truth
+        exact = exact_quantiles(SEGWAY, covariance, cfg.T, (delta,), 60_000, seed=1)
+        tightest = tightening(model.tube)
+        # within 2.5x even of the tighter of the two references
+        assert np.all(tightest / exact.box[delta] <= 2.5), tightest / exact.box[delta]
+        # a sound tube of one box's shape for all t cannot beat that box's exact quantile
+        assert np.all(tightest / exact.box[delta] >= 1.0), tightest / exact.box[delta]
 
 
 def test_a_nonlinear_declared_system_gets_the_metric_tube(load_config):

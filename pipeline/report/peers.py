@@ -5,9 +5,9 @@ For each δ, the largest tightening over t = 0..T of the constraints ``|x1| <= 3
 
 - **exact**: the tightest any method could be, from ``--samples`` simulated error
   trajectories (``e_{t+1} = (A + BK) e_t + w_t``): per row, the (1 - δ) quantile of
-  ``max_t |e_{t,i}|`` (each constraint alone), and jointly, the smallest common multiple of
-  the stationary standard deviations that holds for both rows and all t at once (what a
-  trajectory-level guarantee for the whole constraint set needs; the ratios are to it);
+  ``max_t |e_{t,i}|`` (each constraint alone); for both rows at once, the tightest
+  tightening in the per-time shape ``sqrt(Σ_t,ii)`` ampyc tightens with (the first ratio) and
+  the tightest one box for all t (tighter still, the second ratio);
 - **ampyc** (its own ``compute_prs``, run in its own environment, ``--ampyc PYTHON``): at
   ``p = 1 - δ`` (per time: what its SMPC uses) and ``p = 1 - δ/T`` (all t);
 - **kohler**: the per-time Chebyshev bound the paper compares with, in ``shaped``'s norm;
@@ -34,7 +34,7 @@ import json
 import subprocess
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -42,7 +42,7 @@ from pipeline import assemble, config, prs
 from pipeline.compose import compose_raw
 from pipeline.tubes import Tube, compute
 
-__all__ = ["exact_quantiles", "main", "tightening"]
+__all__ = ["Exact", "exact_quantiles", "main", "tightening"]
 
 DELTAS = (0.1, 0.01, 0.001)
 REPO = Path(__file__).resolve().parents[2]
@@ -56,23 +56,40 @@ def tightening(tube: Tube) -> np.ndarray:
     return reach * np.sqrt(np.diag(np.linalg.inv(tube.weight)))
 
 
+class Exact(NamedTuple):
+    """Simulated (1 - δ) quantiles of the error's largest excursion over t = 1..T, per δ, as
+    row tightenings."""
+
+    per_row: dict[float, np.ndarray]
+    """each row alone: the quantile of ``max_t |e_{t,i}|``"""
+    box: dict[float, np.ndarray]
+    """both rows at once, one box for all t: the smallest ``s h`` (h the stationary standard
+    deviations) with ``|e_{t,i}| <= s h_i`` for both rows and all t"""
+    per_time_shape: dict[float, np.ndarray]
+    """both rows at once, in the per-time shape the peer tightens with: the smallest s with
+    ``|e_{t,i}| <= s sqrt(Σ_t,ii)`` for both rows and all t, as ``s max_t sqrt(Σ_t,ii)``"""
+
+
 def exact_quantiles(A: np.ndarray, covariance: np.ndarray, T: int, deltas: tuple[float, ...],
-                    samples: int, seed: int
-                    ) -> tuple[dict[float, np.ndarray], dict[float, np.ndarray]]:
-    """By simulation: per row, the (1 - δ) quantile of ``max_t |e_{t,i}|``; and jointly, the
-    smallest tightening ``s h`` (h: the stationary standard deviations) that holds for both
-    rows and all t at once with probability 1 - δ."""
+                    samples: int, seed: int) -> Exact:
+    """By simulation of ``e_{t+1} = A e_t + w_t``, ``e_0 = 0``: the three references of
+    :class:`Exact` (Σ_t the exact covariances of :func:`pipeline.prs.covariances`)."""
     rng = np.random.default_rng(seed)
     chol = np.linalg.cholesky(covariance)
     shape = np.sqrt(np.diag(prs.stationary_covariance(A, covariance)))
+    per_time = np.sqrt(np.diagonal(prs.covariances(A, covariance, T)[1:], axis1=1, axis2=2))
     worst = np.zeros((samples, A.shape[0]))
+    worst_scaled = np.zeros(samples)
     e = np.zeros((samples, A.shape[0]))
-    for _ in range(T):
+    for t in range(T):
         e = e @ A.T + rng.standard_normal(e.shape) @ chol.T
         worst = np.maximum(worst, np.abs(e))
+        worst_scaled = np.maximum(worst_scaled, (np.abs(e) / per_time[t]).max(axis=1))
     joint = (worst / shape).max(axis=1)
-    return ({d: np.quantile(worst, 1.0 - d, axis=0) for d in deltas},
-            {d: np.quantile(joint, 1.0 - d) * shape for d in deltas})
+    return Exact(per_row={d: np.quantile(worst, 1.0 - d, axis=0) for d in deltas},
+                 box={d: np.quantile(joint, 1.0 - d) * shape for d in deltas},
+                 per_time_shape={d: np.quantile(worst_scaled, 1.0 - d) * per_time.max(axis=0)
+                                 for d in deltas})
 
 
 def _ours(bound: str, delta: float) -> Tube:
@@ -175,10 +192,11 @@ def main(argv: list[str] | None = None) -> None:
     A = system.jac_x(np.zeros(system.n), np.zeros(system.p))
     covariance = assemble.gaussian_covariance(model.noise)
     assert covariance is not None
-    per_row, exact = exact_quantiles(A, covariance, cfg.T, DELTAS, args.samples, args.seed)
+    exact = exact_quantiles(A, covariance, cfg.T, DELTAS, args.samples, args.seed)
     peer = _ampyc(args.ampyc)
     degrees = np.degrees
-    header = ["δ", "exact, each row alone (all t)", "exact, both rows (all t)"]
+    header = ["δ", "exact, each row alone (all t)", "exact, both rows, Σ_t's shape (all t)",
+              "exact, both rows, one box (all t)"]
     if peer is not None:
         header += ["ampyc p = 1 - δ (per t)", "ampyc p = 1 - δ/T (all t)"]
     ours = ("kohler", "prs", "prs_union", "shaped", "liu_metric")
@@ -186,16 +204,18 @@ def main(argv: list[str] | None = None) -> None:
                "liu_metric (all t)"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for delta in DELTAS:
-        truth = exact[delta]
+        truth, box = exact.per_time_shape[delta], exact.box[delta]
 
-        def cell(values: np.ndarray, truth: np.ndarray = truth) -> str:
-            ratio = values / truth
+        def cell(values: np.ndarray, truth: np.ndarray = truth, box: np.ndarray = box) -> str:
+            ratio, to_box = values / truth, values / box
             return (f"{degrees(values[0]):.2f} / {degrees(values[1]):.2f} "
-                    f"({ratio[0]:.2f}× / {ratio[1]:.2f}×)")
+                    f"({ratio[0]:.2f}× / {ratio[1]:.2f}×; box {to_box[0]:.2f}× / "
+                    f"{to_box[1]:.2f}×)")
 
-        alone = per_row[delta]
-        row = [f"{delta:g}", f"{degrees(alone[0]):.2f} / {degrees(alone[1]):.2f}",
-               f"{degrees(truth[0]):.2f} / {degrees(truth[1]):.2f}"]
+        def pair(values: np.ndarray) -> str:
+            return f"{degrees(values[0]):.2f} / {degrees(values[1]):.2f}"
+
+        row = [f"{delta:g}", pair(exact.per_row[delta]), pair(truth), pair(box)]
         if peer is not None:
             # ampyc's rows: +x1, -x1, +x2, -x2
             row += [cell(np.asarray(peer[key][str(delta)])[[0, 2]])
@@ -206,11 +226,18 @@ def main(argv: list[str] | None = None) -> None:
     notes = [
         "",
         f"*Largest tightening over t = 0..{cfg.T} of |x1| <= 30° / |x2| <= 45°, degrees "
-        f"(in brackets: the ratio to the exact tightening for both rows at once). Exact: "
+        "(in brackets: the ratio to the exact quantile in Σ_t's shape, then to the exact one "
+        "box). Exact: "
         f"{args.samples} simulated error trajectories, seed {args.seed}. ampyc 0.0.3's "
         f"compute_prs"
         + (f" (its tube gain K = [{K}])" if K else " was not run (no --ampyc)")
-        + "; ours through `system=ampyc_segway` (A + BK with K = [-13.058, -9.451]).*",
+        + "; ours through `system=ampyc_segway` (A + BK with K = [-13.058, -9.451]). The exact "
+        "quantile in Σ_t's shape (Σ_t the error's exact covariance at t) is the smallest s with "
+        "|e_t,i| <= s sqrt(Σ_t,ii) for both rows and all t, shown as its largest tightening "
+        "s max_t sqrt(Σ_t,ii): the shape ampyc tightens each row with, so its union bound's "
+        "ratio to it is that bound's own slack. One box (the smallest common multiple of the "
+        "stationary standard deviations bounding both rows at all t) is tighter still, because "
+        "it may spend more of δ at early t.*",
     ]
     closed = closed_loop_table(args.ampyc, args.runs)
     closed_notes = [
