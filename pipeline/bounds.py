@@ -34,7 +34,7 @@ from typing import Any, Protocol, cast
 
 import numpy as np
 
-from pipeline import certify, lipschitz, prs, shaped, tubes
+from pipeline import certify, lipschitz, prs, shaped, synthesis, tubes
 from pipeline.errors import ParameterError, check_range
 from pipeline.lipschitz import LipschitzEstimate
 from pipeline.metric import (
@@ -353,7 +353,7 @@ class CertifiedMetricBound:
                                       low_open=True)
         options["fit_spacing"] = check_range("bound.fit_spacing", raw.get("fit_spacing", 0.1),
                                              low=0.0, low_open=True)
-        options["refits"] = check_range("bound.refits", raw.get("refits", 1), low=0,
+        options["refits"] = check_range("bound.refits", raw.get("refits", 4), low=0,
                                         integer=True)
         options["certificate"] = certify.CertificateSettings.parse(
             {k: raw[k] for k in ("tol", "budget") if raw.get(k) is not None}, "bound")
@@ -410,8 +410,33 @@ class CertifiedMetricBound:
             return dataclasses.replace(tube, name=self.name, params=params, region=region)
 
         metric, tube = select_metric([m for m, _, _ in certified], tube_of)
+        if not hand_written:
+            # the rounds certify on a part of the budget; the chosen metric gets all of it
+            metric = self._final_certificate(system, low, high, options["certificate"],
+                                             metric, details)
+            tube = tube_of(metric)
         return ResolvedBound(tube=tube, L=metric.L, lipschitz_source=details[id(metric)][1],
                              metric=metric)
+
+    @staticmethod
+    def _final_certificate(system: System, low: Sequence[float | None],
+                           high: Sequence[float | None], settings: certify.CertificateSettings,
+                           metric: Metric, details: dict[int, tuple[dict[str, Any], str]]
+                           ) -> Metric:
+        """``metric`` with its L_M re-certified on the full budget (the smaller of the two
+        certified bounds: both hold)."""
+        final = certify.certify_system(system, low, high, field="bound.box", settings=settings,
+                                       factor=shaped.symmetric_root(metric.M))
+        synthesis.print_progress(f"  chosen metric (cond(M) = {metric.condition:.3g}), on the "
+                                 f"full budget: {final.summary()}")
+        params = details[id(metric)][0]
+        if final.L >= metric.L:
+            return metric
+        better = dataclasses.replace(metric, L=final.L)
+        details[id(better)] = ({**params, **_certificate_params(final)},
+                               f"certified on the box: {final.summary()}; "
+                               f"cond(M) = {metric.condition:.3g}")
+        return better
 
     @staticmethod
     def _hand_certified(system: System, metric: Metric, low: Sequence[float | None],
@@ -431,27 +456,32 @@ class CertifiedMetricBound:
                            high: Sequence[float | None], options: Mapping[str, Any],
                            fitted: Callable[..., list[Metric]]
                            ) -> list[tuple[Metric, dict[str, Any], str]]:
-        """Per cap κ: fit on the Euclidean certificate's worst points and certify; then refit
-        with that metric's own worst points added (``bound.refits`` times)."""
-        settings = options["certificate"]
+        """Per cap κ: a metric synthesised against its own certificate
+        (:func:`pipeline.synthesis.certified_metric`), starting from the Euclidean
+        certificate's worst members and the goal's Jacobian; ``bound.refits`` rounds."""
+        full = options["certificate"]
+        # each round's certificate on a fifth of the budget: it only has to rank and cut
+        settings = dataclasses.replace(full, budget=max(1000, full.budget // 5))
+        report = synthesis.print_progress
+        report(f"{system.name}: certifying a contraction metric on bound.box "
+               f"(conditions {', '.join(f'{k:g}' for k in options['metric'].conditions)})")
         euclidean = certify.certify_system(system, low, high, field="bound.box",
                                            settings=settings)
-        first = system.jac_x(euclidean.worst_states, euclidean.worst_inputs)
+        report(f"  Euclidean L: {euclidean.summary()}")
+        goal = np.asarray(getattr(system, "goal", np.zeros(system.n)), dtype=float)
+        start = np.concatenate([euclidean.worst_members,
+                                system.jac_x(euclidean.worst_states, euclidean.worst_inputs),
+                                system.jac_x(goal[None, :], np.zeros((1, system.p)))])
         certified = []
         for kappa in options["metric"].conditions:
-            fit = first
-            for round_ in range(options["refits"] + 1):
-                (metric,) = fitted(fit, (kappa,))
-                result = certify.certify_system(system, low, high, field="bound.box",
-                                                settings=settings,
-                                                factor=shaped.symmetric_root(metric.M))
-                if round_ < options["refits"]:
-                    fit = np.concatenate([fit, system.jac_x(result.worst_states,
-                                                            result.worst_inputs)])
-            certified.append((dataclasses.replace(metric, L=result.L),
-                              _certificate_params(result),
-                              f"certified on the box: {result.summary()}; "
-                              f"cond(M) = {metric.condition:.3g}"))
+            result = synthesis.certified_metric(
+                system, low, high, start, kappa=kappa, settings=settings, field="bound.box",
+                rounds=options["refits"], fit_tol=options["metric"].tol, progress=report)
+            certified.append((result.metric, {**_certificate_params(result.certificate),
+                                              "certificate_seconds": result.seconds,
+                                              "certificate_rounds": len(result.rounds)},
+                              f"certified on the box: {result.certificate.summary()}; "
+                              f"cond(M) = {result.metric.condition:.3g}"))
         return certified
 
 

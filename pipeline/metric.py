@@ -132,6 +132,12 @@ def contraction_metric(jacobians: np.ndarray, max_condition: float = 1e4,
             ok = problem.status == cp.OPTIMAL
         except cp.error.SolverError:
             ok = False
+        except BaseException as error:  # Clarabel's Rust panics are not Exceptions
+            # pyo3's PanicException (an eigen-decomposition failure inside Clarabel) derives
+            # from BaseException; at this λ it means "no answer", as a SolverError does
+            if type(error).__name__ != "PanicException":
+                raise
+            ok = False
         if ok and M.value is not None:
             high, best = mid, 0.5 * (M.value + M.value.T)
         else:

@@ -314,3 +314,34 @@ def test_a_certified_closed_loop_keeps_the_box_and_its_tube():
     checks = run.coverage.set_index("delta")
     assert {0.3, 0.1, 0.03} <= set(checks.index)
     assert (checks["verdict"] == "consistent").all()
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), k=st.integers(1, 5), condition=st.floats(1.0, 1e4),
+       batch=st.integers(1, 40))
+def test_the_interval_matrix_norm_holds_every_member_and_beats_the_norm_bound(
+        seed, k, condition, batch):
+    """In a random metric: never below ‖S J S⁻¹‖ at a sampled member of the interval matrix or
+    at a vertex of it, and never above the pure norm-bound term it refines."""
+    from pipeline.certify.contraction import _Problem
+
+    rng = np.random.default_rng(seed)
+    q, _ = np.linalg.qr(rng.standard_normal((k, k)))
+    S = q @ np.diag(np.geomspace(1.0, np.sqrt(condition), k)) @ q.T
+    S_inv = np.linalg.inv(S)
+    problem = object.__new__(_Problem)  # only the factor is needed
+    problem.S, problem.S_inv = S, S_inv
+    problem.abs_S, problem.abs_S_inv = np.abs(S), np.abs(S_inv)
+    mid = rng.standard_normal((batch, k, k))
+    radius = np.abs(rng.standard_normal((batch, k, k))) * rng.uniform(0, 1, (batch, 1, 1))
+    radius[rng.uniform(size=radius.shape) < 0.3] = 0.0
+    bound, member = problem._interval_norm(mid, radius)
+    assert np.all(np.abs(member - mid) <= radius * (1 + 1e-12))  # a member of each
+    members = mid[:, None] + radius[:, None] * rng.uniform(-1, 1, (batch, 200, k, k))
+    corners = mid[:, None] + radius[:, None] * rng.choice([-1.0, 1.0], (batch, 200, k, k))
+    for sample in (members, corners):
+        seen = np.linalg.norm(S @ sample @ S_inv, ord=2, axis=(-2, -1)).max(axis=1)
+        assert np.all(bound >= seen * (1 - 1e-12)), (bound - seen).min()
+    norm_bound = (np.linalg.norm(S @ mid @ S_inv, ord=2, axis=(-2, -1))
+                  + np.linalg.norm(np.abs(S) @ radius @ np.abs(S_inv), ord=2, axis=(-2, -1)))
+    assert np.all(bound <= norm_bound * (1 + 1e-12))

@@ -13,10 +13,10 @@ dt: null
 # does not depend on the coordinate); null: the system's lipschitz_region
 box: null
 # generic certificate: stop once within tol of the largest sampled value, or after budget
-# sub-boxes; refits: rounds of refitting the metrics with each one's worst points added
+# sub-boxes; refits: rounds of refitting each metric on its own certificate's worst members
 tol: 1.0e-4
 budget: 50000
-refits: 1
+refits: 4
 # hand-written certificate (the quadrotor class): θ spacing of its grid (the margin is linear
 # in it), and of the vertices the metrics are fitted on
 grid: 1.0e-3

@@ -14,9 +14,14 @@ How it is bounded
   their box at one of its vertices: all ``2^k`` are enumerated.
 - **Branched coordinates** (the rest): branch and bound on sub-boxes. On a sub-box (at one
   vertex of the others) the interval enclosure :func:`pipeline.certify.intervals.enclose`
-  gives ``J_mid - R <= J <= J_mid + R`` elementwise, and for any invertible S,
-  ``‖S J S⁻¹‖₂ <= ‖S J_mid S⁻¹‖₂ + ‖ |S| R |S⁻¹| ‖₂`` (``|S E S⁻¹| <= |S| |E| |S⁻¹|``
-  and the 2-norm is monotone on nonnegative matrices). The sub-box whose bound is largest is
+  gives ``J_mid - R <= J <= J_mid + R`` elementwise. Split ``R = R_exact + R_rest``, with
+  ``R_exact`` the (at most :data:`MAX_EXACT_ENTRIES`) entries that weigh most in S's
+  coordinates. Then for any invertible S, ``‖S J S⁻¹‖₂ <= max_v ‖S J_v S⁻¹‖₂ +
+  ‖ |S| R_rest |S⁻¹| ‖₂``: the triangle inequality splits the two parts; the first is convex
+  in the exact entries, so largest at a vertex ``J_v`` of their box (every sign pattern of
+  ``J_mid ± R_exact``); the second holds because ``|S E S⁻¹| <= |S| |E| |S⁻¹|`` and the 2-norm
+  is monotone on nonnegative matrices. Exact entries matter most in an ill-conditioned
+  metric, where ``|S|`` and ``|S⁻¹|`` spread every entry's radius. The sub-box whose bound is
   bisected along its widest coordinate (relative to the box), until every sub-box's bound is
   within ``tol`` of the largest value seen at a point (the sub-boxes' centres) or the budget
   of sub-boxes is spent.
@@ -58,6 +63,10 @@ __all__ = ["Certificate", "CertificateError", "certify"]
 
 #: at most this many vertices are enumerated; further affine coordinates are branched
 MAX_VERTICES = 256
+#: at most this many entries of a sub-box's interval Jacobian are taken at their ends
+MAX_EXACT_ENTRIES = 6
+#: and only as many as keep one batch near this many matrix entries in its vertex matrices
+_VERTEX_MATRICES = 2**22
 #: relative allowance for the floating-point matrix norms, times cond(S)
 _NORM_ALLOWANCE = 1e-12
 
@@ -89,6 +98,12 @@ class Certificate:
     worst_states, worst_inputs : arrays (K, n), (K, p)
         Where the bound is largest: the (sub-box, vertex) pairs with the largest bounds, at
         the sub-boxes' centres (what a metric is fitted on).
+    worst_members : array (K, k, k)
+        For the same pairs, the matrix of each one's interval Jacobian where the bound peaks
+        (a vertex in its most weighty entries): what a metric must contract for the
+        certificate to come down, the cuts of :func:`pipeline.certify.synthesis`.
+    worst_low, worst_high : arrays (K, n + p)
+        The same pairs' sub-boxes in (x, u).
     region_low, region_high : arrays (n,)
         The state box the bound holds on as a Lipschitz bound: the given box, with the
         states the Jacobian ignores freed (±inf) where f is continuous without them bounded
@@ -108,6 +123,9 @@ class Certificate:
     worst_inputs: np.ndarray
     region_low: np.ndarray
     region_high: np.ndarray
+    worst_members: np.ndarray
+    worst_low: np.ndarray
+    worst_high: np.ndarray
 
     @property
     def gap(self) -> float:
@@ -199,10 +217,8 @@ class _Problem:
         # an enclosure with an infinite end bounds nothing: that sub-box's bound is +inf
         finite = np.isfinite(mid).all(axis=(-2, -1)) & np.isfinite(radius).all(axis=(-2, -1))
         mid[~finite], radius[~finite] = 0.0, 0.0
-        spread = _norms(self.abs_S @ radius @ self.abs_S_inv)
-        centre = _norms(self.S @ mid @ self.S_inv)
         scale = _norms(self.abs_S @ (np.abs(mid) + radius) @ self.abs_S_inv)
-        piece_upper = centre + spread + self.allowance * scale
+        piece_upper = self._interval_norm(mid, radius)[0] + self.allowance * scale
         piece_upper = np.where(finite & np.isfinite(piece_upper), piece_upper, np.inf)
         # the largest piece per (sub-box, vertex); one with no piece left (cannot happen:
         # the pieces cover the box) would bound nothing, so +inf
@@ -219,6 +235,73 @@ class _Problem:
         sampled = np.where(defined, _norms(self.S @ point @ self.S_inv),
                            -np.inf).reshape(count, vertices)
         return upper, sampled.max(axis=1)
+
+    def _interval_norm(self, mid: np.ndarray, radius: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray]:
+        """An upper bound on ``max ‖S J S⁻¹‖₂`` over each interval matrix ``|J - mid| <= radius``,
+        and a member of each where the exact part is largest.
+
+        The entries whose radius weighs most in S's coordinates (``r_ij ‖S e_i‖ ‖e_jᵀ S⁻¹‖``)
+        are taken at their ends, exactly: the norm is convex in them, so over their box it is
+        largest at one of its vertices. The rest enter through the norm-bound term
+        ``‖ |S| R_rest |S⁻¹| ‖₂`` (the triangle inequality splits the two). The smaller of
+        this and the plain norm bound is returned, with the vertex (the others at ``mid``)
+        where the first part peaks: the matrix a metric fit must contract next.
+        """
+        count, k = mid.shape[0], mid.shape[-1]
+        centre = self.S @ mid @ self.S_inv
+        norm_bound = _norms(centre) + _norms(self.abs_S @ radius @ self.abs_S_inv)
+        # as many exact entries as keep the batch's vertex matrices near _VERTEX_MATRICES
+        exact = int(min(MAX_EXACT_ENTRIES, k * k,
+                        np.floor(np.log2(max(_VERTEX_MATRICES / max(count * k * k, 1), 1.0)))))
+        if exact == 0:
+            return norm_bound, mid
+        weight = (radius * np.linalg.norm(self.S, axis=0)[:, None]
+                  * np.linalg.norm(self.S_inv, axis=1)[None, :]).reshape(count, k * k)
+        top = np.argpartition(-weight, exact - 1, axis=1)[:, :exact]
+        rows, cols = np.divmod(top, k)
+        top_radius = np.take_along_axis(radius.reshape(count, k * k), top, axis=1)
+        # S (r e_i e_jᵀ) S⁻¹ = r (S e_i)(e_jᵀ S⁻¹): one rank-one matrix per exact entry
+        steps = (top_radius[:, :, None, None] * self.S.T[rows][:, :, :, None]
+                 * self.S_inv[cols][:, :, None, :])
+        signs = np.array(list(itertools.product((-1.0, 1.0), repeat=exact)))
+        vertex_norms = _norms(centre[:, None] + np.einsum("vm,cmab->cvab", signs, steps))
+        rest = radius.reshape(count, k * k).copy()
+        np.put_along_axis(rest, top, 0.0, axis=1)
+        rest_term = _norms(self.abs_S @ rest.reshape(count, k, k) @ self.abs_S_inv)
+        peak = signs[vertex_norms.argmax(axis=1)]
+        member = mid.reshape(count, k * k).copy()
+        np.put_along_axis(member, top, np.take_along_axis(member, top, axis=1)
+                          + peak * top_radius, axis=1)
+        # both are bounds; splitting R can cost more than the vertices gain (rarely)
+        return (np.minimum(vertex_norms.max(axis=1) + rest_term, norm_bound),
+                member.reshape(count, k, k))
+
+    def members(self, box_lo: np.ndarray, box_hi: np.ndarray, vertex: np.ndarray
+                ) -> np.ndarray:
+        """For each sub-box at its vertex index, the member of its enclosure (its largest
+        piece's) where the bound's exact part peaks: (K, k, k)."""
+        count = box_lo.shape[0]
+        lo = np.tile(self.base, (count, 1))
+        lo[:, self.general] = box_lo
+        lo[:, self.affine] = self.vertices[vertex]
+        hi = lo.copy()
+        hi[:, self.general] = box_hi
+        j_lo, j_hi, owner = enclose_pieces(self.tapes.jacobian, lo, hi)
+        j_lo, j_hi = self._matrices(j_lo), self._matrices(j_hi)
+        with np.errstate(invalid="ignore", over="ignore"):
+            mid = (j_lo + j_hi) / 2
+            radius = np.maximum(j_hi - mid, mid - j_lo)
+        finite = np.isfinite(mid).all(axis=(-2, -1)) & np.isfinite(radius).all(axis=(-2, -1))
+        mid[~finite], radius[~finite] = 0.0, 0.0
+        upper, member = self._interval_norm(mid, radius)
+        upper = np.where(finite, upper, -np.inf)
+        best = np.full(count, -np.inf)
+        np.maximum.at(best, owner, upper)
+        chosen = np.zeros(count, dtype=int)
+        for piece in np.flatnonzero(upper == best[owner]):  # the largest piece per sub-box
+            chosen[owner[piece]] = piece
+        return member[chosen]
 
     def point(self, centre: np.ndarray, vertex: np.ndarray) -> np.ndarray:
         z = self.base.copy()
@@ -338,10 +421,15 @@ def certify(
     points = np.array([problem.point(c, problem.vertices[v])
                        for c, v in zip(centres, vertex, strict=True)])
     p = box_low.size - n
+    members = problem.members(leaves_lo[leaf], leaves_hi[leaf], vertex)
+    worst_low, worst_high = (np.array([problem.point(c, problem.vertices[v]) for c, v in
+                                       zip(side[leaf], vertex, strict=True)])
+                             for side in (leaves_lo, leaves_hi))
     return Certificate(
         L=bound, sampled=best, boxes=boxes, vertices=problem.vertices.shape[0],
         seconds=time.perf_counter() - start, converged=bound - best <= tol, tol=tol,
         branched=tuple(tapes.names[i] for i in general),
         at_vertices=tuple(tapes.names[i] for i in problem.affine),
         worst_states=points[:, :n].reshape(-1, n), worst_inputs=points[:, n:].reshape(-1, p),
-        region_low=region_low[:n], region_high=region_high[:n])
+        region_low=region_low[:n], region_high=region_high[:n], worst_members=members,
+        worst_low=worst_low, worst_high=worst_high)
