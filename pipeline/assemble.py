@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -82,7 +83,31 @@ def resolve_bound(cfg: RunConfig, system: System, sigma: float,
         region=(cfg.system.lipschitz_low, cfg.system.lipschitz_high), seed=cfg.seed,
         system_key=cfg.system.cache_key(), metric_cache=cache, certificate=cfg.certificate,
         covariance=covariance)
+    for line in region_warnings(system, cfg.system):
+        print(line, file=sys.stderr, flush=True)
     return bounds.get(cfg.bound.name).resolve(request, cfg.bound.options)
+
+
+def region_warnings(system: System, cfg: SystemConfig) -> list[str]:
+    """One line for each of x0 and the goal that ``system.lipschitz_region`` leaves out: L
+    (sampled or certified) says nothing about the dynamics there, so a tube built on it is
+    not a bound for a trajectory that starts or ends there."""
+    low, high = np.asarray(cfg.lipschitz_low, float), np.asarray(cfg.lipschitz_high, float)
+    goal = getattr(system, "goal", None)
+    lines = []
+    for label, point in (("x0", cfg.x0), ("the goal", goal)):
+        if point is None:
+            continue
+        point = np.asarray(point, dtype=float)
+        if point.shape != low.shape:
+            continue
+        outside = np.flatnonzero((point < low) | (point > high))
+        if outside.size:
+            names, i = system.state_names, int(outside[0])
+            lines.append(f"warning: system.lipschitz_region leaves out {label} "
+                         f"({names[i]} = {point[i]:.6g} outside [{low[i]:.6g}, "
+                         f"{high[i]:.6g}]): its L does not hold there")
+    return lines
 
 
 def build_model(cfg: RunConfig) -> Model:

@@ -27,7 +27,9 @@ Adding a bound means registering one more :class:`Bound` here (or a formula in
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import inspect
+import json
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol, cast
@@ -45,6 +47,7 @@ from pipeline.metric import (
     metric_tube,
     select_metric,
 )
+from pipeline.provenance import code_version
 from pipeline.systems import ErrorModel, System
 
 __all__ = ["Bound", "BoundRequest", "CertifiedMetricBound", "FormulaBound", "MetricBound",
@@ -390,13 +393,24 @@ class CertifiedMetricBound:
                                cache_key={**dict(request.system_key), "certified": True},
                                fit_jacobians=fit)
 
+        stored: list[Metric] | None = None
         if hand_written:
             # the hand-derived quadrotor's own certificate (hand_written: it has these methods)
             states, _ = cast(Any, system).certificate_states(low, high, options["fit_spacing"])
             certified = [self._hand_certified(system, metric, low, high, options["grid"])
                          for metric in fitted(system.jac_x(states, np.zeros(system.p)))]
         else:
-            certified = self._generic_certified(system, low, high, options, fitted)
+            key = self._cache_key(request, low, high, options)
+            stored = (None if request.metric_cache is None or key is None
+                      else request.metric_cache.load(key))
+            if stored is not None:
+                # a certificate is a deterministic function of the key (the tapes, the box,
+                # the settings and the code that computes it): re-used, and said so
+                certified = [(m, {"certified": True, "certificate_cached": True},
+                              f"certified on the box (the stored certificate {key}); "
+                              f"cond(M) = {m.condition:.3g}") for m in stored]
+            else:
+                certified = self._generic_certified(system, low, high, options, fitted)
         details = {id(m): (p, source) for m, p, source in certified}
         region = (np.array([-np.inf if v is None else v for v in low]),
                   np.array([np.inf if v is None else v for v in high]))
@@ -410,13 +424,32 @@ class CertifiedMetricBound:
             return dataclasses.replace(tube, name=self.name, params=params, region=region)
 
         metric, tube = select_metric([m for m, _, _ in certified], tube_of)
-        if not hand_written:
+        if not hand_written and stored is None:
             # the rounds certify on a part of the budget; the chosen metric gets all of it
-            metric = self._final_certificate(system, low, high, options["certificate"],
-                                             metric, details)
-            tube = tube_of(metric)
+            final = self._final_certificate(system, low, high, options["certificate"],
+                                            metric, details)
+            if request.metric_cache is not None and key is not None:
+                request.metric_cache.store(key, [final if m is metric else m
+                                                 for m, _, _ in certified])
+            metric, tube = final, tube_of(final)
         return ResolvedBound(tube=tube, L=metric.L, lipschitz_source=details[id(metric)][1],
                              metric=metric)
+
+    @staticmethod
+    def _cache_key(request: BoundRequest, low: Sequence[float | None],
+                   high: Sequence[float | None], options: Mapping[str, Any]) -> str | None:
+        """What identifies a synthesised certificate (None: no system key to cache under)."""
+        if not request.system_key:
+            return None
+        described = {"system": request.system.name, "key": dict(request.system_key),
+                     "low": list(low), "high": list(high),
+                     "certificate": dataclasses.asdict(options["certificate"]),
+                     "metric": dataclasses.asdict(options["metric"]),
+                     "refits": options["refits"], "kind": "synthesised certificate",
+                     "code": code_version("certify", "synthesis.py", "metric.py", "shaped.py",
+                                          "systems")}
+        return hashlib.sha256(json.dumps(described, sort_keys=True, default=str)
+                              .encode()).hexdigest()[:16]
 
     @staticmethod
     def _final_certificate(system: System, low: Sequence[float | None],

@@ -192,16 +192,22 @@ def check_terminal_path(terminal: TerminalSet, path: PathConstraints,
     limit = path_bounds.min(axis=0)
     if isinstance(terminal, BallTerminal):
         if np.any(np.delete(G, position, axis=1) != 0):
-            raise ValueError("path constraints on coordinates other than the position: the "
-                             "ball terminal set cannot be checked against them")
+            raise ParameterError("scenario.terminal.kind", terminal.kind,
+                                 f"a terminal set that can be checked against '{path.label}': "
+                                 "a ball or ellipsoid bounds the position only, and a row "
+                                 "bounds another state")
         a = G[:, position]
         worst = (a @ terminal.center + terminal.support(a)
                  + path.H @ terminal.terminal_input(None))
         field, value = "scenario.terminal.radius", terminal.radius
     elif isinstance(terminal, HoverTerminal):
         if np.any(G[:, position] != 0) or np.any(path.H != 0):
-            raise ValueError("the hover set is checked against state rows off the position "
-                             "only")
+            bounded = [position[i] for i in np.flatnonzero(G[:, position].any(axis=0))]
+            raise ParameterError("scenario.terminal.kind", "hover",
+                                 f"a terminal set that can be checked against '{path.label}': "
+                                 "the hover set's hover points range over the positions, so "
+                                 "its rows must be off the position (here a row bounds "
+                                 f"position state {bounded} or an input)")
         worst = np.sqrt(terminal.level * np.einsum("ri,ij,rj->r", G, np.linalg.inv(terminal.P),
                                                    G))
         field, value = "scenario.terminal.level", terminal.level
