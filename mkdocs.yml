@@ -64,6 +64,7 @@ nav:
       - Your own system: own_system.md
       - The MPC and Monte Carlo: mpc.md
       - Bounds and certificates: bounds.md
+      - Ordinary robots: robots.md
       - The paper's claims: claims.md
       - Benchmarks: benchmarks.md
       - Reproducing: reproduce.md
