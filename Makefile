@@ -25,8 +25,9 @@ lint: $(STAMP)
 	$(VENV)/bin/lint-imports
 	$(VENV)/bin/mypy
 
-test: lint docs
-	$(PY) -m pytest -q -n 2 --dist worksteal -m "not slurm"
+# acados is unpacked first (about 20 s), so its backend's tests run rather than skip
+test: lint docs $(BENCH_STAMP)
+	EROSION_REQUIRE_ACADOS=1 $(PY) -m pytest -q -n 2 --dist worksteal -m "not slurm"
 
 # The documentation site (mkdocs.yml): README, user guide, the committed result tables and the
 # API reference from the docstrings, assembled into build/site-src (pipeline/report/site.py)

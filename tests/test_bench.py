@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
@@ -81,6 +83,14 @@ def test_the_acados_tree_is_unpacked_without_the_wheels_casadi(tmp_path):
     assert (root / "interfaces" / "acados_template" / "acados_template" / "__init__.py").exists()
     assert (root / "bin" / "t_renderer").stat().st_mode & 0o111
     assert not any("casadi" in str(p) for p in root.rglob("*"))
+
+
+def test_make_test_runs_the_acados_tests():
+    """``make test`` unpacks acados and sets EROSION_REQUIRE_ACADOS: its tests must then run,
+    never skip."""
+    if os.environ.get("EROSION_REQUIRE_ACADOS") != "1":
+        pytest.skip("only under make test, which unpacks acados")
+    assert acados.available(), "make test unpacked acados; pipeline.mpc.acados cannot load it"
 
 
 @pytest.mark.slow
