@@ -345,3 +345,17 @@ def test_the_interval_matrix_norm_holds_every_member_and_beats_the_norm_bound(
     norm_bound = (np.linalg.norm(S @ mid @ S_inv, ord=2, axis=(-2, -1))
                   + np.linalg.norm(np.abs(S) @ radius @ np.abs(S_inv), ord=2, axis=(-2, -1)))
     assert np.all(bound <= norm_bound * (1 + 1e-12))
+
+
+def test_an_unbounded_jacobian_is_named_with_its_entry_and_sub_box():
+    """f = a + 0.1 |(a, b)| is continuous, but its Jacobian has no bound at the origin: the
+    refusal names the entries and the sub-box that holds the pole."""
+    system = DeclaredSystem({"name": "cone", "states": ["a", "b"], "inputs": ["u"],
+                             "u_max": 0.1,
+                             "next": {"a": "a + 0.1 * sqrt(a**2 + b**2)", "b": "0.9 * b + u"}})
+    with pytest.raises(ParameterError) as info:
+        certify_system(system, [-1, -1], [1, 1], field="system.lipschitz_region",
+                       settings=CertificateSettings(budget=200))
+    message = str(info.value)
+    assert "∂a⁺/∂a, ∂a⁺/∂b on the sub-box a in [" in message, message
+    assert "\n" not in message

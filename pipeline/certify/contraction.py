@@ -303,6 +303,22 @@ class _Problem:
             chosen[owner[piece]] = piece
         return member[chosen]
 
+    def describe_unbounded(self, box_lo: np.ndarray, box_hi: np.ndarray, boxes: int) -> str:
+        """Which entry of ∂f/∂x has no finite enclosure on a sub-box, and the sub-box."""
+        lo, hi = self._inputs(box_lo[None, :], box_hi[None, :])
+        j_lo, j_hi, _ = enclose_pieces(self.tapes.jacobian, lo, hi)
+        broken = ~(np.isfinite(self._matrices(j_lo)) & np.isfinite(self._matrices(j_hi)))
+        names = self.tapes.names
+        entries = sorted({(int(i), int(j)) for _, i, j in zip(*np.nonzero(broken), strict=True)})
+        states = [names[int(row)] for row in self.rows]
+        described = ", ".join(f"∂{states[i]}⁺/∂{states[j]}" for i, j in entries[:4])
+        where = ", ".join(f"{names[c]} in [{box_lo[k]:.6g}, {box_hi[k]:.6g}]"
+                          for k, c in enumerate(self.general))
+        return (f"∂f/∂x has no finite enclosure on part of the box after {boxes} sub-boxes: "
+                f"{described or 'an entry'} on the sub-box {where or 'the whole box'} (a "
+                "division by an interval holding 0, a pole or a domain error there, e.g. "
+                "atan2 or a polar angle at the goal): shrink the box away from it")
+
     def point(self, centre: np.ndarray, vertex: np.ndarray) -> np.ndarray:
         z = self.base.copy()
         z[self.general] = centre
@@ -407,9 +423,9 @@ def certify(
         best = max(best, float(child_sampled.max()))
     bound = float(upper.max())
     if not np.isfinite(bound):
-        raise CertificateError(
-            f"∂f/∂x has no finite enclosure on part of the box after {boxes} sub-boxes "
-            "(a division by an interval holding 0, a pole, a domain error): shrink the box")
+        leaf = int(np.flatnonzero(~np.isfinite(upper))[0])
+        raise CertificateError(problem.describe_unbounded(leaves_lo[leaf], leaves_hi[leaf],
+                                                          boxes))
     if bound < best:
         # an enclosure below a value at one of its points: an interval extension is wrong
         raise CertificateError(f"internal error: a sub-box's bound {bound!r} lies below the "
