@@ -423,9 +423,9 @@ def certify(
         best = max(best, float(child_sampled.max()))
     bound = float(upper.max())
     if not np.isfinite(bound):
-        leaf = int(np.flatnonzero(~np.isfinite(upper))[0])
-        raise CertificateError(problem.describe_unbounded(leaves_lo[leaf], leaves_hi[leaf],
-                                                          boxes))
+        unbounded = int(np.flatnonzero(~np.isfinite(upper))[0])
+        raise CertificateError(problem.describe_unbounded(
+            leaves_lo[unbounded], leaves_hi[unbounded], boxes))
     if bound < best:
         # an enclosure below a value at one of its points: an interval extension is wrong
         raise CertificateError(f"internal error: a sub-box's bound {bound!r} lies below the "

@@ -46,6 +46,8 @@ ROWS = (
     Row("drag_hovercraft", ("system=drag_hovercraft",), "euclidean"),
     Row("drag_hovercraft, gap", ("scenario=drag_hovercraft_certified",), "metric"),
     Row("saturated_double_integrator", ("system=saturated_double_integrator",), "euclidean"),
+    Row("cartpole", ("system=cartpole",), "euclidean"),
+    Row("cartpole, speed limit", ("scenario=cartpole_certified",), "metric"),
     Row("unicycle_declared (Aicardi)", ("system=unicycle_declared",), "euclidean"),
 )
 
@@ -99,15 +101,23 @@ def measure(row: Row) -> dict[str, object]:
         sampled=sampled_maximum(system, np.asarray(low, float), np.asarray(high, float), factor),
         certified=certificate.L, own_sample=certificate.sampled, boxes=certificate.boxes,
         vertices=certificate.vertices, branched=", ".join(certificate.branched) or "none",
-        converged=certificate.converged, seconds=seconds)
+        converged=certificate.converged, seconds=seconds,
+        box=box_text(system.state_names, np.asarray(low, float), np.asarray(high, float)))
     return result
+
+
+def box_text(names: tuple[str, ...], low: np.ndarray, high: np.ndarray) -> str:
+    """The box's bounded coordinates, ``name ∈ [low, high]`` (unbounded ones left out)."""
+    parts = [f"{name} ∈ [{lo:g}, {hi:g}]" for name, lo, hi in zip(names, low, high, strict=True)
+             if np.isfinite(lo) or np.isfinite(hi)]
+    return ", ".join(parts) or "unbounded"
 
 
 def markdown(rows: list[dict[str, Any]]) -> str:
     """The table (rows that could not be certified are listed beneath it with the reason)."""
     lines = ["| system | norm | sampled max (10⁵ points) | certified | gap to its own sample | "
-             "sub-boxes × vertices | branched on | seconds |",
-             "|---|---|---|---|---|---|---|---|"]
+             "sub-boxes × vertices | branched on | seconds | box |",
+             "|---|---|---|---|---|---|---|---|---|"]
     refused = []
     for r in rows:
         if "reason" in r:
@@ -117,7 +127,7 @@ def markdown(rows: list[dict[str, Any]]) -> str:
                                                             " (budget spent)")
         lines.append(f"| {r['system']} | {r['norm']} | {r['sampled']:.9f} | "
                      f"{r['certified']:.9f} | {gap} | {r['boxes']} × {r['vertices']} | "
-                     f"{r['branched']} | {r['seconds']:.2f} |")
+                     f"{r['branched']} | {r['seconds']:.2f} | {r['box']} |")
     return "\n".join(lines + (["", *refused] if refused else [])) + "\n"
 
 

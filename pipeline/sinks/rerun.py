@@ -61,11 +61,22 @@ _SERIES = {
 }
 
 
-def _blueprint() -> rrb.Blueprint:
+def _blueprint(extent: np.ndarray | None = None) -> rrb.Blueprint:
+    # framed on the task (the trajectories, the obstacles, the goal): a hover point that the
+    # MPC moves far off would otherwise widen the automatic bounds until the task is a speck
+    bounds = None
+    if extent is not None:
+        low, high = extent.min(axis=0), extent.max(axis=0)
+        pad = 0.1 * np.maximum(high - low, 1e-3)
+        low, high = low - pad, high + pad
+        # the view is in image coordinates: `world`'s y-flip maps y to -y
+        bounds = rrb.VisualBounds2D(x_range=[float(low[0]), float(high[0])],
+                                    y_range=[float(-high[1]), float(-low[1])])
     return rrb.Blueprint(
         rrb.Horizontal(
             # the view's origin is the root so that the y-flip logged on `world` applies
-            rrb.Spatial2DView(origin="/", contents="world/**", name="plane (y up)"),
+            rrb.Spatial2DView(origin="/", contents="world/**", name="plane (y up)",
+                              visual_bounds=bounds),
             rrb.Vertical(
                 rrb.TimeSeriesView(origin="metrics", name="cost and radius",
                                    contents=["metrics/stage_cost", "metrics/r_t"]),
@@ -121,14 +132,19 @@ def log_closed_loop(path: str | Path, *, scenario: Scenario, radii: np.ndarray,
     erosion = Erosion(np.asarray(radii, dtype=float), weight, position, margin=margin)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    rec = rr.RecordingStream("erosion-mpc", recording_id=recording_id)
-    rec.save(path, default_blueprint=_blueprint())  # sink first, so nothing is lost
-    rec.send_recording_name(name)
     i, j = position
     if body_position is None:
         def body_position(states: np.ndarray) -> np.ndarray:
             return np.asarray(states)[..., [i, j]]
     X_body = body_position(X)
+    extent = np.vstack([X_body, np.asarray(x)[:, [i, j]],
+                        np.asarray(scenario.goal, dtype=float)[None, [i, j]],
+                        *[o.boundary() for o in scenario.obstacles]])
+    extent = extent[np.all(np.isfinite(extent), axis=1)]
+    rec = rr.RecordingStream("erosion-mpc", recording_id=recording_id)
+    # sink first, so nothing is lost
+    rec.save(path, default_blueprint=_blueprint(extent if extent.size else None))
+    rec.send_recording_name(name)
     rec.log("world", rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
     for k, obstacle in enumerate(scenario.obstacles):
         rec.log(f"world/obstacles/{k}", rr.LineStrips2D([obstacle.boundary()],
