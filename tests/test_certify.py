@@ -336,7 +336,8 @@ def test_the_interval_matrix_norm_holds_every_member_and_beats_the_norm_bound(
     radius = np.abs(rng.standard_normal((batch, k, k))) * rng.uniform(0, 1, (batch, 1, 1))
     radius[rng.uniform(size=radius.shape) < 0.3] = 0.0
     bound, member = problem._interval_norm(mid, radius)
-    assert np.all(np.abs(member - mid) <= radius * (1 + 1e-12))  # a member of each
+    # a member of each (to the rounding of mid + radius)
+    assert np.all(np.abs(member - mid) <= radius + 1e-12 * (np.abs(mid) + radius))
     members = mid[:, None] + radius[:, None] * rng.uniform(-1, 1, (batch, 200, k, k))
     corners = mid[:, None] + radius[:, None] * rng.choice([-1.0, 1.0], (batch, 200, k, k))
     for sample in (members, corners):

@@ -13,7 +13,7 @@ from unittest import mock
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from pipeline import shaped, tubes
@@ -68,6 +68,10 @@ def test_one_step_radius_is_the_closed_form(seed, n, delta, T):
 def test_the_shortcut_past_the_exact_chains_never_undercuts_them(seed, n, T, scale):
     rng = np.random.default_rng(seed)
     J = rng.normal(size=(n, n)) * scale / np.sqrt(n)
+    # past a growth of 1e3 over the horizon Σ̄ spans 1e6 and more, and rounding drops points
+    # of the ε grid from the exact chains that the shortcut keeps: the exact tube is then
+    # not the reference (both still cover: the regression test below)
+    assume(np.max(np.abs(np.linalg.eigvals(J))) ** T < 1e3)
     noise = _covariance(seed + 1, n)
     tube_exact = shaped.jacobian_tube(J, noise, T, 0.01, guaranteed=True)
     with mock.patch.object(shaped, "EXACT_CHAINS", 2):
@@ -75,6 +79,26 @@ def test_the_shortcut_past_the_exact_chains_never_undercuts_them(seed, n, T, sca
     if "liu" in (tube_exact.params["chain"], tube_short.params["chain"]):
         return
     assert np.all(tube_short.radii >= tube_exact.radii * (1 - 1e-9))
+
+
+def test_an_expanding_error_is_covered_by_both_the_exact_and_the_shortcut_chains():
+    """Spectral radius 1.76 over 18 steps (found by the property test above): the exact
+    chains lose points of the ε grid to rounding, so the shortcut's tube is smaller at some
+    t; both must still hold every t at once in 200 000 Gaussian error trajectories."""
+    seed, n, T = 282, 3, 18
+    rng = np.random.default_rng(seed)
+    J = rng.normal(size=(n, n)) * 1.21875 / np.sqrt(n)
+    noise = _covariance(seed + 1, n)
+    exact = shaped.jacobian_tube(J, noise, T, 0.01, guaranteed=True)
+    with mock.patch.object(shaped, "EXACT_CHAINS", 2):
+        short = shaped.jacobian_tube(J, noise, T, 0.01, guaranteed=True)
+    chol = np.linalg.cholesky(noise)
+    for tube in (exact, short):
+        e, out = np.zeros((200_000, n)), np.zeros(200_000, dtype=bool)
+        for t in range(1, T + 1):
+            e = e @ J.T + rng.standard_normal(e.shape) @ chol.T
+            out |= np.sqrt(np.einsum("si,ij,sj->s", e, tube.weight, e)) > tube.radii[t]
+        assert out.mean() <= 0.01, out.mean()
 
 
 def _coverage_check(tube: tubes.Tube, errors: np.ndarray) -> tuple[int, float]:
