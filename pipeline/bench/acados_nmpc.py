@@ -4,9 +4,9 @@ The problem is :class:`pipeline.mpc.acados.AcadosProblem` (the eroded problem, p
 directly with its nonconvex obstacle rows), solved once per step from acados's own previous
 plan shifted by one step, and applied whatever it is, as a control engineer would. Each plan
 is also checked with our verification on the true nonlinear nominal rollout, and the count of
-those that pass is recorded (``verified_steps``), without acting on it. ``mpc.backend=acados``
-(:class:`pipeline.mpc.acados.AcadosRTI`) is the same solver made safe: it applies only the
-plans that pass.
+those that pass is recorded (``verified_steps``), without acting on it (nor timing it).
+``mpc.backend=acados`` (:class:`pipeline.mpc.acados.AcadosRTI`) is the same solver made
+safe: it applies only the plans that pass.
 """
 
 from __future__ import annotations
@@ -60,8 +60,11 @@ class AcadosNMPC:
         u = np.clip(plan.u, self.system.u_low, self.system.u_high)
         self._plan, self._witness = u, plan.witness
         nominal = self.system.rollout(x_t, u)[:, 0]
+        # our check of the plan is not part of the NMPC: kept out of its time
+        checking = time.perf_counter()
         check = self.verifier.verified(nominal, t, plan.witness, u)
         self.verified_steps += bool(check.ok)
+        start += time.perf_counter() - checking
         # a QP stopped at its cap is not a solve (acados's SQP-RTI returns 0 for it)
         solved = plan.status == SolverStatus.OPTIMAL
         return StepResult(

@@ -88,7 +88,7 @@ def kinds_for(cfg) -> list[str]:
     kinds += ["casadi"] if _has_casadi() else []
     terminal = cfg.closed_loop_scenario.terminal
     if acados.available() and isinstance(terminal, BallTerminal | HoverTerminal):
-        kinds += ["acados", "rti-acados"]
+        kinds += ["acados", "acados-lean", "rti-acados"]
     return kinds
 
 
@@ -109,6 +109,13 @@ def make(kind: str, cfg, model, radii):
         verifier = SCHEMES["rti"](model.system, cfg.closed_loop_scenario, radii,
                                   _settings("rti", settings))
         return AcadosNMPC(model.system, cfg.closed_loop_scenario, radii, settings, verifier)
+    if kind == "acados-lean":
+        from pipeline.bench.acados_lean import LeanAcadosNMPC
+
+        verifier = SCHEMES["rti"](model.system, cfg.closed_loop_scenario, radii,
+                                  _settings("rti", settings))
+        return LeanAcadosNMPC(model.system, cfg.closed_loop_scenario, radii, settings,
+                              verifier)
     if kind == "casadi":
         from pipeline.bench.casadi_nmpc import CasadiNMPC
 
@@ -126,7 +133,8 @@ def time_controller(kind: str, cfg: RunConfig, model: Model, radii: np.ndarray,
     controller = make(kind, cfg, model, radii)
     start = cfg.closed_loop_scenario.start
     closed_loop(model.system, controller, None, start, min(3, steps), np.random.default_rng(0))
-    acados = getattr(controller, "acados", None) or getattr(controller, "problem", None)
+    acados = (getattr(controller, "acados", None) or getattr(controller, "problem", None)
+              or controller)
     qp_log = getattr(acados, "qp_log", None)
     if qp_log is not None:
         qp_log.clear()  # the warm-up's solves are not timed
@@ -310,6 +318,9 @@ def markdown(results: dict) -> str:
              "the condensed dense QP (DAQP; quadratic costs only); casadi: IPOPT NMPC; "
              "acados: SQP-RTI on HPIPM, its plans applied unverified (verified: how many "
              "pass our verification; pipeline/mpc/acados.py says what else differs); "
+             "acados-lean: the same task posed as acados's examples pose an NMPC (one "
+             "prediction, a quadratic cost, soft obstacle rows, no terminal set; "
+             "pipeline/bench/acados_lean.py), its plans applied unverified; "
              "rti-acados: mpc.backend=acados, its plans applied only when verified. "
              "acados's iterations are its QP's (HPIPM), and a step whose QP stopped "
              "unconverged is not a solved step.",
@@ -328,7 +339,8 @@ def markdown(results: dict) -> str:
                 f"{r['closed_loop_s']:.2f} | {r['min_clearance']:.3f} | "
                 f"{r.get('cost', float('nan')):.1f} |")
         for faster, slower in (("scp", "cvxpy"), ("rti", "scp"), ("rti-daqp", "rti"),
-                               ("rti-daqp", "scp"), ("rti", "acados")):
+                               ("rti-daqp", "scp"), ("rti", "acados"),
+                               ("acados-lean", "rti"), ("acados-lean", "rti-daqp")):
             if faster not in per_kind or slower not in per_kind:
                 continue
             ratio = per_kind[slower]["step_ms_median"] / per_kind[faster]["step_ms_median"]
