@@ -330,7 +330,10 @@ class CertifiedMetricBound:
     - for a declared system, by the generic certificate (:mod:`pipeline.certify`: vertex
       enumeration where the Jacobian is affine, branch and bound on interval enclosures
       elsewhere, until within ``bound.tol`` of the sampled value or ``bound.budget``
-      sub-boxes), fitted on the worst sub-boxes of the Euclidean certificate;
+      sub-boxes), each metric synthesised against its own certificate
+      (:func:`pipeline.synthesis.certified_metric`: fit, certify, cut with the certificate's
+      worst vertex matrices, refit) from the Euclidean certificate's worst members, and the
+      result stored under a key of everything it depends on;
     - for a hand-written class with ``certify_contraction`` (the quadrotor), by its own
       derivation (a vertex grid plus a Lipschitz margin, ``bound.grid``), fitted on its
       vertices at ``bound.fit_spacing``.
@@ -410,7 +413,7 @@ class CertifiedMetricBound:
                               f"certified on the box (the stored certificate {key}); "
                               f"cond(M) = {m.condition:.3g}") for m in stored]
             else:
-                certified = self._generic_certified(system, low, high, options, fitted)
+                certified = self._generic_certified(system, low, high, options)
         details = {id(m): (p, source) for m, p, source in certified}
         region = (np.array([-np.inf if v is None else v for v in low]),
                   np.array([np.inf if v is None else v for v in high]))
@@ -486,8 +489,7 @@ class CertifiedMetricBound:
 
     @staticmethod
     def _generic_certified(system: System, low: Sequence[float | None],
-                           high: Sequence[float | None], options: Mapping[str, Any],
-                           fitted: Callable[..., list[Metric]]
+                           high: Sequence[float | None], options: Mapping[str, Any]
                            ) -> list[tuple[Metric, dict[str, Any], str]]:
         """Per cap κ: a metric synthesised against its own certificate
         (:func:`pipeline.synthesis.certified_metric`), starting from the Euclidean
