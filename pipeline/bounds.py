@@ -228,7 +228,10 @@ def _certificate_params(certificate: certify.Certificate) -> dict[str, Any]:
     """What a tube records of the certificate behind its L."""
     return {"certified": True, "certificate_sampled": certificate.sampled,
             "certificate_boxes": certificate.boxes,
-            "certificate_converged": certificate.converged}
+            "certificate_converged": certificate.converged,
+            # the (x, u) sub-box where the bound is largest
+            "certificate_worst": (certificate.worst_low[0].tolist(),
+                                  certificate.worst_high[0].tolist())}
 
 
 def parse_metric_settings(raw: Mapping[str, Any]) -> MetricSettings:

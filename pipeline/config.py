@@ -42,7 +42,7 @@ __all__ = [
     "parse_system",
 ]
 
-TASKS = ("tubes", "mpc", "min_width")
+TASKS = ("tubes", "mpc", "min_width", "certify")
 CONTROLLERS = ("mpc", "stabiliser")
 #: The named ``lipschitz`` choices (besides a number).
 LIPSCHITZ_CHOICES = ("paper", "estimated", "certified")

@@ -44,6 +44,7 @@ from pipeline.sinks.parquet import (
 )
 from pipeline.sinks.rerun import log_min_width
 from pipeline.tasks import jobstore, shards
+from pipeline.tasks.certification import certificate_markdown, certificate_table
 from pipeline.tasks.closed_loop import run_closed_loop
 from pipeline.tasks.min_width import run_min_width
 from pipeline.tasks.outputs import growth_hint, write_mpc_run
@@ -90,6 +91,25 @@ def run_tubes(cfg: config.RunConfig, out_dir: Path) -> list[Path]:
     for path in written:
         print(f"wrote {path}")
     return written
+
+
+def run_certify(cfg: config.RunConfig, out_dir: Path) -> list[Path]:
+    """The certificate task: one table of the certified constants, printed and written."""
+    table = certificate_table(cfg)
+    print(f"{cfg.system.name}: certified constants (lipschitz: certified on "
+          f"system.lipschitz_region; bound=liu_certified on its box)")
+    for _, row in table.iterrows():
+        if isinstance(row.get("refused"), str):
+            print(f"  {row['constant']}: refused: {row['refused']}")
+            continue
+        print(f"  {row['constant']}: {row['certified']:.9g} (sampled {row['sampled']:.9g}, "
+              f"gap {row['gap']:.2g}{'' if row['converged'] else ', budget spent'}; "
+              f"{int(row['sub_boxes'])} sub-boxes, {row['seconds']:.1f} s)")
+        print(f"    region: {row['region']}")
+        print(f"    largest bound on: {row['worst_sub_box']}")
+    path = write_text(out_dir / "certificate.md", certificate_markdown(table))
+    print(f"wrote {path}")
+    return [path]
 
 
 def run_mpc(cfg: config.RunConfig, raw: dict, out_dir: Path,
@@ -181,6 +201,8 @@ def main(cfg: DictConfig) -> None:
         run_cfg = config.parse(raw)
         if run_cfg.task == "tubes":
             written = run_tubes(run_cfg, out_dir)
+        elif run_cfg.task == "certify":
+            written = run_certify(run_cfg, out_dir)
         elif run_cfg.task == "min_width":
             written = run_narrowest(run_cfg, raw, out_dir)
         else:
