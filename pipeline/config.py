@@ -163,6 +163,17 @@ class MinWidthConfig:
 
 
 @dataclass(frozen=True)
+class CertifyConfig:
+    """The certificate task (``experiment=certify``)."""
+
+    #: Also grow a box around the stabiliser's path until the certified L_M reaches
+    #: ``target``, and report it (the region the task can live in).
+    grow: bool = False
+    #: The L_M a grown box stops at.
+    target: float = 1.001
+
+
+@dataclass(frozen=True)
 class RunConfig:
     """A fully validated run."""
 
@@ -180,6 +191,8 @@ class RunConfig:
     tubes: TubesConfig | None = field(default=None)
     #: The narrowest-gap experiment (task ``min_width``).
     min_width: MinWidthConfig | None = field(default=None)
+    #: The certificate task (task ``certify``).
+    certify: CertifyConfig | None = field(default=None)
     #: The scenario (task ``mpc``).
     scenario: Scenario | None = field(default=None)
     #: The controller settings (task ``mpc``).
@@ -469,6 +482,7 @@ def parse(raw: Mapping[str, Any]) -> RunConfig:
     scenario = mpc = None
     noisy = True
     min_width = _parse_min_width(_get(raw, "min_width", "")) if task == "min_width" else None
+    certify_cfg = _parse_certify(raw.get("certify") or {}) if task == "certify" else None
     if task in ("mpc", "min_width"):
         scenario = parse_scenario(_get(raw, "scenario", ""), system.build())
         mpc = _parse_mpc(_get(raw, "mpc", ""), len(system.x0), T)
@@ -501,7 +515,19 @@ def parse(raw: Mapping[str, Any]) -> RunConfig:
         extra = {}
     return RunConfig(task=task, seed=seed, delta=delta, T=T, lipschitz=lipschitz, system=system,
                      certificate=certificate, noise=noise, bound=bound, tubes=tubes_cfg,
-                     min_width=min_width, scenario=scenario, mpc=mpc, noisy=noisy, **extra)
+                     min_width=min_width, certify=certify_cfg, scenario=scenario, mpc=mpc,
+                     noisy=noisy, **extra)
+
+
+def _parse_certify(raw: Mapping[str, Any]) -> CertifyConfig:
+    if not isinstance(raw, Mapping) or set(raw) - {"grow", "target"}:
+        raise ParameterError("certify", raw, "{grow: true or false, target: L_M > 0}")
+    grow = raw.get("grow", False)
+    if not isinstance(grow, bool):
+        raise ParameterError("certify.grow", grow, "true or false")
+    return CertifyConfig(grow=grow, target=check_range("certify.target",
+                                                       raw.get("target", 1.001), low=0.0,
+                                                       low_open=True))
 
 
 def _parse_min_width(raw: Mapping[str, Any]) -> MinWidthConfig:

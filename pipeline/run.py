@@ -44,7 +44,12 @@ from pipeline.sinks.parquet import (
 )
 from pipeline.sinks.rerun import log_min_width
 from pipeline.tasks import jobstore, shards
-from pipeline.tasks.certification import certificate_markdown, certificate_table
+from pipeline.tasks.certification import (
+    certificate_markdown,
+    certificate_table,
+    grow_region,
+    grown_line,
+)
 from pipeline.tasks.closed_loop import run_closed_loop
 from pipeline.tasks.min_width import run_min_width
 from pipeline.tasks.outputs import growth_hint, write_mpc_run
@@ -107,7 +112,14 @@ def run_certify(cfg: config.RunConfig, out_dir: Path) -> list[Path]:
               f"{int(row['sub_boxes'])} sub-boxes, {row['seconds']:.1f} s)")
         print(f"    region: {row['region']}")
         print(f"    largest bound on: {row['worst_sub_box']}")
-    path = write_text(out_dir / "certificate.md", certificate_markdown(table))
+    text = certificate_markdown(table)
+    settings = cfg.certify
+    if settings is not None and settings.grow:
+        kappa = max(cfg.bound.options["metric"].conditions)
+        grown = grow_region(cfg, settings.target, kappa, seed=cfg.seed)
+        text += "\n" + grown_line(cfg, grown, settings.target) + "\n"
+        print(grown_line(cfg, grown, settings.target))
+    path = write_text(out_dir / "certificate.md", text)
     print(f"wrote {path}")
     return [path]
 

@@ -51,3 +51,33 @@ def test_the_command_prints_and_writes_the_table(tmp_path):
     written = (tmp_path / "certificate.md").read_text()
     assert written.startswith("| constant | certified |") and np.isfinite(
         float(written.splitlines()[2].split("|")[2]))
+
+
+@pytest.mark.slow
+def test_a_grown_region_holds_the_path_and_its_certificate_is_below_the_target(
+        load_config, monkeypatch):
+    from pipeline.tasks import certification
+
+    monkeypatch.setattr(certification, "GROWTH", (0.0, 0.5))
+    cfg = load_config("system=drag_hovercraft", "experiment=certify", "+certify.grow=true")
+    grown = certification.grow_region(cfg, 1.001, kappa=10.0)
+    assert grown.low is not None and grown.high is not None and grown.margin == 0.5
+    assert grown.certified is not None and grown.certified < 1.001
+    x0, goal = np.asarray(cfg.system.x0), np.zeros(4)
+    assert np.all(grown.low <= np.minimum(x0, goal)) and np.all(grown.high >= np.maximum(x0, goal))
+    assert "system.lipschitz_region: {low: [" in certification.grown_line(cfg, grown, 1.001)
+    # a target no metric reaches: none, said in one line
+    none = certification.grow_region(cfg, 0.5, kappa=10.0)
+    assert none.low is None and none.tried == ((0.0, pytest.approx(none.tried[0][1])),)
+    assert certification.grown_line(cfg, none, 0.5).startswith("grown region: none below")
+
+
+def test_bad_certify_settings_name_the_field(load_config):
+    from pipeline.errors import ParameterError
+
+    with pytest.raises(ParameterError) as info:
+        load_config("system=drag_hovercraft", "experiment=certify", "+certify.grow=yes")
+    assert info.value.field == "certify.grow"
+    with pytest.raises(ParameterError) as info:
+        load_config("system=drag_hovercraft", "experiment=certify", "+certify.target=0")
+    assert info.value.field == "certify.target"
