@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 from pipeline.erosion import Erosion
@@ -320,13 +321,17 @@ def run_trajectories(system: System, noise: NoiseModel | None,
     outcomes: list[TrajectoryOutcome] = []
     if workers <= 1:
         previous = _WORKER
-        _init_worker(*inputs)
-        try:
-            for job in jobs:
-                outcomes.append(_run_index(job))
-                bar.update()
-        finally:
-            _WORKER = previous
+        # one BLAS thread here too, for the run only: with a second job on the other core,
+        # OpenBLAS's two threads on an MPC step's small matrices took the certified
+        # quadrotor's dense-QP set-up from 0.9 to 17 ms (pipeline.sim.threads)
+        with threadpool_limits(limits=1):
+            _init_worker(*inputs)
+            try:
+                for job in jobs:
+                    outcomes.append(_run_index(job))
+                    bar.update()
+            finally:
+                _WORKER = previous
     else:
         with ProcessPoolExecutor(max_workers=workers, initializer=_init_pool_worker,
                                  initargs=inputs) as pool:
