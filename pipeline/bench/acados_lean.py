@@ -27,16 +27,14 @@ part of the step's.
 from __future__ import annotations
 
 import os
-import tempfile
 import time
-from pathlib import Path
 
 import numpy as np
 
 from pipeline.erosion import Erosion, as_erosion
 from pipeline.geometry import Circle
 from pipeline.mpc import MPCSettings, StepResult, StepStatus
-from pipeline.mpc.acados import prepare, symbolic_successor
+from pipeline.mpc.acados import compile_solver, prepare, symbolic_successor
 from pipeline.mpc.base import SolverStatus
 from pipeline.mpc.scp import tightened_path_constraints
 from pipeline.scenarios import Scenario
@@ -85,7 +83,7 @@ class LeanAcadosNMPC:
     def _build(self):
         prepare()
         import casadi as ca
-        from acados_template import AcadosModel, AcadosOcp, AcadosOcpSolver
+        from acados_template import AcadosModel, AcadosOcp
 
         n, p = self.system.n, self.system.p
         f = symbolic_successor(self.system)
@@ -133,18 +131,7 @@ class LeanAcadosNMPC:
         options.nlp_solver_type = "SQP_RTI"
         options.integrator_type = "DISCRETE"
         options.hessian_approx = "GAUSS_NEWTON"
-        if self.settings.acados_qp_tol is not None:
-            options.qp_tol = float(self.settings.acados_qp_tol)
-        if self.settings.acados_qp_iter_max is not None:
-            options.qp_solver_iter_max = int(self.settings.acados_qp_iter_max)
-        build = Path(tempfile.mkdtemp(prefix="acados_lean_"))
-        ocp.code_export_directory = str(build / "c_generated_code")
-        cwd = os.getcwd()
-        try:
-            os.chdir(build)  # acados renders and compiles its solver in the working directory
-            return AcadosOcpSolver(ocp, json_file=str(build / "ocp.json"), verbose=False)
-        finally:
-            os.chdir(cwd)
+        return compile_solver(ocp, self.settings, "acados_lean_")
 
     def reset(self) -> None:
         """Start the next closed loop from the rollout of u = 0."""

@@ -123,6 +123,30 @@ def prepare() -> None:
         ctypes.CDLL(str(ACADOS_ROOT / "lib" / name), mode=ctypes.RTLD_GLOBAL)
 
 
+def compile_solver(ocp, settings: MPCSettings, prefix: str):
+    """``ocp``'s QP tolerances from ``settings``, then its solver rendered and compiled in a
+    fresh temporary directory (an ``AcadosOcpSolver``)."""
+    from acados_template import AcadosOcpSolver
+
+    options = ocp.solver_options
+    # a converged QP at every step: acados's docs give qp_tol as the one setting for all
+    # four of HPIPM's residual tolerances (AcadosOcpOptions.qp_tol); with the defaults
+    # HPIPM stopped at its iteration cap at every unicycle step, and SQP-RTI returns 0
+    # for an unconverged QP, so its status is read and checked
+    if settings.acados_qp_tol is not None:
+        options.qp_tol = float(settings.acados_qp_tol)
+    if settings.acados_qp_iter_max is not None:
+        options.qp_solver_iter_max = int(settings.acados_qp_iter_max)
+    build = Path(tempfile.mkdtemp(prefix=prefix))
+    ocp.code_export_directory = str(build / "c_generated_code")
+    cwd = os.getcwd()
+    try:
+        os.chdir(build)  # acados renders and compiles its solver in the working directory
+        return AcadosOcpSolver(ocp, json_file=str(build / "ocp.json"), verbose=False)
+    finally:
+        os.chdir(cwd)
+
+
 def symbolic_successor(system: System):
     """``f(x, u)`` as a CasADi function: a declared system's expressions, or the two paper
     classes' maths written again in CasADi (tested equal to their ``step``)."""
@@ -214,7 +238,7 @@ class AcadosProblem:
     def _build(self):
         prepare()
         import casadi as ca
-        from acados_template import AcadosModel, AcadosOcp, AcadosOcpSolver
+        from acados_template import AcadosModel, AcadosOcp
 
         n, p, s = self.system.n, self.system.p, self.scenario
         f = symbolic_successor(self.system)
@@ -277,22 +301,7 @@ class AcadosProblem:
         # the true rollout left the terminal set the QP's linearisation kept it in (and the
         # hover point and the L1 slacks have no curvature of their own)
         options.levenberg_marquardt = float(self.settings.acados_damping)
-        # a converged QP at every step: acados's docs give qp_tol as the one setting for all
-        # four of HPIPM's residual tolerances (AcadosOcpOptions.qp_tol); with the defaults
-        # HPIPM stopped at its iteration cap at every unicycle step, and SQP-RTI returns 0
-        # for an unconverged QP, so its status is read and checked (iterate)
-        if self.settings.acados_qp_tol is not None:
-            options.qp_tol = float(self.settings.acados_qp_tol)
-        if self.settings.acados_qp_iter_max is not None:
-            options.qp_solver_iter_max = int(self.settings.acados_qp_iter_max)
-        build = Path(tempfile.mkdtemp(prefix="acados_"))
-        ocp.code_export_directory = str(build / "c_generated_code")
-        cwd = os.getcwd()
-        try:
-            os.chdir(build)  # acados renders and compiles its solver in the working directory
-            return AcadosOcpSolver(ocp, json_file=str(build / "ocp.json"), verbose=False)
-        finally:
-            os.chdir(cwd)
+        return compile_solver(ocp, self.settings, "acados_")
 
     def _terminal_rows(self, ca, x, h) -> list:
         """The terminal set's rows (a function of x̃ and h: switched on at the last stage)."""
