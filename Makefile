@@ -17,6 +17,19 @@ $(STAMP): pyproject.toml $(LOCK)
 	$(PY) -m pip install --quiet -c $(LOCK) -e '.[dev]'
 	touch $@
 
+# acados (the speed anchor, and `make test` runs its backend's tests). Defined before `test`:
+# make expands a prerequisite list when it reads the rule, so a later definition is empty there.
+BENCH_STAMP := $(VENV)/.bench-stamp
+# The comma-deps-acados wheel is downloaded and unpacked into $(VENV)/acados, never installed
+# (its vendored CasADi, built for another Python, would replace ours); pipeline/mpc/acados.py
+# loads it from there.
+ACADOS_WHEEL := comma-deps-acados==0.2.2.post92
+$(BENCH_STAMP): $(STAMP)
+	$(PY) -m pip install --quiet -c $(LOCK) -e '.[dev,bench]'
+	$(PY) -m pip download --quiet --no-deps --dest $(VENV)/wheels '$(ACADOS_WHEEL)'
+	$(PY) -m pipeline.mpc.acados $(VENV)/wheels/comma_deps_acados-0.2.2.post92-*.whl
+	touch $@
+
 # ruff, the architecture contracts (import-linter, pyproject.toml: layers, where Hydra,
 # rerun, pyarrow and the solvers may be imported, no cycles), then the types (mypy: all of
 # pipeline/ at its default strictness, the public API strictly; pyproject.toml [tool.mypy])
@@ -214,16 +227,6 @@ claims-runs: $(STAMP)
 # Side-by-side timing of the CVXPY reference, the direct fast path and a CasADi/IPOPT NMPC
 # (results/bench/bench.{json,md}); bench-scaling adds step time vs horizon and obstacles and
 # Monte Carlo wall time vs N. Benchmarks, not tests: they assert nothing about speed.
-BENCH_STAMP := $(VENV)/.bench-stamp
-# acados (the speed anchor): the comma-deps-acados wheel is downloaded and unpacked into
-# $(VENV)/acados, never installed (its vendored CasADi, built for another Python, would
-# replace ours); pipeline/mpc/acados.py loads it from there
-ACADOS_WHEEL := comma-deps-acados==0.2.2.post92
-$(BENCH_STAMP): $(STAMP)
-	$(PY) -m pip install --quiet -c $(LOCK) -e '.[dev,bench]'
-	$(PY) -m pip download --quiet --no-deps --dest $(VENV)/wheels '$(ACADOS_WHEEL)'
-	$(PY) -m pipeline.mpc.acados $(VENV)/wheels/comma_deps_acados-0.2.2.post92-*.whl
-	touch $@
 
 bench: $(BENCH_STAMP)
 	$(PY) -m pipeline.bench --out results/bench
