@@ -82,6 +82,14 @@ def gap_wall(start: ArrayLike, goal: ArrayLike, d_min: float, radius: float,
     return circles
 
 
+def _kept_clear(system: System, state: np.ndarray) -> np.ndarray:
+    """The point the MPC keeps clear of the obstacles at ``state``: a declared
+    ``system.body`` (pipeline/mpc/body.py), else the first two states."""
+    if getattr(system, "body_declared", False):
+        return system.body_position(state)
+    return np.asarray(state, dtype=float)[:2]
+
+
 def parse_scenario(raw: Mapping[str, Any], system: System) -> Scenario:
     """Validate a ``scenario`` config block and build the :class:`Scenario`.
 
@@ -113,7 +121,7 @@ def parse_scenario(raw: Mapping[str, Any], system: System) -> Scenario:
                                  "{kind: gap, ...} or an explicit scenario.obstacles list")
         d_min = check_range("scenario.d_min", d_min, low=0.0, low_open=True)
         obstacles = [*gap_wall(
-            start[:2], goal[:2], d_min,
+            _kept_clear(system, start), _kept_clear(system, goal), d_min,
             radius=check_range("scenario.layout.radius", layout.get("radius"), low=0.0,
                                low_open=True),
             per_side=check_range("scenario.layout.per_side", layout.get("per_side"), low=1,
@@ -127,11 +135,12 @@ def parse_scenario(raw: Mapping[str, Any], system: System) -> Scenario:
                         terminal=terminal,
                         d_min=None if d_min is None else float(d_min))
     for label, point in (("start", start), ("goal", goal)):
-        clearance = float(scenario.min_clearance(point[:2])[0])
+        body = _kept_clear(system, point)
+        clearance = float(scenario.min_clearance(body)[0])
         if clearance <= 0:
-            raise ParameterError(f"scenario.{label}", point[:2].tolist(),
-                                 f"a position outside every obstacle (it is {-clearance:.3g} "
-                                 "inside one)")
+            raise ParameterError(f"scenario.{label}", point.tolist(),
+                                 f"a state whose body {np.round(body, 6).tolist()} is outside "
+                                 f"every obstacle (it is {-clearance:.3g} inside one)")
     return scenario
 
 

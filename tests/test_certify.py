@@ -360,3 +360,35 @@ def test_an_unbounded_jacobian_is_named_with_its_entry_and_sub_box():
     message = str(info.value)
     assert "∂a⁺/∂a, ∂a⁺/∂b on the sub-box a in [" in message, message
     assert "\n" not in message
+
+
+#: ∂f/∂b = exp(b) spans 1e-304 to 1e304 on the box: in a metric of condition 1e6 the
+#: interval matrix's bound overflows to inf
+OVERFLOW = {"name": "overflow", "states": ["a", "b"], "inputs": ["u"], "u_max": 0.1,
+            "goal": [0.0, 0.0], "next": {"a": "0.5 * a + exp(b) + u", "b": "0.5 * b"}}
+
+
+def test_an_overflowing_bound_or_a_malformed_box_is_refused_in_one_line():
+    system = DeclaredSystem(OVERFLOW)
+    tapes = system.jacobian_tapes()
+    # a bound that overflows in the metric's coordinates is refused, never an SVD error
+    with pytest.raises(CertificateError, match=r"the bound overflows on part of the box .* "
+                                               r"sub-box b in \[\d"):
+        certify.certify(tapes, [-1.0, -700.0], [1.0, 700.0], [-0.1], [0.1],
+                        factor=np.diag([1e6, 1.0]), budget=64)
+    cases = [
+        (([-1.0, 1.0], [1.0, -1.0]), r"low end is above its high end at state 1"),
+        (([-1.0, np.nan], [1.0, 1.0]), r"NaN"),
+        (([-1.0, -1e300], [1.0, 1e300]), r"at most 1e\+100 in magnitude"),
+        (([-1.0], [1.0]), r"needs 2 state and 1 input bounds"),
+    ]
+    for (low, high), message in cases:
+        with pytest.raises(CertificateError, match=message):
+            certify.certify(tapes, low, high, [-0.1], [0.1])
+    with pytest.raises(CertificateError, match="singular"):
+        certify.certify(tapes, [-1.0, -1.0], [1.0, 1.0], [-0.1], [0.1],
+                        factor=np.array([[1.0, 1.0], [1.0, 1.0]]))
+    with pytest.raises(CertificateError, match="finite 2 x 2 matrix"):
+        certify.certify(tapes, [-1.0, -1.0], [1.0, 1.0], [-0.1], [0.1], factor=np.eye(3))
+    with pytest.raises(CertificateError, match=r"rows must be state indices in \[0, 1\]"):
+        certify.certify(tapes, [-1.0, -1.0], [1.0, 1.0], [-0.1], [0.1], rows=[0, 5])

@@ -160,10 +160,11 @@ def test_the_power_enclosure_holds_every_real_value(base, base_width, exponent, 
         for y in ys:
             if x == 0.0 and y <= 0.0:
                 continue
-            value = mpmath.power(mpmath.mpf(float(x)), mpmath.mpf(float(y)))
-            if isinstance(value, mpmath.mpc) and abs(value.imag) > 1e-30 * abs(value):
-                continue  # not real: a negative base to a non-integer power
-            real = mpmath.re(value)
+            if x < 0.0 and y != np.floor(y):
+                # not real: a float is a dyadic rational, so a non-integer one has an even
+                # denominator (an imaginary-part test let (-0.5)**1e-38 through as 1)
+                continue
+            real = mpmath.re(mpmath.power(mpmath.mpf(float(x)), mpmath.mpf(float(y))))
             assert mpmath.mpf(lo[0]) <= real <= mpmath.mpf(hi[0]), (x, y, lo, hi)
 
 

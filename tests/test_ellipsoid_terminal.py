@@ -67,13 +67,17 @@ def _unstable(_):
 
 
 def test_a_body_the_mpc_would_not_protect_is_refused(load_config):
-    """The MPC keeps the first two states clear; a body elsewhere is refused, not judged in
-    one place and ignored in the other."""
+    """A declared body is what the MPC keeps clear (pipeline/mpc/body.py), but only the
+    handover set checks its terminal continuation there: with a ball or ellipsoid set a body
+    elsewhere is refused, not judged in one place and ignored in the other."""
     swapped = load_config("scenario=ampyc_segway_smpc", "+system.body=[rate, angle]",
+                          "scenario.obstacles=[{kind: circle, center: [-0.5, -0.5], "
+                          "radius: 0.05}]",
                           "sim.n_trajectories=1", "sim.noise=false", "sim.workers=1")
     with pytest.raises(ParameterError) as info:
         run_closed_loop(swapped, {})
-    assert str(info.value).startswith("system.body = 'up to ")
+    assert str(info.value).startswith("scenario.terminal = ")
+    assert "a handover set with a declared system.body" in str(info.value)
     same = load_config("scenario=ampyc_segway_smpc", "+system.body=[angle, rate]",
                        "scenario.start=[0.2,0.3]", "delta=0.1", "sim.n_trajectories=1",
                        "sim.noise=false", "sim.workers=1")

@@ -139,17 +139,60 @@ class Certificate:
                 f"{self.vertices} vertices, {self.seconds:.1f} s, {state})")
 
 
+#: Finite box ends beyond this are refused: widths and midpoints of the box must not overflow.
+_LARGEST_END = 1e100
+
+
 def _norms(matrices: np.ndarray) -> np.ndarray:
-    """Spectral norms of a batch of finite matrices (..., k, k)."""
-    return np.linalg.norm(matrices, ord=2, axis=(-2, -1))
+    """Spectral norms of a batch of matrices (..., k, k); ``inf`` where an entry is not finite.
+
+    A product ``|S| R |S⁻¹|`` can overflow (a wide interval in a badly conditioned metric):
+    its norm is then unbounded, which the certificate reports, never an SVD error.
+    """
+    matrices = np.asarray(matrices, dtype=float)
+    finite = np.isfinite(matrices).all(axis=(-2, -1))
+    if finite.all():
+        return np.linalg.norm(matrices, ord=2, axis=(-2, -1))
+    norms = np.full(finite.shape, np.inf)
+    norms[finite] = np.linalg.norm(matrices[finite], ord=2, axis=(-2, -1))
+    return norms
 
 
 def _factor(S: np.ndarray | None, n: int) -> tuple[np.ndarray, np.ndarray, float]:
     if S is None:
         return np.eye(n), np.eye(n), 1.0
     S = np.asarray(S, dtype=float)
-    inverse = np.linalg.inv(S)
-    return S, inverse, float(np.linalg.cond(S))
+    if S.shape != (n, n) or not np.isfinite(S).all():
+        raise CertificateError(f"the metric factor S must be a finite {n} x {n} matrix (one "
+                               f"row per bounded state), got shape {S.shape}"
+                               + ("" if np.isfinite(S).all() else " with non-finite entries"))
+    cond = float(np.linalg.cond(S))
+    if not np.isfinite(cond) or cond > 1e12:
+        raise CertificateError(f"the metric factor S is singular or nearly so (condition "
+                               f"number {cond:.3g}, at most 1e12 allowed)")
+    return S, np.linalg.inv(S), cond
+
+
+def _check_box(low: np.ndarray, high: np.ndarray, n: int, p: int) -> None:
+    """Refuse a box of the wrong size, with NaN ends or with an end above the other."""
+    if low.shape != (n + p,) or high.shape != (n + p,):
+        raise CertificateError(f"the box needs {n} state and {p} input bounds at each end, "
+                               f"got {low.size} and {high.size}")
+    if np.isnan(low).any() or np.isnan(high).any():
+        raise CertificateError("the box has NaN bounds")
+    huge = np.flatnonzero((np.abs(low) > _LARGEST_END) & np.isfinite(low)
+                          | (np.abs(high) > _LARGEST_END) & np.isfinite(high))
+    if huge.size:
+        raise CertificateError(f"the box's finite ends must be at most {_LARGEST_END:.0e} in "
+                               f"magnitude (write ±inf for an unbounded coordinate): "
+                               f"coordinate {int(huge[0])} is [{low[huge[0]]:.6g}, "
+                               f"{high[huge[0]]:.6g}]")
+    reversed_ = np.flatnonzero(low > high)
+    if reversed_.size:
+        i = int(reversed_[0])
+        where = f"state {i}" if i < n else f"input {i - n}"
+        raise CertificateError(f"the box's low end is above its high end at {where} "
+                               f"({low[i]:.6g} > {high[i]:.6g})")
 
 
 class _Problem:
@@ -314,8 +357,13 @@ class _Problem:
         described = ", ".join(f"∂{states[i]}⁺/∂{states[j]}" for i, j in entries[:4])
         where = ", ".join(f"{names[c]} in [{box_lo[k]:.6g}, {box_hi[k]:.6g}]"
                           for k, c in enumerate(self.general))
+        if not entries:  # every entry finite: the product with S and S⁻¹ overflowed
+            return (f"the bound overflows on part of the box after {boxes} sub-boxes: ∂f/∂x "
+                    f"reaches {np.max(np.abs([j_lo, j_hi])):.3g} on the sub-box "
+                    f"{where or 'the whole box'}, too large for floats in the metric's "
+                    f"coordinates: shrink the box there")
         return (f"∂f/∂x has no finite enclosure on part of the box after {boxes} sub-boxes: "
-                f"{described or 'an entry'} on the sub-box {where or 'the whole box'} (a "
+                f"{described} on the sub-box {where or 'the whole box'} (a "
                 "division by an interval holding 0, a pole or a domain error there, e.g. "
                 "atan2 or a polar angle at the goal): shrink the box away from it")
 
@@ -380,7 +428,11 @@ def certify(
     n = tapes.jacobian.shape_out[0]
     box_low = np.concatenate([np.asarray(low, dtype=float), np.asarray(u_low, dtype=float)])
     box_high = np.concatenate([np.asarray(high, dtype=float), np.asarray(u_high, dtype=float)])
+    _check_box(box_low, box_high, n, tapes.jacobian.n_in - n)
     row_index = np.arange(n) if rows is None else np.asarray(rows, dtype=int)
+    if row_index.size == 0 or row_index.min() < 0 or row_index.max() >= n:
+        raise CertificateError(f"rows must be state indices in [0, {n - 1}], got "
+                               f"{row_index.tolist()}")
     S, S_inv, cond = _factor(factor, row_index.size)
     # f continuous and defined on the region the tube carries, first: else nothing to bound
     region_low, region_high = carried_region(tapes, box_low, box_high, n)

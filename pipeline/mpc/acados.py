@@ -53,6 +53,7 @@ from pathlib import Path
 import numpy as np
 
 from pipeline.erosion import Erosion, as_erosion
+from pipeline.errors import ParameterError
 from pipeline.geometry import Circle
 from pipeline.mpc.base import SolverStatus
 from pipeline.mpc.rti import RealTimeMPC
@@ -209,6 +210,10 @@ class AcadosProblem:
     def __init__(self, system: System, scenario: Scenario, erosion: Erosion | np.ndarray,
                  settings: MPCSettings) -> None:
         erosion = as_erosion(erosion)
+        if getattr(system, "body_declared", False):
+            raise ParameterError("mpc.backend", "acados", "cvxpy, direct or daqp for a system "
+                                 "with a declared body (the acados OCP keeps the first two "
+                                 "states clear of the obstacles)")
         if erosion.weight is not None:
             raise ValueError("mpc.backend=acados erodes by discs (a Euclidean bound)")
         if not all(isinstance(o, Circle) for o in scenario.obstacles):

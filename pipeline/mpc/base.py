@@ -135,8 +135,9 @@ class RestrictionSpec:
     m : int
         Horizon (number of inputs).
     n_obstacles : int
-    position : tuple of two ints
-        Indices of the planar position in the state.
+    position : tuple of ints
+        The states an obstacle row reads: the planar position, or the states a declared
+        body depends on (:mod:`pipeline.mpc.body`).
     u_low, u_high : (p,) arrays
         Input box.
     goal : (n,) array
@@ -156,7 +157,7 @@ class RestrictionSpec:
     p: int
     m: int
     n_obstacles: int
-    position: tuple[int, int]
+    position: tuple[int, ...]
     u_low: np.ndarray
     u_high: np.ndarray
     goal: np.ndarray
@@ -200,7 +201,8 @@ class SubproblemData:
         The measured state X_t and the nominal state x_t.
     lin_z, lin_x : Linearisation
         Both predictions' dynamics, linearised about the current guess.
-    normals, offsets : (m, J, 2) and (m, J) arrays, or None without obstacles
+    normals, offsets : (m, J, c) and (m, J) arrays, or None without obstacles
+        ``normals[k, j]·x_{k+1}[position] >= offsets[k, j]`` (c = len(position))
         Tangent half-spaces ``normal · p_{k+1} >= offset`` of the eroded obstacles.
     u_ref : (m, p) array
         Centre of the trust region ``‖u - u_ref‖∞ <= trust``.

@@ -95,18 +95,17 @@ class ConvexRestriction:
         constraints += [self.u >= np.tile(u_low, (m, 1)), self.u <= np.tile(u_high, (m, 1)),
                         cp.abs(self.u - self.u_ref) <= self.trust]
         if n_obstacles:
-            self.normal_x = cp.Parameter((m, n_obstacles), name="normal_x")
-            self.normal_y = cp.Parameter((m, n_obstacles), name="normal_y")
+            # one (m, J) parameter per state the rows read (two for a planar position)
+            self.normals = [cp.Parameter((m, n_obstacles), name=f"normal_{c}")
+                            for c in range(len(position))]
             self.offset = cp.Parameter((m, n_obstacles), name="offset")
             ones = np.ones((1, n_obstacles))
-            i, j = position
-            px = self.x[1:, i:i + 1] @ ones
-            py = self.x[1:, j:j + 1] @ ones
             slack: Any = 0.0  # a CVXPY variable when soft
             if soft is not None:
                 slack = cp.Variable((m, n_obstacles), nonneg=True, name="obstacle_slack")
                 penalty += soft * cp.sum(slack)
-            constraints.append(cp.multiply(self.normal_x, px) + cp.multiply(self.normal_y, py)
+            constraints.append(sum(cp.multiply(normal, self.x[1:, i:i + 1] @ ones)
+                                   for normal, i in zip(self.normals, position, strict=True))
                                >= self.offset - slack)
         self.n_path = spec.n_path
         if self.n_path:
@@ -173,8 +172,8 @@ class ConvexRestriction:
             pc.value = lin.c
         if self.n_obstacles:
             assert data.normals is not None
-            self.normal_x.value = data.normals[..., 0]
-            self.normal_y.value = data.normals[..., 1]
+            for c, normal in enumerate(self.normals):
+                normal.value = data.normals[..., c]
             self.offset.value = data.offsets
         if self.n_path:
             self.path_b.value = data.path_b

@@ -56,6 +56,19 @@ _PROXIMAL = 1e-6
 _INF = 1e30
 
 
+def _normalised(rows: np.ndarray, low: np.ndarray, high: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The rows scaled to unit norm, with their finite bounds (the same set).
+
+    DAQP declared a feasible QP infeasible, after 0 iterations, when a row of norm 1e-5 (the
+    cart-pole tip's height late in the handover continuation, which barely depends on the
+    plan) was active at the reference; scaled to unit norm it solves."""
+    norms = np.linalg.norm(rows, axis=1)
+    scale = np.where(norms > 0.0, 1.0 / np.where(norms > 0.0, norms, 1.0), 1.0)
+    return (np.ascontiguousarray(rows * scale[:, None]),
+            np.where(low > -_INF, low * scale, low), np.where(high < _INF, high * scale, high))
+
+
 class DenseQPRestriction:
     """The hard convex subproblem of a quadratic-cost :class:`~pipeline.mpc.base.RestrictionSpec`,
     condensed and solved by DAQP (a :class:`~pipeline.mpc.base.Restriction` backend).
@@ -134,12 +147,12 @@ class DenseQPRestriction:
             upper[mp:] = np.asarray(data.witness, dtype=float) + data.witness_trust
         rows, row_low, row_high = [], [], []
         if self.n_obstacles:  # normal · x_{k+1}[position] >= offset
-            i, j = self.position
             normals, offsets = data.normals, data.offsets
             assert normals is not None and offsets is not None
-            block = (normals[..., 0, None] * G_x[1:, i][:, None, :]
-                     + normals[..., 1, None] * G_x[1:, j][:, None, :]).reshape(-1, mp)
-            shift = normals[..., 0] * d_x[1:, i][:, None] + normals[..., 1] * d_x[1:, j][:, None]
+            columns = self.position
+            # (m, J, c) normals on the states x_{k+1}[columns] = G_x[k+1, columns] u + d_x
+            block = np.einsum("kjc,kcv->kjv", normals, G_x[1:, columns]).reshape(-1, mp)
+            shift = np.einsum("kjc,kc->kj", normals, d_x[1:, columns])
             rows.append(np.hstack([block, np.zeros((block.shape[0], size - mp))]))
             row_low.append(np.ravel(offsets - shift))
             row_high.append(np.full(block.shape[0], _INF))
@@ -186,9 +199,9 @@ class DenseQPRestriction:
             self._constant += float(b @ b)
         self._H, self._f = H, f
         self._bounds = (lower, upper)
-        self._rows = (np.ascontiguousarray(np.vstack(rows)) if rows else np.zeros((0, size)),
-                      np.concatenate(row_low) if rows else np.zeros(0),
-                      np.concatenate(row_high) if rows else np.zeros(0))
+        self._rows = _normalised(np.vstack(rows) if rows else np.zeros((0, size)),
+                                 np.concatenate(row_low) if rows else np.zeros(0),
+                                 np.concatenate(row_high) if rows else np.zeros(0))
         self._cone = M, v = self.terminal.cone(G_x[self.m], d_x[self.m])
         self._MtM, self._Mtv = M.T @ M, M.T @ v
         self._radius = self.terminal.radius(data.terminal_margin)
@@ -310,3 +323,4 @@ class DenseQPRestriction:
             raise RuntimeError("no solution: solve() has not succeeded yet")
         return Solution(u=self._y[:mp].reshape(self.m, self.p), objective=self._objective,
                         witness=self.terminal.witness(self._y[mp:]))
+

@@ -72,10 +72,8 @@ class DirectRestriction:
         # --- obstacles: normal · x_{k+1}[position] >= offset - slack
         if n_obstacles:
             rows = t.rows("nonneg", m * n_obstacles).reshape(m, n_obstacles)
-            i, j = position
             self._obstacle_rows = rows
-            self._normal_x = t.coefficients(rows, x[1:, i:i + 1])
-            self._normal_y = t.coefficients(rows, x[1:, j:j + 1])
+            self._normals = [t.coefficients(rows, x[1:, i:i + 1]) for i in position]
         # --- path constraints: G x_k + H u_k <= b_k, k = 0..m-1
         self.n_path = spec.n_path
         if self.n_path:
@@ -179,8 +177,8 @@ class DirectRestriction:
         b[self._trust_low] = (data.trust - data.u_ref).ravel()
         if self.n_obstacles:
             assert data.normals is not None and data.offsets is not None
-            prog.set(self._normal_x, -data.normals[..., 0])
-            prog.set(self._normal_y, -data.normals[..., 1])
+            for column, normal in enumerate(self._normals):
+                prog.set(normal, -data.normals[..., column])
             b[self._obstacle_rows.ravel()] = -np.ravel(data.offsets)
         if self.n_path:
             assert data.path_b is not None

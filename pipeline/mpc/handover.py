@@ -31,6 +31,7 @@ import numpy as np
 
 from pipeline.erosion import Erosion
 from pipeline.geometry import Obstacle, min_clearance
+from pipeline.mpc.body import Body, PlanarBody
 from pipeline.systems import PathConstraints, System
 from pipeline.terminal import HandoverTerminal
 
@@ -59,7 +60,8 @@ class Handover:
     """
 
     def __init__(self, terminal: HandoverTerminal, system: System, erosion: Erosion,
-                 obstacles: Sequence[Obstacle], path: PathConstraints | None = None,
+                 obstacles: Sequence[Obstacle], body: Body | None = None,
+                 path: PathConstraints | None = None,
                  path_bounds: np.ndarray | None = None,
                  stage_weights: np.ndarray | None = None,
                  terminal_weights: np.ndarray | None = None) -> None:
@@ -70,6 +72,8 @@ class Handover:
             self.weights = (np.asarray(stage_weights, dtype=float),
                             np.asarray(terminal_weights, dtype=float))
         self.obstacles = tuple(obstacles)
+        #: the point kept clear along the continuation (two states, or a declared body)
+        self.body = body if body is not None else PlanarBody(erosion)
         self.path, self.path_bounds = path, path_bounds
         self.T = erosion.radii.shape[0] - 1
         self.position = list(terminal.position)
@@ -105,14 +109,14 @@ class Handover:
                                              self.terminal.u_low - u_f])))
         states = self.continuation(state, witness, time)
         if self.obstacles:
-            worst = max(worst, -self._clearance(states[:, self.position], time))
+            worst = max(worst, -self._clearance(states, time))
         if self.path is not None and self.path_bounds is not None and time < self.T:
             # path rows hold at the times an input is applied, t < T
             rows = states[:-1] @ self.path.G.T + u_f @ self.path.H.T
             worst = max(worst, float(np.max(rows - self.path_bounds[time:self.T])))
         return worst
 
-    def _clearance(self, positions: np.ndarray, time: int) -> float:
+    def _clearance(self, states: np.ndarray, time: int) -> float:
         """Smallest clearance of the continuation to the eroded obstacles.
 
         The disc around each time's shadow (radius ``reach_t``) contains the shadow, so the
@@ -121,11 +125,12 @@ class Handover:
         < ``_NEAR`` is decided exactly, as if every point were measured.
         """
         times = np.arange(time, self.T + 1)
-        lower = min_clearance(self.obstacles, positions, self.erosion.reach[times])
+        positions = self.body.points(states)
+        lower = min_clearance(self.obstacles, positions, self.body.reach[times])
         near = lower < _NEAR
         if not np.any(near):
             return float(lower.min())
-        exact = self.erosion.clearance(self.obstacles, positions[near], times[near])
+        exact = self.body.erosion.clearance(self.obstacles, positions[near], times[near])
         far = lower[~near]
         return float(min(exact.min(), far.min() if far.size else np.inf))
 
@@ -182,12 +187,13 @@ class Handover:
             blocks.append((rows_x, rows_h, bound - value + rows_x @ reference + rows_h @ witness))
 
         if self.obstacles:
-            normals, offsets = self.erosion.halfspaces(self.obstacles,
-                                                       anchor[:, self.position], times)
-            # n·x_s,pos >= o
-            A_x = np.einsum("kji,kin->kjn", normals, moved[:, self.position, :])
-            A_h = np.einsum("kji,kic->kjc", normals, shift[:, self.position, :])
-            value = np.einsum("kji,ki->kj", normals, anchor[:, self.position])
+            normals, offsets = self.body.erosion.halfspaces(self.obstacles,
+                                                            self.body.points(anchor), times)
+            # n·p(x_s) >= o, p(x_s) linearised through ∂p/∂x at the anchor
+            body = self.body.jacobian(anchor)                          # (K, 2, n)
+            A_x = np.einsum("kji,kin,knm->kjm", normals, body, moved)
+            A_h = np.einsum("kji,kin,knc->kjc", normals, body, shift)
+            value = np.einsum("kji,ki->kj", normals, self.body.points(anchor))
             linear(A_x.reshape(-1, self.system.n), A_h.reshape(-1, 2), value.ravel(),
                    offsets.ravel())
         if self.path is not None and self.path_bounds is not None:

@@ -37,6 +37,7 @@ from pipeline.mpc.base import (
     StepStatus,
     SubproblemData,
 )
+from pipeline.mpc.body import DeclaredBody, body_of
 from pipeline.mpc.cvxpy_restriction import ConvexRestriction
 from pipeline.mpc.dense import DenseQPRestriction
 from pipeline.mpc.direct import DirectRestriction
@@ -161,8 +162,11 @@ class SetErosionMPC:
                  settings: MPCSettings) -> None:
         self.system = system
         self.scenario = scenario
-        self.position = (0, 1)
         self.erosion = erosion = as_erosion(erosion)
+        #: the point kept clear of the obstacles: two states, or a declared body
+        #: (pipeline/mpc/body.py); its rows read the states ``position``
+        self.body = body_of(system, erosion)
+        self.position = self.body.columns
         self.radii = erosion.radii
         self.T = self.radii.shape[0] - 1
         self.settings = settings
@@ -176,6 +180,12 @@ class SetErosionMPC:
         self.path, self.path_bounds = tightened_path_constraints(system, erosion)
         #: The handover set's checks and rows (None for the other terminal kinds).
         self.handover = None
+        if (isinstance(self.body, DeclaredBody) and scenario.obstacles
+                and not isinstance(self.terminal, HandoverTerminal)):
+            raise ParameterError("scenario.terminal", type(self.terminal).__name__,
+                                 "a handover set with a declared system.body (its "
+                                 "continuation is checked at the body; the other sets are "
+                                 "checked on the first two states)")
         if isinstance(self.terminal, HandoverTerminal):
             quadratic = settings.cost.kind == "quadratic"
             if self.terminal.task_cost and not quadratic:
@@ -183,7 +193,7 @@ class SetErosionMPC:
                                      "0 unless mpc.cost.kind is quadratic (the cost-to-go "
                                      "weighs the continuation with its q and q_terminal)")
             self.handover = Handover(
-                self.terminal, system, erosion, scenario.obstacles, self.path,
+                self.terminal, system, erosion, scenario.obstacles, self.body, self.path,
                 self.path_bounds,
                 stage_weights=np.asarray(settings.cost.q) if quadratic else None,
                 terminal_weights=np.asarray(settings.cost.q_terminal) if quadratic else None)
@@ -242,9 +252,8 @@ class SetErosionMPC:
         m = states.shape[0] - 1
         if m == 0 or not self.scenario.obstacles:
             return np.inf
-        pos = states[1:, list(self.position)]
-        return float(np.min(self.erosion.clearance(self.scenario.obstacles, pos,
-                                                   np.arange(t + 1, t + 1 + m))))
+        return float(np.min(self.body.clearance(self.scenario.obstacles, states[1:],
+                                                np.arange(t + 1, t + 1 + m))))
 
     def path_violation(self, plan_x: np.ndarray, plan_u: np.ndarray, t: int) -> float:
         """Largest excess of ``G x_k + H u_k`` over its tightened bound, k = 0..m-1 (<= 0: kept)."""
@@ -295,12 +304,11 @@ class SetErosionMPC:
         plan_x = rollouts[:, 0]
         normals = offsets = None
         if self.scenario.obstacles:
-            normals, offsets = self.erosion.halfspaces(self.scenario.obstacles,
-                                                       plan_x[1:, list(self.position)],
-                                                       np.arange(t + 1, t + 1 + m))
+            normals, offsets = self.body.halfspaces(self.scenario.obstacles, plan_x[1:],
+                                                    np.arange(t + 1, t + 1 + m))
         lin_x, lin_z = self._linearise(rollouts, guess)
         if backoff and offsets is not None:
-            offsets = offsets + backoff  # unit normals: the obstacle grows by `backoff`
+            offsets = offsets + backoff  # unit normals in the body's plane: it grows by backoff
         path_b = None if self.path_bounds is None else self.path_bounds[t:t + m] - backoff
         terminal_rows = terminal_cost = None
         if self.handover is not None:

@@ -100,7 +100,7 @@ def conic_form(terminal: TerminalSet, template: ConicTemplate, x_last: np.ndarra
 
 
 @functools.singledispatch
-def dense_form(terminal: TerminalSet, n: int, position: tuple[int, int]) -> DenseTerminalForm:
+def dense_form(terminal: TerminalSet, n: int, position: tuple[int, ...]) -> DenseTerminalForm:
     """The same set for the condensed QP (states of dimension n)."""
     raise TypeError(f"no dense formulation of the terminal set {type(terminal).__name__}")
 
@@ -157,7 +157,7 @@ def _(terminal: BallTerminal, template: ConicTemplate, x_last: np.ndarray,
 
 
 @dense_form.register
-def _(terminal: BallTerminal, n: int, position: tuple[int, int]) -> DenseTerminalForm:
+def _(terminal: BallTerminal, n: int, position: tuple[int, ...]) -> DenseTerminalForm:
     select = list(terminal.position)
     shape = None if _is_identity(terminal.shape) else terminal.shape
 
@@ -247,7 +247,7 @@ def _(terminal: HoverTerminal, template: ConicTemplate, x_last: np.ndarray,
 
 
 @dense_form.register
-def _(terminal: HoverTerminal, n: int, position: tuple[int, int]) -> DenseTerminalForm:
+def _(terminal: HoverTerminal, n: int, position: tuple[int, ...]) -> DenseTerminalForm:
     S, SE = terminal.sqrt_P, terminal.sqrt_P @ terminal.embed
     # u_f = K (ĥ - goal) in the input box
     G, offset = terminal.gain @ terminal.embed, terminal.gain @ terminal.goal
@@ -294,7 +294,7 @@ def _(terminal: HandoverTerminal, template: ConicTemplate, x_last: np.ndarray,
 
 
 @dense_form.register
-def _(terminal: HandoverTerminal, n: int, position: tuple[int, int]) -> DenseTerminalForm:
+def _(terminal: HandoverTerminal, n: int, position: tuple[int, ...]) -> DenseTerminalForm:
     return DenseTerminalForm(
         n_witness=2,
         cone=lambda G, d: (np.zeros((0, G.shape[1] + 2)), np.zeros(0)),

@@ -22,6 +22,7 @@ from tqdm import tqdm
 from pipeline.erosion import Erosion
 from pipeline.lipschitz import visited_ratios
 from pipeline.mpc import Controller, CostSpec, StepStatus
+from pipeline.mpc.body import Body, DeclaredBody, body_of
 from pipeline.mpc.handover import Handover
 from pipeline.mpc.scp import tightened_path_constraints
 from pipeline.noise import NoiseModel
@@ -151,12 +152,17 @@ class TrajectoryJudge:
     L: float
 
     @functools.cached_property
+    def body(self) -> Body:
+        """The point kept clear of the obstacles (two states, or a declared body)."""
+        return body_of(self.system, self.erosion)
+
+    @functools.cached_property
     def _handover(self) -> Handover | None:
         """The handover set's check (its matrix powers are built once per judge)."""
         terminal = self.scenario.terminal
         if not isinstance(terminal, HandoverTerminal):
             return None
-        return Handover(terminal, self.system, self.erosion, self.scenario.obstacles,
+        return Handover(terminal, self.system, self.erosion, self.scenario.obstacles, self.body,
                         *tightened_path_constraints(self.system, self.erosion))
 
     def _terminal_reached(self, loop: ClosedLoop) -> bool:
@@ -176,7 +182,12 @@ class TrajectoryJudge:
         clearance = scenario.min_clearance(body)
         difference = self.system.difference(loop.X, loop.x)
         error = erosion.error_norm(difference)
-        position_error = erosion.position_norm(difference[:, :2])
+        if isinstance(self.body, DeclaredBody):  # the body's error against κ r_t
+            position_error = np.linalg.norm(body - self.body.points(loop.x), axis=-1)
+            position_radii = self.body.erosion.radii
+        else:
+            position_error = erosion.position_norm(difference[:, :2])
+            position_radii = radii
         stage = np.append(cost.stage(loop.X[:T], loop.u, scenario.goal),
                           cost.terminal(loop.X[T], scenario.goal))
         nominal = np.append(cost.stage(loop.x[:T], loop.u, scenario.goal),
@@ -192,13 +203,13 @@ class TrajectoryJudge:
             obstacle_safe=obstacle_safe, path_safe=path_excess <= 0.0,
             path_excess=path_excess,
             covered=bool(np.all(error <= radii + 1e-12)),
-            covered_position=bool(np.all(position_error <= radii + 1e-12)),
+            covered_position=bool(np.all(position_error <= position_radii + 1e-12)),
             feasible=bool(statuses) and statuses[0] == StepStatus.SOLVED,
             solved_every_step=all(s == StepStatus.SOLVED for s in statuses),
             terminal_reached=self._terminal_reached(loop),
             min_clearance=float(clearance.min()),
-            nominal_min_clearance=float(np.min(erosion.clearance(
-                scenario.obstacles, loop.x[:, :2], np.arange(T + 1)))),
+            nominal_min_clearance=float(np.min(self.body.clearance(
+                scenario.obstacles, loop.x, np.arange(T + 1)))),
             fallback_count=statuses.count(StepStatus.FALLBACK),
             no_plan_count=statuses.count(StepStatus.NO_PLAN),
             cost=float(stage.sum()), nominal_cost=float(nominal.sum()),

@@ -100,7 +100,8 @@ def log_closed_loop(path: str | Path, *, scenario: Scenario, radii: np.ndarray,
                     position: tuple[int, int] = (0, 1), recording_id: str | None = None,
                     name: str = "erosion-mpc run", weight: np.ndarray | None = None,
                     margin: float = 0.0,
-                    body_position: Callable[[np.ndarray], np.ndarray] | None = None) -> Path:
+                    body_position: Callable[[np.ndarray], np.ndarray] | None = None,
+                    body_radii: np.ndarray | None = None) -> Path:
     """Write the recording of one closed-loop run to ``path``.
 
     Parameters
@@ -128,17 +129,25 @@ def log_closed_loop(path: str | Path, *, scenario: Scenario, radii: np.ndarray,
     body_position : callable, optional
         Maps states (K, n) to where the body is (K, 2) (the actual trajectories are drawn
         there); default: the position coordinates.
+    body_radii : (T + 1,) array, optional
+        A declared body's radii ``κ r_t`` (:mod:`pipeline.mpc.body`): then everything is
+        drawn in the body's plane, nominal and plans included, with discs of these radii.
     """
+    if body_radii is not None and body_position is not None:
+        radii, weight, margin = np.asarray(body_radii, dtype=float), None, 0.0
+        plane = body_position
+    else:
+        def plane(states: np.ndarray) -> np.ndarray:
+            return np.asarray(states)[..., list(position)]
     erosion = Erosion(np.asarray(radii, dtype=float), weight, position, margin=margin)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    i, j = position
     if body_position is None:
-        def body_position(states: np.ndarray) -> np.ndarray:
-            return np.asarray(states)[..., [i, j]]
+        body_position = plane
     X_body = body_position(X)
-    extent = np.vstack([X_body, np.asarray(x)[:, [i, j]],
-                        np.asarray(scenario.goal, dtype=float)[None, [i, j]],
+    x_plane = plane(np.asarray(x))
+    goal_plane = plane(np.asarray(scenario.goal, dtype=float))
+    extent = np.vstack([X_body, x_plane, goal_plane[None],
                         *[o.boundary() for o in scenario.obstacles]])
     extent = extent[np.all(np.isfinite(extent), axis=1)]
     rec = rr.RecordingStream("erosion-mpc", recording_id=recording_id)
@@ -152,8 +161,7 @@ def log_closed_loop(path: str | Path, *, scenario: Scenario, radii: np.ndarray,
                 static=True)
     shadow = erosion.unit_shadow_outline()
     terminal = scenario.terminal
-    goal = np.asarray(scenario.goal, dtype=float)
-    rec.log("world/goal", rr.Points2D([goal[[i, j]]], colors=TERMINAL, radii=UI_POINT,
+    rec.log("world/goal", rr.Points2D([goal_plane], colors=TERMINAL, radii=UI_POINT,
                                       labels=["goal"]), static=True)
     # fixed; a hover set follows the plan's hover point below
     if terminal.kind in ("ball", "ellipsoid"):
@@ -161,7 +169,7 @@ def log_closed_loop(path: str | Path, *, scenario: Scenario, radii: np.ndarray,
                                                    radii=UI_THICK), static=True)
     if stabiliser_nominal is not None:
         rec.log("world/stabiliser_nominal",
-                rr.LineStrips2D([stabiliser_nominal[:, [i, j]]], colors=STABILISER, radii=UI_LINE,
+                rr.LineStrips2D([plane(stabiliser_nominal)], colors=STABILISER, radii=UI_LINE,
                                 labels=["stabiliser alone (u = 0)"]), static=True)
     for k, sample in enumerate(samples or [], start=1):
         rec.log(f"world/samples/{k}", rr.LineStrips2D([body_position(sample)], colors=SAMPLE,
@@ -175,25 +183,30 @@ def log_closed_loop(path: str | Path, *, scenario: Scenario, radii: np.ndarray,
             rec.log(f"world/inflated/{k}", rr.LineStrips2D(
                 [erosion.inflated_boundary(obstacle, radii[t])], colors=INFLATED, radii=UI_LINE))
         history = _history(t)  # at most ~MAX_VERTICES per line: the file grows like T, not T²
-        rec.log("world/nominal", rr.LineStrips2D([x[history][:, [i, j]]], colors=NOMINAL,
+        rec.log("world/nominal", rr.LineStrips2D([x_plane[history]], colors=NOMINAL,
                                                   radii=UI_LINE))
         rec.log("world/actual", rr.LineStrips2D([X_body[history]], colors=ACTUAL,
                                                  radii=UI_LINE))
-        rec.log("world/state", rr.Points2D([x[t, [i, j]], X_body[t]],
+        rec.log("world/state", rr.Points2D([x_plane[t], X_body[t]],
                                            colors=[NOMINAL, ACTUAL], radii=UI_POINT,
                                            labels=["x_t (nominal)", "X_t (actual)"]))
-        rec.log("world/tube", rr.LineStrips2D([x[t, [i, j]] + radii[t] * shadow],
+        rec.log("world/tube", rr.LineStrips2D([x_plane[t] + radii[t] * shadow],
                                                colors=INFLATED, radii=UI_THIN))
         if t < T:
             step = steps[t]
-            rec.log("world/plan/nominal", rr.LineStrips2D([step.plan_x[:, [i, j]]],
+            rec.log("world/plan/nominal", rr.LineStrips2D([plane(step.plan_x)],
                                                            colors=PLAN_NOMINAL, radii=UI_LINE))
-            rec.log("world/plan/measured", rr.LineStrips2D([step.plan_z[:, [i, j]]],
+            rec.log("world/plan/measured", rr.LineStrips2D([plane(step.plan_z)],
                                                             colors=PLAN_MEASURED, radii=UI_LINE))
             rec.log("metrics/solve_time_ms", rr.Scalars(step.solve_time * 1e3))
             if terminal.kind == "handover" and step.witness is not None:
                 # the handover set's picture is where its stabiliser takes the plan: ĥ
-                rec.log("world/terminal", rr.Points2D([np.asarray(step.witness, dtype=float)],
+                # (in a declared body's plane, the body at the state ĥ stands for)
+                hover = np.asarray(step.witness, dtype=np.float64)
+                embed = getattr(terminal, "embed", None)
+                if body_radii is not None and embed is not None:
+                    hover = plane(np.asarray(embed, dtype=np.float64) @ hover)
+                rec.log("world/terminal", rr.Points2D([hover],
                                                       colors=TERMINAL, radii=UI_POINT,
                                                       labels=["hover point h"]))
             elif terminal.kind not in ("ball", "ellipsoid"):

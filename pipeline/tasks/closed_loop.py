@@ -30,6 +30,7 @@ from pipeline.erosion import Erosion
 from pipeline.errors import ParameterError
 from pipeline.metric import metric_tube
 from pipeline.mpc import StabiliserOnly
+from pipeline.mpc.body import DeclaredBody, body_of
 from pipeline.mpc.scp import tightened_path_constraints
 from pipeline.provenance import git_commit, package_versions
 from pipeline.scenarios import Scenario
@@ -37,7 +38,7 @@ from pipeline.sim.coverage import CHECK_DELTAS, check_coverage, coverage_frame
 from pipeline.sim.montecarlo import TrajectoryJudge, TrajectoryOutcome, run_trajectories
 from pipeline.sim.rollout import ClosedLoop, closed_loop
 from pipeline.sim.statistics import clopper_pearson
-from pipeline.systems import PathConstraints, System
+from pipeline.systems import DeclaredSystem, PathConstraints, System
 from pipeline.terminal import BallTerminal, HandoverTerminal, HoverTerminal, TerminalSet
 
 __all__ = [
@@ -83,6 +84,9 @@ class MPCRun:
         with one trajectory.
     body_position : callable or None
         The system's map from states to where the body is (for the recording).
+    body_radii : (T + 1,) array or None
+        A declared body's radii ``κ r_t`` (:mod:`pipeline.mpc.body`), None for a body on
+        the first two states.
     """
 
     loop: ClosedLoop | None
@@ -95,6 +99,7 @@ class MPCRun:
     stabiliser_nominal: np.ndarray | None
     coverage: pd.DataFrame | None = None
     body_position: Callable[[np.ndarray], np.ndarray] | None = None
+    body_radii: np.ndarray | None = None
 
     @property
     def runs(self) -> pd.DataFrame:
@@ -378,17 +383,20 @@ def check_body(system: System, scenario: Scenario, tube: tubes.Tube,
                samples: int = 2000) -> None:
     """Refuse a body the MPC would not protect.
 
-    The convex restriction keeps the first two states clear of the inflated obstacles, and
-    the safety verdict judges ``system.body_position``. The two agree only where the body lies
-    within the tube's margin of those states (the look-ahead unicycle's body is ℓ from q,
-    and its tube adds ℓ). Checked on the start, the goal and states sampled in the Lipschitz
-    region.
+    A declared ``system.body`` is what the MPC keeps clear (:mod:`pipeline.mpc.body`). For a
+    hand-written system the convex restriction keeps the first two states clear of the
+    inflated obstacles, and the safety verdict judges ``system.body_position``. The two
+    agree only where the body lies within the tube's margin of those states (the look-ahead
+    unicycle's body is ℓ from q, and its tube adds ℓ). Checked on the start, the goal and
+    states sampled in the Lipschitz region.
 
     Raises
     ------
     ParameterError
         ``system.body``, with the largest distance found and the margin.
     """
+    if isinstance(system, DeclaredSystem) and system.body_declared:
+        return  # the MPC keeps a declared body itself clear (pipeline/mpc/body.py)
     low, high = (np.asarray(v, dtype=float) for v in region)
     rng = np.random.default_rng(seed)
     states = np.vstack([scenario.start, scenario.goal,
@@ -475,7 +483,14 @@ def tabulate(cfg: RunConfig, flat_config: Mapping[str, Any],
                   samples=[o.loop.X for o in outcomes if o.loop is not None],
                   stabiliser_nominal=stabiliser,
                   coverage=_coverage(cfg, model, outcomes) if cfg.noisy else None,
-                  body_position=system.body_position)
+                  body_position=system.body_position,
+                  body_radii=_body_radii(system, erosion))
+
+
+def _body_radii(system: System, erosion: Erosion) -> np.ndarray | None:
+    """A declared body's radii ``κ r_t`` (None: the body is the first two states)."""
+    body = body_of(system, erosion)
+    return body.erosion.radii if isinstance(body, DeclaredBody) else None
 
 
 def thm2_bound(L: float, sigma: float, n: int, T: int, lipschitz_cost: float) -> float:
@@ -573,8 +588,8 @@ def _steps_table(cfg: RunConfig, system: System, scenario: Scenario, erosion: Er
         "stage_cost": outcome.stage_cost,
         "nominal_stage_cost": outcome.nominal_stage_cost,
         "clearance_actual": scenario.min_clearance(system.body_position(loop.X)),
-        "clearance_nominal_inflated": erosion.clearance(scenario.obstacles, loop.x[:, :2],
-                                                        np.arange(T + 1)),
+        "clearance_nominal_inflated": body_of(system, erosion).clearance(
+            scenario.obstacles, loop.x, np.arange(T + 1)),
         "plan_clearance": [s.plan_clearance for s in steps] + [np.nan],
     })
 
@@ -632,8 +647,8 @@ def _measured(cfg: RunConfig, model: Model, erosion: Erosion,
         no_plan_count=int(sum(o.no_plan_count for o in outcomes)),
         min_clearance_actual=float(min(o.min_clearance for o in outcomes)),
         min_clearance_nominal_inflated=float(min(o.nominal_min_clearance for o in outcomes)),
-        stabiliser_min_clearance_inflated=float(np.min(erosion.clearance(
-            scenario.obstacles, stabiliser[:, :2], np.arange(cfg.T + 1)))),
+        stabiliser_min_clearance_inflated=float(np.min(body_of(model.system, erosion).clearance(
+            scenario.obstacles, stabiliser, np.arange(cfg.T + 1)))),
         terminal_reached=all(o.terminal_reached for o in outcomes),
         total_cost=float(costs.mean()), nominal_total_cost=float(nominal_costs.mean()),
         deterministic_cost=deterministic.cost if deterministic else np.nan,

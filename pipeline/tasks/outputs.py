@@ -51,7 +51,7 @@ def write_mpc_run(cfg: RunConfig, result: MPCRun, job: Mapping[str, str],
     written.append(log_closed_loop(
         out_dir / "recording.rrd", scenario=cfg.closed_loop_scenario, radii=result.tube.radii,
         weight=result.tube.weight, margin=result.tube.margin,
-        body_position=result.body_position,
+        body_position=result.body_position, body_radii=result.body_radii,
         X=result.loop.X, x=result.loop.x, steps=result.loop.steps,
         stage_cost=steps["stage_cost"].to_numpy(),
         clearance_actual=steps["clearance_actual"].to_numpy(),

@@ -133,6 +133,11 @@ class DeclaredSystem(System):
         self._raw = _Evaluator(ca.Function("successor", [x, u], [dense(f)]))
         self._body = None if model.body is None else _Evaluator(
             ca.Function("body", [x], [dense(model.body)]))
+        #: a declared body that is the first two states themselves is not a separate point
+        self._body_is_position = model.body is not None and all(
+            ca.SX(model.body[i] - x[i]).is_zero() for i in range(2))
+        self._body_jacobian = None if model.body is None else _Evaluator(
+            ca.Function("body_jacobian", [x], [dense(ca.jacobian(model.body, x))]))
         self._rollouts: dict[int, _Evaluator] = {}
         self._tapes: JacobianTapes | None = None
 
@@ -156,6 +161,30 @@ class DeclaredSystem(System):
                 jacobian=jacobian, dependence=dependence(jacobian),
                 names=(*self.state_names, *self.input_names), fields=self._model.fields)
         return self._tapes
+
+    @property
+    def body_declared(self) -> bool:
+        """Whether the declaration names a ``body`` other than the first two states."""
+        return self._body is not None and not self._body_is_position
+
+    def body_tapes(self) -> JacobianTapes | None:
+        """The declared body ``p(x)`` and ``∂p/∂x`` as tapes of x (None without a body): what
+        :mod:`pipeline.certify.body` encloses to bound the body's error in the tube."""
+        if self._model.body is None:
+            return None
+        x, body = self._model.x, self._model.body
+        jacobian = tape_of(ca.Function("body_jac", [x], [ca.densify(ca.jacobian(body, x))]))
+        return JacobianTapes(successor=tape_of(ca.Function("body", [x], [ca.densify(body)])),
+                             jacobian=jacobian, dependence=dependence(jacobian),
+                             names=self.state_names,
+                             fields=("system.body[0]", "system.body[1]"))
+
+    def body_jacobian(self, states: np.ndarray) -> np.ndarray:
+        """``∂p/∂x`` of the declared body at states (..., n), shape (..., 2, n)."""
+        if self._body_jacobian is None:
+            raise ValueError(f"{self.name} declares no body")
+        s = np.asarray(states, dtype=float)
+        return self._body_jacobian(s.reshape(-1, self.n))[0].reshape(*s.shape[:-1], 2, self.n)
 
     # --- evaluation ---------------------------------------------------------------------------
 

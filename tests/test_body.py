@@ -1,0 +1,141 @@
+"""A declared body the MPC keeps clear (pipeline/mpc/body.py, pipeline/certify/body.py): the
+cart-pole's pole tip, ``p = (x + 2 l sin θ, 2 l cos θ)``, which is not two of the states.
+
+The certified gain κ must bound how far the tip moves for every pair of states in the box, in
+the tube's norm; the lifted obstacle rows must be the tip's rows linearised; and the closed
+loop must keep the tip itself clear of an overhang, every applied plan verified there."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import yaml
+
+from pipeline.certify import CertificateError
+from pipeline.certify.body import body_gain
+from pipeline.compose import CONF_DIR
+from pipeline.erosion import Erosion
+from pipeline.errors import ParameterError
+from pipeline.mpc.body import DeclaredBody, PlanarBody, body_of
+from pipeline.systems import DeclaredSystem
+
+TIP = ["x + 2 * half_length * sin(theta)", "2 * half_length * cos(theta)"]
+BOX = (np.array([-1.2, -0.6, -0.15, -0.6]), np.array([0.2, 0.6, 0.15, 0.6]))
+
+
+def cartpole(body=TIP) -> DeclaredSystem:
+    declaration = yaml.safe_load((CONF_DIR / "system" / "cartpole.yaml").read_text())
+    declaration["body"] = body
+    return DeclaredSystem(declaration)
+
+
+def tip(states: np.ndarray) -> np.ndarray:
+    """The tip by hand (half-length 0.5), independent of the declaration's evaluation."""
+    return np.stack([states[..., 0] + np.sin(states[..., 2]), np.cos(states[..., 2])], -1)
+
+
+def random_metric(rng: np.random.Generator, n: int, condition: float) -> np.ndarray:
+    Q, _ = np.linalg.qr(rng.normal(size=(n, n)))
+    return Q @ np.diag(np.geomspace(1.0, condition, n)) @ Q.T
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_gain_bounds_how_far_the_tip_moves_between_any_two_states_of_the_box(seed):
+    rng = np.random.default_rng(seed)
+    system = cartpole()
+    W = random_metric(rng, 4, [1.0, 10.0, 100.0, 1e3][seed])
+    values, vectors = np.linalg.eigh(W)
+    V = (vectors / np.sqrt(values)) @ vectors.T  # W^{-1/2}
+    certificate = body_gain(system.body_tapes(), *BOX, V)
+    assert certificate.columns == (0, 2)  # the tip reads x and θ only
+    # pairs anywhere in the box, and pairs close together (where the Jacobian bound is tight)
+    a = rng.uniform(*BOX, (20_000, 4))
+    b = np.concatenate([rng.uniform(*BOX, (10_000, 4)),
+                        np.clip(a[10_000:] + 1e-4 * rng.normal(size=(10_000, 4)), *BOX)])
+    moved = np.linalg.norm(tip(a) - tip(b), axis=1)
+    error = np.sqrt(np.einsum("ki,ij,kj->k", a - b, W, a - b))
+    assert np.all(moved <= certificate.gain * error * (1 + 1e-12))
+    # and it is tight: the sampled Jacobian norm is within 1e-3 of it, and short steps in
+    # the worst direction at random states move the tip by 99% of it
+    assert certificate.sampled <= certificate.gain <= certificate.sampled * (1 + 1e-3)
+    start = rng.uniform(BOX[0] + 1e-3, BOX[1] - 1e-3, (500, 4))
+    _, _, right = np.linalg.svd(system.body_jacobian(start) @ V)
+    step = 1e-6 * right[:, 0] @ V.T                                # ‖step‖_W = 1e-6
+    ratio = np.linalg.norm(tip(start + step) - tip(start), axis=1) / 1e-6
+    assert ratio.max() >= 0.99 * certificate.gain
+
+
+def test_the_lifted_rows_are_the_tips_rows_linearised():
+    rng = np.random.default_rng(0)
+    system = cartpole()
+    body = body_of(system, Erosion(np.full(5, 0.1), region=BOX))
+    assert isinstance(body, DeclaredBody) and body.columns == (0, 2)
+    states = rng.uniform(*BOX, (6, 4))
+    normals = rng.normal(size=(6, 3, 2))
+    normals /= np.linalg.norm(normals, axis=-1, keepdims=True)
+    offsets = rng.normal(size=(6, 3))
+    rows, lifted = body.lift(normals, offsets, states)
+    moved = states + 1e-3 * rng.normal(size=states.shape)
+    P = system.body_jacobian(states)
+    linearised = tip(states) + np.einsum("kin,kn->ki", P, moved - states)
+    expected = np.einsum("kji,ki->kj", normals, linearised) - offsets
+    got = np.einsum("kjc,kc->kj", rows, moved[:, [0, 2]]) - lifted
+    assert np.allclose(got, expected, atol=1e-12)
+    # the tube's discs around the tip: κ r_t, with κ the Euclidean gain (√2 at θ = 0)
+    assert np.allclose(body.erosion.radii / 0.1, body.certificate.gain)
+    assert body.certificate.gain == pytest.approx(np.sqrt(2.0), rel=1e-4)
+
+
+def test_a_body_that_is_the_first_two_states_stays_planar():
+    system = cartpole(["x", "v"])
+    assert not system.body_declared
+    assert isinstance(body_of(system, Erosion(np.full(3, 0.1))), PlanarBody)
+
+
+def test_a_body_that_cannot_be_bounded_is_refused_naming_it():
+    erosion = Erosion(np.full(3, 0.1), region=BOX)
+    with pytest.raises(ParameterError, match=r"^system\.body = .*floor may switch"):
+        body_of(cartpole(["x + 0.1 * floor(10 * theta)", "1.0"]), erosion)
+    unbounded = Erosion(np.full(3, 0.1),
+                        region=(np.array([-1.0, -1.0, -np.inf, -1.0]), BOX[1]))
+    with pytest.raises(ParameterError, match=r"theta is unbounded in the box"):
+        body_of(cartpole(), unbounded)
+    with pytest.raises(CertificateError, match=r"system\.body\[1\]: a division may be "
+                                               r"undefined \(near .*theta = 0"):
+        body_gain(cartpole(["x", "1 / theta"]).body_tapes(), *BOX)
+
+
+def test_acados_refuses_a_declared_body(load_config):
+    from pipeline.assemble import build_model
+    from pipeline.mpc.acados import AcadosProblem
+
+    cfg = load_config("scenario=cartpole_overhang", "bound=liu", "system.lipschitz=estimated",
+                      "system.T=5", "mpc.horizon=5")
+    model = build_model(cfg)
+    with pytest.raises(ParameterError, match=r"^mpc\.backend = 'acados'.*declared body"):
+        AcadosProblem(model.system, cfg.closed_loop_scenario, model.erosion, cfg.mpc_settings)
+
+
+@pytest.mark.slow
+def test_the_mpc_keeps_the_pole_tip_under_the_overhang(load_config):
+    """Noise-free, with a quickly synthesised metric (pipeline/synthesis.py): every step
+    solved and verified at the tip, which passes under the overhang clear of it inflated by
+    κ r_t, while its cart's (x, v) states come nowhere near the obstacle's plane."""
+    from pipeline.tasks.closed_loop import run_closed_loop
+
+    cfg = load_config("scenario=cartpole_overhang", "sim.noise=false", "bound.budget=5000",
+                      "bound.metric.conditions=[100]", "bound.metric.cache=null",
+                      "bound.refits=2", "bound.metric.tol=1e-3")
+    run = run_closed_loop(cfg, {})
+    measured = run.summary.measured
+    assert measured.feasible_every_step and measured.fallback_count == 0
+    assert run.body_radii is not None and run.body_radii[-1] > 0
+    x, X = run.loop.x, run.loop.X
+    scenario = cfg.closed_loop_scenario
+    # the tip passed under the overhang (x_tip in [-0.7, -0.3]) and reached the goal's side
+    under = (tip(x)[:, 0] > -0.7) & (tip(x)[:, 0] < -0.3)
+    assert under.any() and tip(x)[-1, 0] > -0.3
+    # judged at the tip, by hand: clear of the overhang itself and of it inflated by κ r_t
+    assert np.all(scenario.min_clearance(tip(X)) > 0)
+    assert np.all(scenario.min_clearance(tip(x), run.body_radii) >= -1e-6)
+    assert np.allclose(run.steps["clearance_actual"], scenario.min_clearance(tip(X)))
