@@ -9,7 +9,7 @@ OUT    := results/reproduce
 # dev extra) to the versions the committed results were made with; `make lock` refreshes it.
 LOCK := requirements.lock
 
-.PHONY: docs test test-fast test-slurm lint lock golden reproduce reproduce-full claims-runs soundness-runs sound-runs certificates bench bench-scaling bench-agreement peers falsify fuzz view clean
+.PHONY: docs test test-fast test-slurm lint lock golden robots reproduce reproduce-full claims-runs soundness-runs sound-runs certificates bench bench-scaling bench-agreement peers falsify fuzz view clean
 
 $(STAMP): pyproject.toml $(LOCK)
 	$(PYTHON) -m venv $(VENV)
@@ -113,6 +113,7 @@ reproduce: $(STAMP)
 	$(MAKE) --no-print-directory soundness-runs SOUNDNESS_UNICYCLE_N=$(SOUNDNESS_UNICYCLE_N) SOUNDNESS_QUADROTOR_N=$(SOUNDNESS_QUADROTOR_N)
 	$(PY) -m pipeline.report.soundness $(OUT)/sweeps/feasibility $(SOUNDNESS_DIR)/sweeps --out $(OUT)/figures
 	$(MAKE) --no-print-directory sound-runs UNICYCLE_MPC_N=$(UNICYCLE_MPC_N) QUADROTOR_MPC_N=$(QUADROTOR_MPC_N)
+	$(MAKE) --no-print-directory robots ROBOTS_N=$(ROBOTS_N)
 	$(PY) -m pipeline.report.claims $(OUT)/unicycle_mpc $(OUT)/unicycle_stabiliser $(OUT)/quadrotor_mpc $(OUT)/quadrotor_stabiliser $(OUT)/sweeps/feasibility $(CLAIMS_DIR) $(SOUNDNESS_DIR) $(SOUND_DIR) --out $(CLAIMS_TABLE) --command "$(CLAIMS_COMMAND)"
 
 # The Lipschitz choices: the paper's L (unsound), the estimated Euclidean L and the contraction-metric tube
@@ -152,6 +153,20 @@ sound-runs: $(STAMP)
 	$(RUN) scenario=quadrotor_certified sim.n_trajectories=$(QUADROTOR_MPC_N) sim.workers=2 hydra.run.dir=$(SOUND_DIR)/quadrotor_certified_mpc
 	$(PY) -m pipeline.report.figures --mpc $(SOUND_DIR)/quadrotor_certified_mpc --stabiliser $(OUT)/quadrotor_stabiliser --out $(OUT)/figures --name quadrotor_certified
 	$(PY) -m pipeline.report.sound_variants $(OUT)/unicycle_mpc $(OUT)/quadrotor_mpc $(SOUND_DIR) --out $(OUT)/figures
+
+# The ordinary robots (docs/robots.md): for each robot scenario the noise-free closed loop
+# and a Monte Carlo of ROBOTS_N trajectories, then results/robots.md, whose report certifies
+# each metric afresh (timed) and compares its tube with the Monte Carlo quantile
+# (pipeline/report/robots.py).
+ROBOTS_N ?= 1000
+ROBOTS_DIR := $(OUT)/robots
+ROBOT_SCENARIOS := cartpole:cartpole_certified cartpole_ledge:cartpole_ledge
+robots: $(STAMP)
+	@set -e; for pair in $(ROBOT_SCENARIOS); do name=$${pair%%:*}; scenario=$${pair#*:}; \
+	  $(RUN) scenario=$$scenario sim.noise=false hydra.run.dir=$(ROBOTS_DIR)/$${name}_nominal; \
+	  $(RUN) scenario=$$scenario sim.n_trajectories=$(ROBOTS_N) sim.workers=2 hydra.run.dir=$(ROBOTS_DIR)/$${name}_mpc; \
+	done
+	$(PY) -m pipeline.report.robots $(ROBOTS_DIR) --out results/robots.md
 
 # The golden closed loops (tests/golden/*.csv, compared by tests/test_golden.py): regenerate
 # them on purpose, when a change is meant to move a closed loop

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import json
 import math
 import re
 from collections.abc import Mapping, Sequence
@@ -20,7 +21,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from pipeline import bounds, tubes
+from pipeline import bounds, region, synthesis, tubes
 from pipeline.certify import CertificateSettings
 from pipeline.errors import ParameterError, check_range, check_vector
 from pipeline.mpc import ALL_BACKENDS, SCHEMES, CostSpec, MPCSettings
@@ -74,6 +75,9 @@ class SystemConfig:
     declaration: Mapping[str, Any] | None = None
     #: A user's class (``_target_``, a dotted path to a System subclass), else None.
     target: str | None = None
+    #: ``lipschitz_region: auto``: the L_M the grown region stops at (:mod:`pipeline.region`);
+    #: None for a given region. :func:`parse` fills the region in.
+    grow_to: float | None = None
 
     def cache_key(self) -> dict[str, Any]:
         """What identifies this system in caches: its name and parameters (and its
@@ -293,6 +297,57 @@ def check_system_name(name: Any) -> str:
     return name
 
 
+def _region_target(region: Any) -> float | None:
+    """``lipschitz_region: auto`` (target 1.001) or ``{auto: target}``: the L_M the grown
+    region stops at; None for a box."""
+    if region == "auto":
+        return 1.001
+    if isinstance(region, Mapping) and "auto" in region:
+        if set(region) != {"auto"}:
+            raise ParameterError("system.lipschitz_region", dict(region),
+                                 "{low: [...], high: [...]}, 'auto' or {auto: target L_M}")
+        return check_range("system.lipschitz_region.auto", region["auto"], low=0.0,
+                           low_open=True)
+    return None
+
+
+#: Grown regions by (system, x0, T, target, κ, certificate settings, seed): a config is
+#: parsed more than once in a run, and the growth certifies.
+_GROWN: dict[str, region.GrownRegion] = {}
+
+
+def _grown(system: SystemConfig, T: int, kappa: float,
+           settings: CertificateSettings, seed: int) -> region.GrownRegion:
+    """The grown region of ``system`` (once per process for one system and settings)."""
+    assert system.grow_to is not None
+    key = json.dumps([system.cache_key(), system.x0, T, system.grow_to, kappa,
+                      dataclasses.asdict(settings), seed], sort_keys=True, default=str)
+    if key not in _GROWN:
+        _GROWN[key] = region.grow_region(system.build(), system.x0, T, system.grow_to, kappa,
+                                         settings=settings, seed=seed)
+    return _GROWN[key]
+
+
+def _with_grown_region(system: SystemConfig, bound: BoundConfig, T: int,
+                       seed: int) -> SystemConfig:
+    """``system`` with its ``lipschitz_region: auto`` grown (:mod:`pipeline.region`)."""
+    assert system.grow_to is not None
+    allowed = "{low: [...], high: [...]}"
+    if bound.name != "liu_certified" or bound.options.get("box") is not None:
+        raise ParameterError("system.lipschitz_region", "auto",
+                             f"{allowed}: 'auto' grows the box on which a metric's L_M is "
+                             f"certified, which bound=liu_certified (with bound.box null) "
+                             f"runs on; this run's bound is {bound.name}")
+    kappa = float(max(bound.options["metric"].conditions))
+    grown = _grown(system, T, kappa, bound.options["certificate"], seed)
+    line = region.grown_line(grown, system.grow_to)
+    synthesis.print_progress(line)
+    if grown.low is None or grown.high is None:
+        raise ParameterError("system.lipschitz_region", "auto", f"{allowed}: {line}")
+    return dataclasses.replace(system, lipschitz_low=tuple(map(float, grown.low)),
+                               lipschitz_high=tuple(map(float, grown.high)))
+
+
 def parse_system(raw: Mapping[str, Any]) -> SystemConfig:
     """Validate the ``system`` block of a config (one file of ``conf/system``).
 
@@ -335,14 +390,18 @@ def parse_system(raw: Mapping[str, Any]) -> SystemConfig:
     for reading in NOISE_READINGS:
         check_range(f"system.noise_variance.{reading}", _get(variances, reading,
                     "system.noise_variance."), low=0.0, low_open=True)
-    region = _get(raw, "lipschitz_region", "system.")
-    low = _vector("system.lipschitz_region.low", _get(region, "low", "system.lipschitz_region."),
-                  system.n)
-    high = _vector("system.lipschitz_region.high", _get(region, "high", "system.lipschitz_region."),
-                   system.n)
-    if any(lo > hi for lo, hi in zip(low, high, strict=True)):
-        raise ParameterError("system.lipschitz_region", {"low": low, "high": high},
-                             "low <= high in every coordinate")
+    box = _get(raw, "lipschitz_region", "system.")
+    grow_to = _region_target(box)
+    low: tuple[float, ...] = ()
+    high: tuple[float, ...] = ()
+    if grow_to is None:  # else found by parse(), which knows the bound and the horizon
+        low = _vector("system.lipschitz_region.low",
+                      _get(box, "low", "system.lipschitz_region."), system.n)
+        high = _vector("system.lipschitz_region.high",
+                       _get(box, "high", "system.lipschitz_region."), system.n)
+        if any(lo > hi for lo, hi in zip(low, high, strict=True)):
+            raise ParameterError("system.lipschitz_region", {"low": low, "high": high},
+                                 "low <= high in every coordinate")
     extra = raw.get("report_regions") or []
     if isinstance(extra, str | bytes | Mapping) or not isinstance(extra, Sequence):
         raise ParameterError("system.report_regions", extra,
@@ -360,7 +419,7 @@ def parse_system(raw: Mapping[str, Any]) -> SystemConfig:
                         noise_variance={k: float(variances[k]) for k in NOISE_READINGS},
                         lipschitz_low=low, lipschitz_high=high,
                         report_regions=tuple(regions), declaration=declaration,
-                        target=target)
+                        target=target, grow_to=grow_to)
 
 
 def _noise_variance(value: Any) -> float | tuple[tuple[float, ...], ...]:
@@ -478,6 +537,8 @@ def parse(raw: Mapping[str, Any]) -> RunConfig:
     system = parse_system(_get(raw, "system", ""))
     noise = _parse_noise(_get(raw, "noise", ""))
     bound = _parse_bound(_get(raw, "bound", ""), T)
+    if system.grow_to is not None:
+        system = _with_grown_region(system, bound, T, seed)
     tubes_cfg = _parse_tubes(_get(raw, "tubes", "")) if task == "tubes" else None
     scenario = mpc = None
     noisy = True

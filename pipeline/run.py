@@ -30,6 +30,7 @@ from pipeline import config, trust
 from pipeline.compose import CONF_DIR, check_group_choices, load_group, search_dirs
 from pipeline.config import flatten
 from pipeline.errors import ParameterError
+from pipeline.region import grow_region, grown_line
 from pipeline.report import min_width as min_width_figure
 from pipeline.report.plots import plot_tube_comparison
 from pipeline.sinks.atomic import write_text
@@ -44,12 +45,7 @@ from pipeline.sinks.parquet import (
 )
 from pipeline.sinks.rerun import log_min_width
 from pipeline.tasks import jobstore, shards
-from pipeline.tasks.certification import (
-    certificate_markdown,
-    certificate_table,
-    grow_region,
-    grown_line,
-)
+from pipeline.tasks.certification import certificate_markdown, certificate_table
 from pipeline.tasks.closed_loop import run_closed_loop
 from pipeline.tasks.min_width import run_min_width
 from pipeline.tasks.outputs import growth_hint, write_mpc_run
@@ -116,9 +112,10 @@ def run_certify(cfg: config.RunConfig, out_dir: Path) -> list[Path]:
     settings = cfg.certify
     if settings is not None and settings.grow:
         kappa = max(cfg.bound.options["metric"].conditions)
-        grown = grow_region(cfg, settings.target, kappa, seed=cfg.seed)
-        text += "\n" + grown_line(cfg, grown, settings.target) + "\n"
-        print(grown_line(cfg, grown, settings.target))
+        grown = grow_region(cfg.system.build(), cfg.system.x0, cfg.T, settings.target,
+                            kappa, settings=cfg.bound.options.get("certificate"), seed=cfg.seed)
+        text += "\n" + grown_line(grown, settings.target) + "\n"
+        print(grown_line(grown, settings.target))
     path = write_text(out_dir / "certificate.md", text)
     print(f"wrote {path}")
     return [path]

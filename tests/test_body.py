@@ -3,7 +3,7 @@ cart-pole's pole tip, ``p = (x + 2 l sin θ, 2 l cos θ)``, which is not two of 
 
 The certified gain κ must bound how far the tip moves for every pair of states in the box, in
 the tube's norm; the lifted obstacle rows must be the tip's rows linearised; and the closed
-loop must keep the tip itself clear of an overhang, every applied plan verified there."""
+loop must keep the tip itself clear of a ledge, every applied plan verified there."""
 
 from __future__ import annotations
 
@@ -105,37 +105,62 @@ def test_a_body_that_cannot_be_bounded_is_refused_naming_it():
         body_gain(cartpole(["x", "1 / theta"]).body_tapes(), *BOX)
 
 
+def test_a_body_that_jumps_where_an_angle_wraps_is_refused():
+    declaration = yaml.safe_load((CONF_DIR / "system" / "unicycle_lookahead_declared.yaml")
+                                 .read_text())
+    erosion = Erosion(np.full(3, 0.1), region=(np.array([-1.0, -1.0, -np.pi]),
+                                               np.array([1.0, 1.0, np.pi])))
+    # its own body, q - ℓ h(θ), is periodic in θ
+    assert isinstance(body_of(DeclaredSystem(declaration), erosion), DeclaredBody)
+    declaration["body"] = ["q_x + 0.1 * theta", "q_y"]
+    with pytest.raises(ParameterError, match=r"periodic in the angle theta"):
+        body_of(DeclaredSystem(declaration), erosion)
+
+
 def test_acados_refuses_a_declared_body(load_config):
     from pipeline.assemble import build_model
     from pipeline.mpc.acados import AcadosProblem
 
-    cfg = load_config("scenario=cartpole_overhang", "bound=liu", "system.lipschitz=estimated",
+    cfg = load_config("scenario=cartpole_ledge", "bound=liu", "system.lipschitz=estimated",
                       "system.T=5", "mpc.horizon=5")
     model = build_model(cfg)
     with pytest.raises(ParameterError, match=r"^mpc\.backend = 'acados'.*declared body"):
         AcadosProblem(model.system, cfg.closed_loop_scenario, model.erosion, cfg.mpc_settings)
 
 
+FAST_SYNTHESIS = ("bound.budget=5000", "bound.metric.conditions=[100]", "bound.metric.cache=null",
+                  "bound.refits=2", "bound.metric.tol=1e-3")
+LEDGE = (-0.95, -0.85)  # the ledge's span in x_tip (conf/scenario/cartpole_ledge.yaml)
+
+
 @pytest.mark.slow
-def test_the_mpc_keeps_the_pole_tip_under_the_overhang(load_config):
+def test_the_mpc_keeps_the_pole_tip_clear_of_the_ledge(load_config):
     """Noise-free, with a quickly synthesised metric (pipeline/synthesis.py): every step
-    solved and verified at the tip, which passes under the overhang clear of it inflated by
-    κ r_t, while its cart's (x, v) states come nowhere near the obstacle's plane."""
+    solved and verified at the tip, which passes over the ledge clear of it inflated by
+    κ r_t, while the same MPC with the ledge out of reach dips the tip into the inflated
+    ledge (so the body's rows, not luck, kept it out)."""
     from pipeline.tasks.closed_loop import run_closed_loop
 
-    cfg = load_config("scenario=cartpole_overhang", "sim.noise=false", "bound.budget=5000",
-                      "bound.metric.conditions=[100]", "bound.metric.cache=null",
-                      "bound.refits=2", "bound.metric.tol=1e-3")
+    cfg = load_config("scenario=cartpole_ledge", "sim.noise=false", *FAST_SYNTHESIS)
     run = run_closed_loop(cfg, {})
     measured = run.summary.measured
     assert measured.feasible_every_step and measured.fallback_count == 0
     assert run.body_radii is not None and run.body_radii[-1] > 0
     x, X = run.loop.x, run.loop.X
     scenario = cfg.closed_loop_scenario
-    # the tip passed under the overhang (x_tip in [-0.7, -0.3]) and reached the goal's side
-    under = (tip(x)[:, 0] > -0.7) & (tip(x)[:, 0] < -0.3)
-    assert under.any() and tip(x)[-1, 0] > -0.3
-    # judged at the tip, by hand: clear of the overhang itself and of it inflated by κ r_t
+    over = (tip(x)[:, 0] > LEDGE[0]) & (tip(x)[:, 0] < LEDGE[1])
+    assert over.any() and tip(x)[-1, 0] > -0.3
+    # judged at the tip, by hand: clear of the ledge itself and of it inflated by κ r_t,
+    # and the inflated ledge touched (the row was active)
     assert np.all(scenario.min_clearance(tip(X)) > 0)
-    assert np.all(scenario.min_clearance(tip(x), run.body_radii) >= -1e-6)
+    inflated = scenario.min_clearance(tip(x), run.body_radii)
+    assert np.all(inflated >= -1e-6) and inflated.min() < 1e-3
     assert np.allclose(run.steps["clearance_actual"], scenario.min_clearance(tip(X)))
+
+    out_of_reach = "scenario.obstacles=[{kind: polygon, vertices: [[-0.95, 0.0], [-0.85, 0.0], " \
+        "[-0.85, 0.1], [-0.95, 0.1]]}]"
+    free = run_closed_loop(load_config("scenario=cartpole_ledge", "sim.noise=false",
+                                       out_of_reach, *FAST_SYNTHESIS), {})
+    # the ledge inflated by κ r_t, where the first run's nominal tip had to stay out
+    ledge = load_config("scenario=cartpole_ledge").closed_loop_scenario
+    assert ledge.min_clearance(tip(free.loop.x), run.body_radii).min() < -1e-4

@@ -56,20 +56,21 @@ def test_the_command_prints_and_writes_the_table(tmp_path):
 @pytest.mark.slow
 def test_a_grown_region_holds_the_path_and_its_certificate_is_below_the_target(
         load_config, monkeypatch):
-    from pipeline.tasks import certification
+    from pipeline import region
 
-    monkeypatch.setattr(certification, "GROWTH", (0.0, 0.5))
+    monkeypatch.setattr(region, "GROWTH", (0.0, 0.5))
     cfg = load_config("system=drag_hovercraft", "experiment=certify", "+certify.grow=true")
-    grown = certification.grow_region(cfg, 1.001, kappa=10.0)
+    system = cfg.system.build()
+    grown = region.grow_region(system, cfg.system.x0, cfg.T, 1.001, kappa=10.0)
     assert grown.low is not None and grown.high is not None and grown.margin == 0.5
     assert grown.certified is not None and grown.certified < 1.001
     x0, goal = np.asarray(cfg.system.x0), np.zeros(4)
     assert np.all(grown.low <= np.minimum(x0, goal)) and np.all(grown.high >= np.maximum(x0, goal))
-    assert "system.lipschitz_region: {low: [" in certification.grown_line(cfg, grown, 1.001)
+    assert "system.lipschitz_region: {low: [" in region.grown_line(grown, 1.001)
     # a target no metric reaches: none, said in one line
-    none = certification.grow_region(cfg, 0.5, kappa=10.0)
+    none = region.grow_region(system, cfg.system.x0, cfg.T, 0.5, kappa=10.0)
     assert none.low is None and none.tried == ((0.0, pytest.approx(none.tried[0][1])),)
-    assert certification.grown_line(cfg, none, 0.5).startswith("grown region: none below")
+    assert region.grown_line(none, 0.5).startswith("grown region: none below")
 
 
 def test_bad_certify_settings_name_the_field(load_config):
@@ -81,3 +82,39 @@ def test_bad_certify_settings_name_the_field(load_config):
     with pytest.raises(ParameterError) as info:
         load_config("system=drag_hovercraft", "experiment=certify", "+certify.target=0")
     assert info.value.field == "certify.target"
+
+
+def test_an_auto_region_needs_the_certified_metric_bound_and_a_positive_target(
+        load_config, compose_config):
+    from pipeline import config
+    from pipeline.errors import ParameterError
+
+    with pytest.raises(ParameterError, match=r"^system\.lipschitz_region = 'auto'.*"
+                                             r"bound=liu_certified.*this run's bound is liu"):
+        load_config("system=drag_hovercraft", "bound=liu", "system.lipschitz_region=auto")
+    raw = compose_config("system=drag_hovercraft", "bound=liu_certified")
+    for target, field in ((0, "system.lipschitz_region.auto"),
+                          ({"auto": 1.001, "low": [0, 0, 0, 0]}, "system.lipschitz_region")):
+        raw["system"]["lipschitz_region"] = target if isinstance(target, dict) else {
+            "auto": target}
+        with pytest.raises(ParameterError) as info:
+            config.parse(raw)
+        assert info.value.field == field
+
+
+@pytest.mark.slow
+def test_an_auto_region_is_grown_once_and_run_on(load_config, monkeypatch, capsys):
+    from pipeline import config, region
+
+    monkeypatch.setattr(region, "GROWTH", (0.0, 0.5))
+    monkeypatch.setattr(config, "_GROWN", {})
+    overrides = ("system=drag_hovercraft", "bound=liu_certified",
+                 "system.lipschitz_region=auto")
+    cfg = load_config(*overrides)
+    low, high = np.asarray(cfg.system.lipschitz_low), np.asarray(cfg.system.lipschitz_high)
+    x0, goal = np.asarray(cfg.system.x0), np.zeros(4)
+    assert np.all(low <= np.minimum(x0, goal)) and np.all(high >= np.maximum(x0, goal))
+    assert "grown region (L_M target 1.001)" in capsys.readouterr().err
+    # parsed again in the same process: the same box, not grown again
+    assert load_config(*overrides).system.lipschitz_low == cfg.system.lipschitz_low
+    assert "grown region" in capsys.readouterr().err and len(config._GROWN) == 1

@@ -144,6 +144,27 @@ def _root_inverse(weight: np.ndarray | None) -> np.ndarray | None:
     return (vectors / np.sqrt(values)) @ vectors.T
 
 
+def _check_periodic(system: DeclaredSystem, samples: int = 64) -> None:
+    """Refuse a body that changes when an angle state wraps by 2π.
+
+    The states are wrapped (``angles:``), and the tube measures the wrapped difference, so the
+    body must be a function of the angle on the circle: else it jumps where the state wraps.
+    """
+    rng = np.random.default_rng(0)
+    states = rng.uniform(-3.0, 3.0, (samples, system.n))
+    for i in system.angle_indices:
+        for turn in (-2.0 * np.pi, 2.0 * np.pi):
+            moved = states.copy()
+            moved[:, i] += turn
+            jump = float(np.max(np.abs(system.body_position(moved)
+                                       - system.body_position(states))))
+            if jump > 1e-9 * (1.0 + float(np.max(np.abs(system.body_position(states))))):
+                raise ParameterError("system.body", "a declared body",
+                                     f"a body that is periodic in the angle "
+                                     f"{system.state_names[i]} (it moves by {jump:.3g} when "
+                                     f"the angle turns by 2π, and the angle is wrapped)")
+
+
 def body_of(system: System, erosion: Erosion) -> Body:
     """The body the MPC protects for ``system`` under the tube ``erosion``.
 
@@ -162,6 +183,7 @@ def body_of(system: System, erosion: Erosion) -> Body:
                              f"{erosion.margin})")
     tapes = system.body_tapes()
     assert tapes is not None  # body_declared
+    _check_periodic(system)
     low, high = erosion.region if erosion.region is not None else (
         np.full(system.n, -np.inf), np.full(system.n, np.inf))
     try:

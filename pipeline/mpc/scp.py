@@ -364,20 +364,41 @@ class SetErosionMPC:
         best = Improvement()
         objective = float("nan")
         rollouts = self.system.rollout(np.stack([x_t, X_t]), guess)
+        # the last plan known to be verified. An unverified step is still taken (the next
+        # linearisation about it usually repairs it), but when the subproblem about it is
+        # infeasible the search goes back to this plan with the next, smaller, trust region
+        # instead of stopping: where a constraint's linearisation is not a restriction (a
+        # body's concave height), the step away from a verified plan can overshoot into a
+        # point about which the linearised constraints leave nothing. Whether the starting
+        # guess is verified is checked only when it is needed.
+        anchor: tuple[np.ndarray, np.ndarray | None, np.ndarray] | None = None
+        start: tuple[np.ndarray, np.ndarray | None, np.ndarray] | None = (guess, witness,
+                                                                            rollouts)
+        on_anchor = False  # the present reference is the anchor (going back cannot help)
         for k in range(cfg.max_iter):
             self._load(problem, X_t, x_t, t, guess, cfg.trust_radius * cfg.trust_shrink**k,
                        rollouts, witness)
             status = problem.solve()
             best = best.counting(status, problem.solve_time)
             if status != SolverStatus.OPTIMAL:  # optimal_inaccurate counts as a failure
-                break
+                if anchor is None and start is not None and not on_anchor and k > 0:
+                    if self.verified(start[2][:, 0], t, start[1], start[0]).ok:
+                        anchor = start
+                    start = None
+                if anchor is None or on_anchor:
+                    break
+                guess, witness, rollouts = anchor
+                on_anchor = True
+                continue
             solution = problem.solution()
             new = np.clip(solution.u, self.system.u_low, self.system.u_high)
             change = float(np.max(np.abs(new - guess)))
             guess, witness = new, solution.witness
             rollouts = self.system.rollout(np.stack([x_t, X_t]), new)
             check = self.verified(rollouts[:, 0], t, witness, new)
+            on_anchor = False
             if check.ok:
+                anchor, start = (guess, witness, rollouts), None
                 previous = objective
                 objective = solution.objective
                 best = best.verified(new, objective, witness, rollouts, check.clearance)

@@ -10,25 +10,18 @@ reason in its row.
 
 from __future__ import annotations
 
-import dataclasses
 import time
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from pipeline import certify, synthesis
+from pipeline import certify
 from pipeline.assemble import build_model, build_system
 from pipeline.config import RunConfig
 from pipeline.errors import ParameterError
-from pipeline.metric import contraction_metric, sample_jacobians
 
-__all__ = ["GrownRegion", "certificate_markdown", "certificate_table", "describe_box",
-           "grow_region", "grown_line"]
-
-#: Margins tried around the stabiliser's path, in units of the path's extent per coordinate
-GROWTH = (0.0, 0.1, 0.25, 0.5, 1.0, 2.0)
+__all__ = ["certificate_markdown", "certificate_table", "describe_box"]
 
 
 def describe_box(names: tuple[str, ...], low: Any, high: Any, *, widths_only: bool = False
@@ -106,90 +99,3 @@ def certificate_markdown(table: pd.DataFrame) -> str:
                      f"{gap} | {int(row['sub_boxes'])} | {row['seconds']:.1f} | {row['region']} | "
                      f"{row['worst_sub_box']} |")
     return "\n".join(lines) + "\n"
-
-
-@dataclass(frozen=True)
-class GrownRegion:
-    """The largest box of :data:`GROWTH` around the stabiliser's path whose L_M is certified
-    below the target, or None (``low``) when even the path's own box is not."""
-
-    low: np.ndarray | None
-    high: np.ndarray | None
-    margin: float | None
-    certified: float | None
-    condition: float | None
-    tried: tuple[tuple[float, float], ...]
-    """(margin, the sampled fit's L_M) of every box tried"""
-    seconds: float
-
-
-def _path_box(cfg: RunConfig) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray]:
-    system = build_system(cfg.system)
-    x0 = np.asarray(cfg.system.x0, dtype=float)
-    goal = np.asarray(getattr(system, "goal", np.zeros(system.n)), dtype=float)
-    path = system.rollout(x0, np.zeros((cfg.T, system.p)))[:, 0]
-    points = np.vstack([path, goal[None, :]])
-    low, high = points.min(axis=0), points.max(axis=0)
-    extent = high - low
-    # a coordinate the path does not move in still gets a tenth of the widest one
-    unit = np.maximum(extent, 0.1 * max(float(extent.max()), 1e-3))
-    return system, low, high, unit
-
-
-def grow_region(cfg: RunConfig, target: float, kappa: float, seed: int = 0) -> GrownRegion:
-    """Grow a box around the stabiliser's noise-free path from x0 (and the goal) by the
-    margins of :data:`GROWTH` while a metric fitted on sampled Jacobians keeps L_M below
-    ``target``; then certify the largest such box (stepping back while its certificate is
-    not below the target). Only the certificate is a proof; the fits choose the box."""
-    start = time.perf_counter()
-    system, low, high, unit = _path_box(cfg)
-    tried: list[tuple[float, float]] = []
-    below: list[float] = []
-    for margin in GROWTH:
-        box_low, box_high = low - margin * unit, high + margin * unit
-        fitted = contraction_metric(sample_jacobians(system, box_low.tolist(),
-                                                     box_high.tolist(), 150, seed),
-                                    max_condition=kappa, tol=1e-3).L
-        tried.append((margin, fitted))
-        synthesis.print_progress(f"  grow: margin {margin:g} of the path's extent, sampled "
-                                 f"L_M {fitted:.6g}")
-        if fitted >= target:
-            break
-        below.append(margin)
-    settings = dataclasses.replace(cfg.bound.options.get("certificate")
-                                   or certify.CertificateSettings(), budget=5000)
-    for margin in reversed(below[-2:]):
-        box_low, box_high = low - margin * unit, high + margin * unit
-        try:
-            euclidean = certify.certify_system(system, box_low.tolist(), box_high.tolist(),
-                                               field="certify", settings=settings)
-            result = synthesis.certified_metric(
-                system, box_low.tolist(), box_high.tolist(), euclidean.worst_members,
-                kappa=kappa,
-                settings=settings, field="certify", rounds=3,
-                progress=synthesis.print_progress)
-        except ParameterError as error:
-            synthesis.print_progress(f"  grow: margin {margin:g} refused: {error}")
-            continue
-        if result.metric.L < target:
-            return GrownRegion(low=box_low, high=box_high, margin=margin,
-                               certified=result.metric.L, condition=result.metric.condition,
-                               tried=tuple(tried), seconds=time.perf_counter() - start)
-    return GrownRegion(low=None, high=None, margin=None, certified=None, condition=None,
-                       tried=tuple(tried), seconds=time.perf_counter() - start)
-
-
-def grown_line(cfg: RunConfig, grown: GrownRegion, target: float) -> str:
-    """One line: the grown box to put in ``system.lipschitz_region``, or why there is none."""
-    sampled = ", ".join(f"{m:g}: {value:.4g}" for m, value in grown.tried)
-    if grown.low is None or grown.high is None:
-        return (f"grown region: none below L_M {target:g}: even the box of the stabiliser's "
-                f"path from x0 is not certified there (sampled L_M by margin: {sampled}; "
-                f"{grown.seconds:.0f} s)")
-    low = ", ".join(f"{v:.4g}" for v in grown.low)
-    high = ", ".join(f"{v:.4g}" for v in grown.high)
-    return (f"grown region (L_M target {target:g}): the stabiliser's path from x0 plus "
-            f"{grown.margin:g} of its extent, certified L_M {grown.certified:.6g} "
-            f"(cond(M) = {grown.condition:.3g}; sampled L_M by margin: {sampled}; "
-            f"{grown.seconds:.0f} s): system.lipschitz_region: {{low: [{low}], "
-            f"high: [{high}]}}")

@@ -605,7 +605,7 @@ def _identity(cfg: RunConfig, model: Model, erosion: Erosion) -> RunIdentity:
         d_min=scenario.d_min if scenario.d_min is not None else np.nan,
         horizon=cfg.mpc_settings.horizon, solver=cfg.mpc_settings.solver,
         trajectory_level=tube.trajectory_level, max_radius=tube.max_radius,
-        max_reach=erosion.max_reach,
+        max_reach=float(np.max(body_of(model.system, erosion).reach)),
         metric_condition=model.metric.condition if model.metric else np.nan,
         metric_samples=model.metric.samples if model.metric else 0,
         git_commit=git_commit(),

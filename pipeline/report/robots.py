@@ -1,0 +1,118 @@
+"""The ordinary robots' table (docs/robots.md): one row per robot scenario.
+
+``python -m pipeline.report.robots RUNS_DIR [--out FILE]`` reads, for each robot of
+:data:`ROBOTS`, the noise-free closed loop ``RUNS_DIR/<robot>_nominal`` and the Monte Carlo
+``RUNS_DIR/<robot>_mpc`` (``make robots`` runs both), and computes the rest itself: the
+metric certified afresh (timed, into a store of its own so that nothing cached is timed), and
+the tube comparison at the scenario's δ, T and noise, whose ``empirical`` row is the
+(1 - δ) quantile of max_t ‖X_t - x_t‖_M over stabiliser-only rollouts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+from pipeline.assemble import build_model
+from pipeline.compose import load
+from pipeline.sinks.atomic import write_text
+from pipeline.tasks.certification import describe_box
+from pipeline.tasks.tube_comparison import compare
+
+__all__ = ["ROBOTS", "RobotRow", "main", "robot_row", "robots_markdown"]
+
+#: name -> the scenario that runs it
+ROBOTS: dict[str, str] = {
+    "cartpole": "cartpole_certified",
+    "cartpole_ledge": "cartpole_ledge",
+}
+
+
+@dataclass(frozen=True)
+class RobotRow:
+    """One robot's certificate, tube and closed loops."""
+
+    robot: str
+    scenario: str
+    L_M: float
+    condition: float
+    region: str
+    r_T: float
+    """the certified tube's radius at T, in the metric"""
+    quantile: float
+    """the (1 - δ) quantile of max_t ‖X_t - x_t‖_M over stabiliser-only rollouts"""
+    seconds: float
+    """building the model, the metric certified afresh"""
+    feasible: bool
+    every_step: bool
+    fallbacks: int
+    safe: int
+    n: int
+    safety_ci: tuple[float, float]
+    held: int
+
+
+def robot_row(name: str, scenario: str, runs: Path, extra: tuple[str, ...] = ()) -> RobotRow:
+    """One robot's row: its certificate (timed), tube against the quantile, and runs
+    (``extra``: overrides for the certificate and the tubes, e.g. a faster synthesis)."""
+    with tempfile.TemporaryDirectory() as store:
+        overrides = (f"scenario={scenario}", *extra, f"bound.metric.cache={store}")
+        cfg = load(*overrides)
+        start = time.perf_counter()
+        model = build_model(cfg)
+        seconds = time.perf_counter() - start
+        tubes = compare(load(*overrides, "experiment=tubes")).summary.set_index("bound")
+    nominal = pd.read_parquet(runs / f"{name}_nominal" / "runs.parquet").iloc[0]
+    mc = pd.read_parquet(runs / f"{name}_mpc" / "runs.parquet").iloc[0]
+    n = int(mc["n_trajectories"])
+    return RobotRow(
+        robot=name, scenario=scenario, L_M=float(model.L),
+        condition=model.metric.condition if model.metric else float("nan"),
+        region=describe_box(model.system.state_names, cfg.system.lipschitz_low,
+                            cfg.system.lipschitz_high),
+        r_T=float(tubes.loc[cfg.bound.name, "r_T"]),
+        quantile=float(tubes.loc["empirical", "r_T"]), seconds=seconds,
+        feasible=bool(nominal["feasible"]), every_step=bool(nominal["feasible_every_step"]),
+        fallbacks=int(nominal["fallback_count"]),
+        safe=round(float(mc["safety_rate"]) * n), n=n,
+        safety_ci=(float(mc["safety_ci_low"]), float(mc["safety_ci_high"])),
+        held=round(float(mc["coverage_rate"]) * n))
+
+
+def robots_markdown(rows: list[RobotRow]) -> str:
+    """The table of :func:`robot_row` rows."""
+    lines = ["| robot (scenario) | certified L_M (cond M) | region | tube r_T / (1 − δ) "
+             "quantile | certificate | noise-free MPC | safe | tube held |",
+             "|---|---|---|---|---|---|---|---|"]
+    for row in rows:
+        nominal = ("feasible, solved at every step" if row.every_step else
+                   f"feasible, {row.fallbacks} fallbacks" if row.feasible else
+                   "no verified plan at t = 0")
+        low, high = row.safety_ci
+        lines.append(
+            f"| {row.robot} (`{row.scenario}`) | {row.L_M:.6g} ({row.condition:.3g}) | "
+            f"{row.region} | {row.r_T:.4g} / {row.quantile:.4g} = "
+            f"{row.r_T / row.quantile:.2f} | {row.seconds:.0f} s | {nominal} | "
+            f"{row.safe} / {row.n} [{low:.4f}, {high:.4f}] | {row.held} / {row.n} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Print and write the robots' table from the runs of ``make robots``."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("runs", type=Path, help="the directory make robots ran into")
+    parser.add_argument("--out", type=Path, default=Path("results/robots.md"))
+    args = parser.parse_args(argv)
+    rows = [robot_row(name, scenario, args.runs) for name, scenario in ROBOTS.items()]
+    text = robots_markdown(rows)
+    print(text, end="")
+    print(f"wrote {write_text(args.out, text)}")
+
+
+if __name__ == "__main__":
+    main()
