@@ -74,6 +74,7 @@ nav:
       - Narrowest gap: results/min_width.md
       - Narrowest gap, look-ahead: results/min_width_lookahead.md
       - Certified Lipschitz bounds: results/certificates.md
+      - Ordinary robots: results/robots.md
       - Step times: results/bench.md
       - Monte Carlo scaling: results/scaling.md
       - Backend agreement: results/agreement.md

@@ -348,7 +348,7 @@ class CertifiedMetricBound:
 
     name: str = "liu_certified"
 
-    _OWN = ("metric", "box", "grid", "fit_spacing", "tol", "budget", "refits")
+    _OWN = ("metric", "box", "grid", "fit_spacing", "tol", "budget", "refits", "second_order")
 
     def parse_options(self, raw: Mapping[str, Any], T: int) -> dict[str, Any]:
         """``liu``'s options, ``metric`` settings, ``box`` (null: the Lipschitz region);
@@ -365,7 +365,8 @@ class CertifiedMetricBound:
         options["refits"] = check_range("bound.refits", raw.get("refits", 4), low=0,
                                         integer=True)
         options["certificate"] = certify.CertificateSettings.parse(
-            {k: raw[k] for k in ("tol", "budget") if raw.get(k) is not None}, "bound")
+            {k: raw[k] for k in ("tol", "budget", "second_order") if raw.get(k) is not None},
+            "bound")
         return options
 
     def resolve(self, request: BoundRequest, options: Mapping[str, Any]) -> ResolvedBound:

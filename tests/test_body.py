@@ -128,20 +128,22 @@ def test_acados_refuses_a_declared_body(load_config):
         AcadosProblem(model.system, cfg.closed_loop_scenario, model.erosion, cfg.mpc_settings)
 
 
-FAST_SYNTHESIS = ("bound.budget=5000", "bound.metric.conditions=[100]", "bound.metric.cache=null",
-                  "bound.refits=2", "bound.metric.tol=1e-3")
+FAST_SYNTHESIS = ("bound.budget=5000", "bound.metric.conditions=[100]", "bound.refits=2",
+                  "bound.metric.tol=1e-3")
 LEDGE = (-0.95, -0.85)  # the ledge's span in x_tip (conf/scenario/cartpole_ledge.yaml)
 
 
 @pytest.mark.slow
-def test_the_mpc_keeps_the_pole_tip_clear_of_the_ledge(load_config):
+def test_the_mpc_keeps_the_pole_tip_clear_of_the_ledge(load_config, tmp_path):
     """Noise-free, with a quickly synthesised metric (pipeline/synthesis.py): every step
     solved and verified at the tip, which passes over the ledge clear of it inflated by
     κ r_t, while the same MPC with the ledge out of reach dips the tip into the inflated
     ledge (so the body's rows, not luck, kept it out)."""
     from pipeline.tasks.closed_loop import run_closed_loop
 
-    cfg = load_config("scenario=cartpole_ledge", "sim.noise=false", *FAST_SYNTHESIS)
+    # the two runs share one metric, synthesised once into a store of the test's own
+    fast = (*FAST_SYNTHESIS, f"bound.metric.cache={tmp_path}")
+    cfg = load_config("scenario=cartpole_ledge", "sim.noise=false", *fast)
     run = run_closed_loop(cfg, {})
     measured = run.summary.measured
     assert measured.feasible_every_step and measured.fallback_count == 0
@@ -160,7 +162,7 @@ def test_the_mpc_keeps_the_pole_tip_clear_of_the_ledge(load_config):
     out_of_reach = "scenario.obstacles=[{kind: polygon, vertices: [[-0.95, 0.0], [-0.85, 0.0], " \
         "[-0.85, 0.1], [-0.95, 0.1]]}]"
     free = run_closed_loop(load_config("scenario=cartpole_ledge", "sim.noise=false",
-                                       out_of_reach, *FAST_SYNTHESIS), {})
+                                       out_of_reach, *fast), {})
     # the ledge inflated by κ r_t, where the first run's nominal tip had to stay out
     ledge = load_config("scenario=cartpole_ledge").closed_loop_scenario
     assert ledge.min_clearance(tip(free.loop.x), run.body_radii).min() < -1e-4

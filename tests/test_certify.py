@@ -226,10 +226,11 @@ def test_the_sample_check_catches_a_skipped_sub_box(monkeypatch):
 
     def skipping(self, box_lo, box_hi):
         # drop the small sub-boxes around the supremum, their sampled centres with them
-        upper, sampled = bounds(self, box_lo, box_hi)
+        upper, sampled, hints = bounds(self, box_lo, box_hi)
         skipped = (box_lo[:, 0] <= 0.3) & (box_hi[:, 0] >= 0.3) & (box_hi[:, 0] - box_lo[:, 0]
                                                                     < 0.1)
-        return np.where(skipped[:, None], -np.inf, upper), np.where(skipped, -np.inf, sampled)
+        return (np.where(skipped[:, None], -np.inf, upper), np.where(skipped, -np.inf, sampled),
+                hints)
 
     monkeypatch.setattr(contraction_module._Problem, "bounds", skipping)
     wrong = certify_system(system, *PEAK_BOX, field="box", settings=CertificateSettings(1e-6))

@@ -291,3 +291,48 @@ def test_a_run_is_written_atomically_and_resumes(tmp_path: Any) -> None:
     assert [s["cases"] for s in second["meta"]["sessions"]] == [3, 2]
     assert second["records"][:3] == first["records"]
     assert not list(tmp_path.glob(".*.tmp"))
+
+
+# --- the second-order bound -------------------------------------------------------------------
+
+@pytest.mark.slow
+@settings(max_examples=120, **_SETTINGS)
+@given(case=cases())
+def test_random_smooth_systems_are_never_certified_below_the_oracle_to_second_order(
+        case: Case) -> None:
+    from tests.falsification.check import is_smooth
+
+    try:
+        smooth = is_smooth(DeclaredSystem(case.declaration))
+    except Exception:  # a declaration the first test reports; not this one's concern
+        smooth = False
+    if not smooth:
+        return
+    outcome = check_case(case, CheckSettings(second_order=True))
+    assert_sound(case, outcome)
+
+
+def test_the_second_order_bound_is_refused_for_a_non_smooth_f_and_tighter_for_a_smooth_one():
+    import yaml
+
+    from pipeline.compose import CONF_DIR
+
+    cartpole = DeclaredSystem(yaml.safe_load((CONF_DIR / "system" / "cartpole.yaml")
+                                             .read_text()))
+    box = ([-1.2, -0.6, -0.15, -0.6], [0.2, 0.6, 0.15, 0.6])
+    first, second = (certify_module.certify_system(
+        cartpole, *box, field="box", settings=certify_module.CertificateSettings(
+            budget=400, second_order=order)) for order in (False, True))
+    # both bound the same supremum from above; the second-order one by less at equal budget
+    # (measured: 0.023 against 0.042 over the sampled value)
+    assert second.L >= second.sampled and first.L >= first.sampled
+    assert second.L - max(first.sampled, second.sampled) < 0.7 * (
+        first.L - max(first.sampled, second.sampled))
+    clipped = yaml.safe_load((CONF_DIR / "system" / "saturated_double_integrator.yaml")
+                             .read_text())
+    with pytest.raises(ParameterError, match=r"second-order bound needs f built of smooth "
+                                             r"operations; it uses .*F(MIN|MAX)"):
+        certify_module.certify_system(
+            DeclaredSystem(clipped), clipped["lipschitz_region"]["low"],
+            clipped["lipschitz_region"]["high"], field="box",
+            settings=certify_module.CertificateSettings(budget=50, second_order=True))

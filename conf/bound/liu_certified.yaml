@@ -16,6 +16,10 @@ box: null
 # sub-boxes; refits: rounds of refitting each metric on its own certificate's worst members
 tol: 1.0e-4
 budget: 50000
+# also bound each sub-box to second order (pipeline/certify/contraction.py): for an f of smooth
+# operations only; its excess shrinks like the sub-box's width squared, at a higher cost per
+# sub-box (what wide boxes of many coordinates need)
+second_order: false
 refits: 4
 # hand-written certificate (the quadrotor class): θ spacing of its grid (the margin is linear
 # in it), and of the vertices the metrics are fitted on

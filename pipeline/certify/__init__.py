@@ -35,23 +35,32 @@ class CertificateSettings:
         Stop once the certified bound is within ``tol`` of the largest sampled value.
     budget : int
         At most this many sub-boxes (then the bound is still certified, with its gap).
+    second_order : bool
+        Also bound each sub-box to second order (:mod:`pipeline.certify.contraction`): for
+        an f of smooth operations only; tighter on wide sub-boxes, dearer per sub-box.
     """
 
     tol: float = 1e-4
     budget: int = 20_000
+    second_order: bool = False
 
     @classmethod
     def parse(cls, raw: object, field: str) -> CertificateSettings:
-        """Validate ``{tol, budget}`` (missing keys: the defaults)."""
+        """Validate ``{tol, budget, second_order}`` (missing keys: the defaults)."""
         if raw is None:
             return cls()
-        if not isinstance(raw, dict) or set(raw) - {"tol", "budget"}:
-            raise ParameterError(field, raw, "{tol: > 0, budget: integer >= 1}")
+        allowed = "{tol: > 0, budget: integer >= 1, second_order: true or false}"
+        if not isinstance(raw, dict) or set(raw) - {"tol", "budget", "second_order"}:
+            raise ParameterError(field, raw, allowed)
         default = cls()
+        second_order = raw.get("second_order", default.second_order)
+        if not isinstance(second_order, bool):
+            raise ParameterError(f"{field}.second_order", second_order, "true or false")
         return cls(tol=check_range(f"{field}.tol", raw.get("tol", default.tol), low=0.0,
                                    low_open=True),
                    budget=check_range(f"{field}.budget", raw.get("budget", default.budget),
-                                      low=1, integer=True))
+                                      low=1, integer=True),
+                   second_order=second_order)
 
 
 def supports(system: System) -> bool:
@@ -101,8 +110,11 @@ def certify_system(system: System, low: Sequence[float | None], high: Sequence[f
                              f"a symbolic Jacobian; {system.name} is a hand-written class)")
     lo, hi = _finite_box(low, high)
     try:
+        curvature = (getattr(system, "curvature_tape")()  # noqa: B009 - not on System
+                     if settings.second_order else None)
         return certify(_tapes(system), lo, hi, system.u_low, system.u_high,
-                       factor=factor, rows=rows, tol=settings.tol, budget=settings.budget)
+                       factor=factor, rows=rows, tol=settings.tol, budget=settings.budget,
+                       curvature=curvature)
     except (CertificateError, UnsupportedOperation) as error:
         raise ParameterError(field, {"low": [None if not np.isfinite(v) else float(v)
                                              for v in lo],

@@ -39,6 +39,22 @@ How it is bounded
   derivative, which exists almost everywhere; on a switch Clarke's generalised Jacobian is
   the convex hull of the pieces' limits, and a norm is largest at an extreme point).
 
+- **Second order** (``second_order``, for f built of smooth operations only): on a sub-box
+  with centre c and half-widths r, the integral form of the mean value theorem along the
+  segment from c gives ``J(z) = J(c) + Σ_k G_k^mid (z_k − c_k) + E``, where ``G_k = ∂J/∂z_k``
+  is enclosed on the sub-box as ``G_k^mid ± G_k^rad`` and ``|E| <= Σ_k G_k^rad r_k``
+  entrywise. The first two terms are affine in z, so their norm is largest at a vertex of
+  the sub-box: the (at most :data:`SECOND_ORDER_VERTICES`) coordinates of largest
+  ``‖S G_k^mid S⁻¹‖ r_k`` are enumerated at their ends, the others' ``|G_k^mid| r_k`` join E,
+  as do J(c)'s own enclosure radius and the rounding of the vertex matrices. So
+  ``‖S J S⁻¹‖₂ <= max_v ‖S J_v S⁻¹‖₂ + ‖ |S| E |S⁻¹| ‖₂``, whose excess over the supremum
+  shrinks like the sub-box's width squared (the natural enclosure's like its width). It
+  holds where J is continuously differentiable on the sub-box: f of smooth operations, and
+  no domain hazard flagged in G's enclosure there (a sub-box with one keeps the first-order
+  bound). The smaller of the two bounds is taken, and the sub-box is bisected along the
+  coordinate of largest ``‖S G_k^mid S⁻¹‖ r_k`` (where the first-order bound splits along
+  the widest).
+
 The bound is a Lipschitz constant of f only where f is continuous and defined:
 :mod:`pipeline.certify.continuity` proves that on the region the tube will carry (the box,
 with the states the Jacobian ignores freed only where f stays continuous without them
@@ -57,7 +73,7 @@ from numpy.typing import ArrayLike
 
 from pipeline.certify.continuity import carried_region, findings
 from pipeline.certify.intervals import enclose, enclose_pieces
-from pipeline.systems.tape import JacobianTapes
+from pipeline.systems.tape import SMOOTH_OPERATIONS, JacobianTapes, Tape
 
 __all__ = ["Certificate", "CertificateError", "certify"]
 
@@ -69,6 +85,10 @@ MAX_EXACT_ENTRIES = 6
 _VERTEX_MATRICES = 2**22
 #: relative allowance for the floating-point matrix norms, times cond(S)
 _NORM_ALLOWANCE = 1e-12
+#: the second-order bound enumerates at most 2 ** this many vertices of a sub-box
+SECOND_ORDER_VERTICES = 8
+#: (sub-box, vertex) items whose vertex matrices are formed at once
+_SECOND_ORDER_CHUNK = 32
 
 
 class CertificateError(ValueError):
@@ -199,8 +219,10 @@ class _Problem:
     """The coordinates' roles and the batched bound of a set of sub-boxes."""
 
     def __init__(self, tapes: JacobianTapes, low: np.ndarray, high: np.ndarray,
-                 rows: np.ndarray, S: np.ndarray, S_inv: np.ndarray, cond: float) -> None:
+                 rows: np.ndarray, S: np.ndarray, S_inv: np.ndarray, cond: float,
+                 curvature: Tape | None = None) -> None:
         self.tapes = tapes
+        self.curvature = curvature
         self.rows = rows
         self.S, self.S_inv = S, S_inv
         self.abs_S, self.abs_S_inv = np.abs(S), np.abs(S_inv)
@@ -248,10 +270,94 @@ class _Problem:
         matrices = flat.reshape(-1, n, n).transpose(0, 2, 1)
         return matrices[:, self.rows][:, :, self.rows]
 
-    def bounds(self, box_lo: np.ndarray, box_hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Upper bound per sub-box and vertex (K, V), and the largest value at the centres."""
+    def bounds(self, box_lo: np.ndarray, box_hi: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """Upper bound per sub-box and vertex (K, V), the largest value at the centres, and
+        (with the second-order bound) the coordinate to bisect each sub-box along, as an
+        index into the branched coordinates."""
         count, vertices = box_lo.shape[0], self.vertices.shape[0]
         lo, hi = self._inputs(box_lo, box_hi)
+        upper, sampled = self._first_order(box_lo, box_hi, lo, hi)
+        if self.curvature is None:
+            return upper, sampled, None
+        second, influence = self._second_order(lo, hi)
+        upper = np.minimum(upper, second.reshape(count, vertices))
+        if not self.general:  # nothing is bisected
+            return upper, sampled, None
+        axis = influence[:, self.general].reshape(count, vertices, -1).max(axis=1)
+        # where no slope is known (a hazard), the widest coordinate, as the first order does
+        width = np.maximum(self.high[self.general] - self.low[self.general],
+                           np.finfo(float).tiny)
+        widest = np.argmax((box_hi - box_lo) / width, axis=1)
+        return upper, sampled, np.where(axis.max(axis=1) > 0, np.argmax(axis, axis=1), widest)
+
+    def _second_order(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The second-order bound per item (module docstring), and each coordinate's
+        first-order influence ``‖S G_k^mid S⁻¹‖₂ r_k`` per item."""
+        assert self.curvature is not None
+        coordinates = lo.shape[1]
+        n = self.tapes.jacobian.shape_out[0]
+        eps = np.finfo(float).eps
+        centre = np.clip((lo + hi) / 2, lo, hi)
+        reach = np.nextafter(np.maximum(hi - centre, centre - lo), np.inf)
+        c_lo, c_hi, _ = enclose(self.tapes.jacobian, centre, centre)
+        g_lo, g_hi, hazards = enclose(self.curvature, lo, hi)
+        usable = np.ones(lo.shape[0], dtype=bool)
+        for flagged in hazards.values():
+            usable &= ~flagged
+        with np.errstate(invalid="ignore", over="ignore"):
+            c_lo, c_hi = self._matrices(c_lo), self._matrices(c_hi)
+            j_c = (c_lo + c_hi) / 2
+            j_rad = np.nextafter(np.maximum(c_hi - j_c, j_c - c_lo), np.inf)
+            # (items, coordinates, n, n): G_k column-major in each column of the tape's output
+            g_lo = g_lo.reshape(-1, coordinates, n, n).transpose(0, 1, 3, 2)
+            g_hi = g_hi.reshape(-1, coordinates, n, n).transpose(0, 1, 3, 2)
+            g_lo = g_lo[:, :, self.rows][:, :, :, self.rows]
+            g_hi = g_hi[:, :, self.rows][:, :, :, self.rows]
+            g_mid = (g_lo + g_hi) / 2
+            g_rad = np.nextafter(np.maximum(g_hi - g_mid, g_mid - g_lo), np.inf)
+            usable &= (np.isfinite(j_c).all(axis=(1, 2)) & np.isfinite(g_mid).all(axis=(1, 2, 3))
+                       & np.isfinite(g_rad).all(axis=(1, 2, 3)))
+        items = lo.shape[0]
+        bound = np.full(items, np.inf)
+        influence = np.zeros((items, coordinates))
+        active = np.flatnonzero(usable)
+        if active.size == 0:
+            return bound, influence
+        j_c, j_rad = j_c[active], j_rad[active]
+        g_mid, g_rad, r = g_mid[active], g_rad[active], reach[active]
+        influence[active] = _norms(self.S @ g_mid @ self.S_inv) * r
+        top_count = min(SECOND_ORDER_VERTICES, coordinates)
+        top = np.argsort(-influence[active], axis=1)[:, :top_count]
+        taken = np.zeros((active.size, coordinates), dtype=bool)
+        np.put_along_axis(taken, top, True, axis=1)
+        # the remainder: J(c)'s radius, the slopes' radii, the slopes not enumerated
+        scaled = np.abs(g_mid) * r[:, :, None, None]
+        error = (j_rad + np.einsum("ikab,ik->iab", g_rad, r)
+                 + np.einsum("ikab,ik->iab", scaled, ~taken))
+        steps = np.take_along_axis(g_mid * r[:, :, None, None], top[:, :, None, None], axis=1)
+        # forming J_v = J(c) + Σ ± steps rounds each entry by at most (top + 1) ε of the sum
+        # of the magnitudes added; the remainder's own sum by (coordinates + 2) ε
+        error = error + (top_count + 2) * eps * (np.abs(j_c) + np.abs(steps).sum(axis=1))
+        error = np.nextafter(error * (1.0 + (coordinates + 3) * eps), np.inf)
+        signs = np.array(list(itertools.product((-1.0, 1.0), repeat=top_count)))
+        peak = np.empty(active.size)
+        for start in range(0, active.size, _SECOND_ORDER_CHUNK):
+            part = slice(start, start + _SECOND_ORDER_CHUNK)
+            matrices = j_c[part, None] + np.einsum("vm,imab->ivab", signs, steps[part])
+            peak[start:start + matrices.shape[0]] = _norms(
+                self.S @ matrices @ self.S_inv).max(axis=1)
+        rest = _norms(self.abs_S @ error @ self.abs_S_inv)
+        scale = _norms(self.abs_S @ (np.abs(j_c) + np.abs(steps).sum(axis=1) + error)
+                       @ self.abs_S_inv)
+        bound[active] = peak + rest + self.allowance * scale
+        bound = np.where(np.isfinite(bound), bound, np.inf)
+        return bound, influence
+
+    def _first_order(self, box_lo: np.ndarray, box_hi: np.ndarray, lo: np.ndarray,
+                     hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The interval-enclosure bound per sub-box and vertex, and the centres' values."""
+        count, vertices = box_lo.shape[0], self.vertices.shape[0]
         j_lo, j_hi, owner = enclose_pieces(self.tapes.jacobian, lo, hi)
         j_lo, j_hi = self._matrices(j_lo), self._matrices(j_hi)
         with np.errstate(invalid="ignore", over="ignore"):
@@ -387,6 +493,7 @@ def certify(
     budget: int = 20_000,
     batch: int = 256,
     worst: int = 200,
+    curvature: Tape | None = None,
 ) -> Certificate:
     """Certify ``sup ‖S ∂f/∂x S⁻¹‖₂`` over the state box ``[low, high]`` and ``[u_low, u_high]``.
 
@@ -412,6 +519,9 @@ def certify(
     worst : int
         How many of the worst (sub-box, vertex) pairs :attr:`Certificate.worst_states`
         holds.
+    curvature : Tape, optional
+        ``∂ vec(∂f/∂x) / ∂(x, u)``, for the second-order bound (module docstring); only for
+        an f built of :data:`pipeline.systems.tape.SMOOTH_OPERATIONS`.
 
     Returns
     -------
@@ -443,11 +553,17 @@ def certify(
             "Lipschitz constant: " + "; ".join(f.describe(tapes) for f in broken)
             + " (keep the box off the switch, e.g. an angle off ±π; write saturation as "
             "clip, fmin or fmax rather than a condition)")
-    problem = _Problem(tapes, box_low, box_high, row_index, S, S_inv, cond)
+    if curvature is not None:
+        rough = sorted({i.op for i in tapes.successor.instructions} - SMOOTH_OPERATIONS)
+        if rough:
+            raise CertificateError(
+                f"the second-order bound needs f built of smooth operations; it uses "
+                f"{', '.join(rough)}, whose derivatives jump")
+    problem = _Problem(tapes, box_low, box_high, row_index, S, S_inv, cond, curvature)
     general = problem.general
     width = np.maximum(box_high[general] - box_low[general], np.finfo(float).tiny)
     leaves_lo, leaves_hi = box_low[general][None, :], box_high[general][None, :]
-    pairs, sampled = problem.bounds(leaves_lo, leaves_hi)
+    pairs, sampled, hints = problem.bounds(leaves_lo, leaves_hi)
     upper = pairs.max(axis=1)
     boxes = 1
     best = float(sampled.max())
@@ -458,19 +574,21 @@ def certify(
         take = min(batch, open_.size, (budget - boxes) // 2)
         chosen = open_[np.argsort(upper[open_])[::-1][:take]]
         lo, hi = leaves_lo[chosen], leaves_hi[chosen]
-        axis = np.argmax((hi - lo) / width, axis=1)
+        axis = (np.argmax((hi - lo) / width, axis=1) if hints is None else hints[chosen])
         middle = (lo[np.arange(take), axis] + hi[np.arange(take), axis]) / 2
         left_hi, right_lo = hi.copy(), lo.copy()
         left_hi[np.arange(take), axis] = middle
         right_lo[np.arange(take), axis] = middle
         child_lo, child_hi = np.concatenate([lo, right_lo]), np.concatenate([left_hi, hi])
-        child_pairs, child_sampled = problem.bounds(child_lo, child_hi)
+        child_pairs, child_sampled, child_hints = problem.bounds(child_lo, child_hi)
         boxes += child_lo.shape[0]
         keep = np.ones(leaves_lo.shape[0], dtype=bool)
         keep[chosen] = False
         leaves_lo = np.concatenate([leaves_lo[keep], child_lo])
         leaves_hi = np.concatenate([leaves_hi[keep], child_hi])
         pairs = np.concatenate([pairs[keep], child_pairs])
+        if hints is not None and child_hints is not None:
+            hints = np.concatenate([hints[keep], child_hints])
         upper = pairs.max(axis=1)
         best = max(best, float(child_sampled.max()))
     bound = float(upper.max())

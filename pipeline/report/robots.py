@@ -11,6 +11,8 @@ the tube comparison at the scenario's δ, T and noise, whose ``empirical`` row i
 from __future__ import annotations
 
 import argparse
+import os
+import platform
 import tempfile
 import time
 from dataclasses import dataclass
@@ -24,7 +26,7 @@ from pipeline.sinks.atomic import write_text
 from pipeline.tasks.certification import describe_box
 from pipeline.tasks.tube_comparison import compare
 
-__all__ = ["ROBOTS", "RobotRow", "main", "robot_row", "robots_markdown"]
+__all__ = ["ROBOTS", "RobotRow", "machine", "main", "robot_row", "robots_markdown"]
 
 #: name -> the scenario that runs it
 ROBOTS: dict[str, str] = {
@@ -84,8 +86,20 @@ def robot_row(name: str, scenario: str, runs: Path, extra: tuple[str, ...] = ())
         held=round(float(mc["coverage_rate"]) * n))
 
 
-def robots_markdown(rows: list[RobotRow]) -> str:
-    """The table of :func:`robot_row` rows."""
+def machine() -> str:
+    """The machine the times come from: its cores and processor model (Linux), or 'unknown'."""
+    model = "unknown processor"
+    cpuinfo = Path("/proc/cpuinfo")
+    if cpuinfo.exists():
+        for line in cpuinfo.read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    return f"{os.cpu_count()} cores, {model}, {platform.system()}"
+
+
+def robots_markdown(rows: list[RobotRow], where: str | None = None) -> str:
+    """The table of :func:`robot_row` rows, and the machine its seconds come from."""
     lines = ["| robot (scenario) | certified L_M (cond M) | region | tube r_T / (1 − δ) "
              "quantile | certificate | noise-free MPC | safe | tube held |",
              "|---|---|---|---|---|---|---|---|"]
@@ -99,6 +113,11 @@ def robots_markdown(rows: list[RobotRow]) -> str:
             f"{row.region} | {row.r_T:.4g} / {row.quantile:.4g} = "
             f"{row.r_T / row.quantile:.2f} | {row.seconds:.0f} s | {nominal} | "
             f"{row.safe} / {row.n} [{low:.4f}, {high:.4f}] | {row.held} / {row.n} |")
+    lines += ["", "certificate: seconds to certify the metric afresh (fits, cuts and the "
+              "certificates) on the machine that ran the report "
+              f"({where or machine()}); the quantile: of max_t ‖X_t − x_t‖_M over 20 000 "
+              "stabiliser-only rollouts at the scenario's noise and horizon; safe: every "
+              "obstacle and path constraint at every step, with its 95% interval."]
     return "\n".join(lines) + "\n"
 
 

@@ -57,6 +57,7 @@ RESULT_PAGES: dict[str, ResultPage] = {
                                                  "make reproduce"),
     "results/certificates.md": ResultPage("results/certificates.md", "Certified Lipschitz bounds",
                                           "make certificates"),
+    "results/robots.md": ResultPage("results/robots.md", "Ordinary robots", "make robots"),
     "results/bench.md": ResultPage("results/bench/bench.md", "Step times", "make bench"),
     "results/scaling.md": ResultPage("results/bench/scaling.md", "Monte Carlo scaling",
                                      "make bench-scaling"),

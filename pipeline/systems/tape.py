@@ -11,7 +11,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["AFFINE_OPERATIONS", "Instruction", "JacobianTapes", "Tape", "dependence",
+__all__ = ["AFFINE_OPERATIONS", "SMOOTH_OPERATIONS", "Instruction", "JacobianTapes", "Tape",
+           "dependence",
            "outputs_reached", "producers", "value_numbers"]
 
 
@@ -88,6 +89,14 @@ class JacobianTapes:
     names: tuple[str, ...]
     fields: tuple[str, ...] = ()
 
+
+#: operations smooth (infinitely differentiable) wherever they are defined: a tape of these
+#: alone has a continuously differentiable Jacobian on any box where the enclosure of its
+#: derivative flags no domain hazard (no comparison, abs, fmin, fmax, floor, sign, if_else)
+SMOOTH_OPERATIONS = frozenset({
+    "INPUT", "CONST", "OUTPUT", "ADD", "SUB", "MUL", "DIV", "NEG", "TWICE", "SQ", "INV",
+    "SQRT", "EXP", "LOG", "SIN", "COS", "TAN", "ASIN", "ACOS", "ATAN", "SINH", "COSH", "TANH",
+    "ATAN2", "POW", "CONSTPOW"})
 
 #: operations through which an affine argument stays affine (MUL and DIV by cases below);
 #: every other operation (sin, a comparison, fmin, abs, floor, if_else, ...) is treated as

@@ -34,6 +34,7 @@ import pipeline.certify as certify_module
 from pipeline.certify import Certificate, CertificateSettings
 from pipeline.errors import ParameterError
 from pipeline.systems import DeclaredSystem
+from pipeline.systems.tape import SMOOTH_OPERATIONS
 from tests.falsification.evaluator import Model
 from tests.falsification.oracle import (
     OracleSettings,
@@ -64,6 +65,8 @@ class CheckSettings:
 
     tol: float = 1e-3
     budget: int = 2000
+    #: certify with the second-order bound too, on a case whose f is smooth
+    second_order: bool = False
     margin: float = 1e-7
     oracle: OracleSettings = field(default_factory=OracleSettings)
     seed: int = 0
@@ -208,9 +211,16 @@ def certify_case(system: DeclaredSystem, case: Case, settings: CheckSettings) ->
         The certificate's refusal.
     """
     certify: Callable[..., Certificate] = certify_module.certify_system
+    second_order = settings.second_order and is_smooth(system)
     return certify(system, list(case.low), list(case.high), field="box",
-                   settings=CertificateSettings(tol=settings.tol, budget=settings.budget),
+                   settings=CertificateSettings(tol=settings.tol, budget=settings.budget,
+                                                second_order=second_order),
                    factor=case.factor_array(), rows=case.rows)
+
+
+def is_smooth(system: DeclaredSystem) -> bool:
+    """Whether f is built of smooth operations only (the second-order bound's condition)."""
+    return all(i.op in SMOOTH_OPERATIONS for i in system.jacobian_tapes().successor.instructions)
 
 
 def _crash(stage: str, error: BaseException) -> dict[str, Any]:

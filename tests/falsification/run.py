@@ -256,10 +256,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--timeout", type=float, default=60.0, help="seconds per case")
     parser.add_argument("--fresh", action="store_true", help="ignore an earlier file")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--second-order", action="store_true",
+                        help="certify smooth cases with the second-order bound too")
     args = parser.parse_args(argv)
 
     settings = CheckSettings(tol=args.tol, budget=args.budget, oracle=OracleSettings(),
-                             seed=args.seed)
+                             seed=args.seed, second_order=args.second_order)
     key = _settings_key(args, settings)
     fingerprint = code_fingerprint()
     state = _load(args.out, key, fingerprint, args.fresh) or {

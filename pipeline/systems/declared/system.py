@@ -23,7 +23,7 @@ from pipeline.systems.declared.checks import refusal, shown
 from pipeline.systems.declared.declaration import Declaration, declare
 from pipeline.systems.declared.expressions import FUNCTIONS
 from pipeline.systems.declared.tape import tape_of
-from pipeline.systems.tape import JacobianTapes, dependence
+from pipeline.systems.tape import JacobianTapes, Tape, dependence
 
 __all__ = ["DeclaredSystem"]
 
@@ -140,6 +140,7 @@ class DeclaredSystem(System):
             ca.Function("body_jacobian", [x], [dense(ca.jacobian(model.body, x))]))
         self._rollouts: dict[int, _Evaluator] = {}
         self._tapes: JacobianTapes | None = None
+        self._curvature: Tape | None = None
 
     @property
     def declaration(self) -> Declaration:
@@ -161,6 +162,15 @@ class DeclaredSystem(System):
                 jacobian=jacobian, dependence=dependence(jacobian),
                 names=(*self.state_names, *self.input_names), fields=self._model.fields)
         return self._tapes
+
+    def curvature_tape(self) -> Tape:
+        """``∂ vec(∂f/∂x) / ∂(x, u)`` as a tape (n² × (n + p), column-major): the slopes of
+        the Jacobian that the certificate's second-order bound encloses."""
+        if self._curvature is None:
+            x, u, f = self._model.x, self._model.u, self._model.successor
+            self._curvature = tape_of(ca.Function("curvature", [x, u], [ca.densify(
+                ca.jacobian(ca.vec(ca.jacobian(f, x)), ca.vertcat(x, u)))]))
+        return self._curvature
 
     @property
     def body_declared(self) -> bool:
