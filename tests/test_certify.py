@@ -393,3 +393,23 @@ def test_an_overflowing_bound_or_a_malformed_box_is_refused_in_one_line():
         certify.certify(tapes, [-1.0, -1.0], [1.0, 1.0], [-0.1], [0.1], factor=np.eye(3))
     with pytest.raises(CertificateError, match=r"rows must be state indices in \[0, 1\]"):
         certify.certify(tapes, [-1.0, -1.0], [1.0, 1.0], [-0.1], [0.1], rows=[0, 5])
+
+
+@pytest.mark.slow
+def test_the_12_state_quadrotor_is_bounded_above_every_sample_to_second_order():
+    """A sub-box of the 3D quadrotor's region in its LQR's Riccati metric: the second-order
+    bound holds above central differences at 20 000 points and is below the first-order one
+    at the same budget."""
+    system = declared("quadrotor3d")
+    box = yaml.safe_load((CONF_DIR / "system" / "quadrotor3d.yaml").read_text())["lipschitz_region"]
+    low = np.array(box["low"], float)
+    high = np.array(box["high"], float)
+    centre = (low + high) / 2
+    low, high = centre + 0.25 * (low - centre), centre + 0.25 * (high - centre)
+    S = riccati_root(system)
+    first, second = (certify_system(system, low, high, field="box", factor=S,
+                                    settings=CertificateSettings(budget=60, second_order=order))
+                     for order in (False, True))
+    sampled = finite_difference_maximum(system, low, high, S, samples=20_000)
+    assert second.L >= sampled - 1e-8 and first.L >= sampled - 1e-8
+    assert second.L < first.L
