@@ -297,16 +297,16 @@ def check_system_name(name: Any) -> str:
     return name
 
 
-def _region_target(region: Any) -> float | None:
+def _region_target(box: Any) -> float | None:
     """``lipschitz_region: auto`` (target 1.001) or ``{auto: target}``: the L_M the grown
     region stops at; None for a box."""
-    if region == "auto":
+    if box == "auto":
         return 1.001
-    if isinstance(region, Mapping) and "auto" in region:
-        if set(region) != {"auto"}:
-            raise ParameterError("system.lipschitz_region", dict(region),
+    if isinstance(box, Mapping) and "auto" in box:
+        if set(box) != {"auto"}:
+            raise ParameterError("system.lipschitz_region", dict(box),
                                  "{low: [...], high: [...]}, 'auto' or {auto: target L_M}")
-        return check_range("system.lipschitz_region.auto", region["auto"], low=0.0,
+        return check_range("system.lipschitz_region.auto", box["auto"], low=0.0,
                            low_open=True)
     return None
 
