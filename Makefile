@@ -160,7 +160,7 @@ sound-runs: $(STAMP)
 # (pipeline/report/robots.py).
 ROBOTS_N ?= 1000
 ROBOTS_DIR := $(OUT)/robots
-ROBOT_SCENARIOS := cartpole:cartpole_certified cartpole_ledge:cartpole_ledge
+ROBOT_SCENARIOS := cartpole:cartpole_certified cartpole_ledge:cartpole_ledge quadrotor3d:quadrotor3d_gap
 robots: $(STAMP)
 	@set -e; for pair in $(ROBOT_SCENARIOS); do name=$${pair%%:*}; scenario=$${pair#*:}; \
 	  $(RUN) scenario=$$scenario sim.noise=false hydra.run.dir=$(ROBOTS_DIR)/$${name}_nominal; \

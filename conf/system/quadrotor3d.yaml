@@ -9,7 +9,7 @@
 # certified L_M 0.99669 (cond(M) = 100), r_T = 0.0728 at δ = 1e-3 (docs/robots.md: time).
 # The box is where the certificate holds: tilts to 0.15 rad, rates to 0.5 rad/s, speeds to
 # 1 m/s (the first-order bound certified 1.0742 on a box twice as wide in the angles and
-# rates; the second-order one 1.0108 there). No closed-loop scenario yet (docs/robots.md).
+# rates; the second-order one 1.0108 there). Through a gap: scenario=quadrotor3d_gap.
 name: quadrotor3d
 T: 150
 # half a metre from hover: the stabiliser's path from here stays in the box

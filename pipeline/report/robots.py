@@ -32,6 +32,7 @@ __all__ = ["ROBOTS", "RobotRow", "machine", "main", "robot_row", "robots_markdow
 ROBOTS: dict[str, str] = {
     "cartpole": "cartpole_certified",
     "cartpole_ledge": "cartpole_ledge",
+    "quadrotor3d": "quadrotor3d_gap",
 }
 
 
