@@ -9,7 +9,7 @@ import subprocess
 from importlib import metadata
 from pathlib import Path
 
-__all__ = ["code_version", "git_commit", "package_versions"]
+__all__ = ["code_version", "git_commit", "package_versions", "processor"]
 
 _PACKAGES = ("erosion-mpc", "numpy", "scipy", "cvxpy", "clarabel", "hydra-core", "pandas",
              "pyarrow", "rerun-sdk")
@@ -58,3 +58,14 @@ def code_version(*parts: str) -> str:
         digest.update(str(path.relative_to(root)).encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()[:16]
+
+
+def processor() -> str:
+    """The processor's model name (Linux's ``/proc/cpuinfo``), or ``"unknown"``."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return "unknown"

@@ -33,7 +33,7 @@ from pipeline.config import RunConfig
 from pipeline.erosion import as_erosion
 from pipeline.errors import ParameterError
 from pipeline.mpc import SCHEMES, StepStatus, controller_class
-from pipeline.provenance import git_commit, package_versions
+from pipeline.provenance import git_commit, package_versions, processor
 from pipeline.sim.montecarlo import TrajectoryJudge, run_trajectories
 from pipeline.sim.rollout import closed_loop
 from pipeline.sinks.atomic import write_text
@@ -235,15 +235,7 @@ def agreement(cfg, radii, count: int, workers: int) -> dict:
 
 def machine() -> dict:
     """Where the numbers come from."""
-    cpu = "unknown"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
+    return {"cpu": processor(), "cores": os.cpu_count(), "python": platform.python_version(),
             "platform": platform.platform(), "commit": git_commit(),
             "packages": package_versions(),
             "date": time.strftime("%Y-%m-%d %H:%M:%S %Z")}

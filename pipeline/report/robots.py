@@ -22,6 +22,7 @@ import pandas as pd
 
 from pipeline.assemble import build_model
 from pipeline.compose import load
+from pipeline.provenance import processor
 from pipeline.sinks.atomic import write_text
 from pipeline.tasks.certification import describe_box
 from pipeline.tasks.tube_comparison import compare
@@ -88,15 +89,8 @@ def robot_row(name: str, scenario: str, runs: Path, extra: tuple[str, ...] = ())
 
 
 def machine() -> str:
-    """The machine the times come from: its cores and processor model (Linux), or 'unknown'."""
-    model = "unknown processor"
-    cpuinfo = Path("/proc/cpuinfo")
-    if cpuinfo.exists():
-        for line in cpuinfo.read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    return f"{os.cpu_count()} cores, {model}, {platform.system()}"
+    """The machine the times come from: its cores and processor model."""
+    return f"{os.cpu_count()} cores, {processor()}, {platform.system()}"
 
 
 def robots_markdown(rows: list[RobotRow], where: str | None = None) -> str:
