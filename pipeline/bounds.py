@@ -544,12 +544,16 @@ class PRSBound:
         return "prs_union" if self.union else "prs"
 
     def parse_options(self, raw: Mapping[str, Any], T: int) -> dict[str, Any]:
-        """No options: any key besides ``name`` must be null."""
+        """``rows`` (``prs_union`` only: the path constraints' rows by a union over rows and
+        t, :class:`pipeline.prs.RowUnion`); any other key besides ``name`` must be null."""
+        rows = raw.get("rows")
+        if rows is not None and (not isinstance(rows, bool) or (rows and not self.union)):
+            raise ParameterError("bound.rows", rows, "true or false (true: prs_union only)")
         for key, value in raw.items():
-            if key != "name" and value is not None:
+            if key not in ("name", "rows") and value is not None:
                 raise ParameterError(f"bound.{key}", value, f"null (the {self.name} bound "
-                                     "takes no options)")
-        return {}
+                                     "takes only rows)")
+        return {"rows": bool(rows)}
 
     def resolve(self, request: BoundRequest, options: Mapping[str, Any]) -> ResolvedBound:
         """The reachable sets of the run's error at δ over T."""
@@ -560,7 +564,7 @@ class PRSBound:
         W = (np.asarray(request.covariance, dtype=float) if gaussian
              else request.sigma**2 * np.eye(system.n))
         tube = prs.prs_tube(A, W, request.T, request.delta, union=self.union,
-                            exact=linear and gaussian)
+                            exact=linear and gaussian, rows=bool(options.get("rows")))
         assert tube.weight is not None
         root = shaped.symmetric_root(tube.weight)
         L = float(np.linalg.norm(root @ A @ np.linalg.inv(root), ord=2))

@@ -547,6 +547,10 @@ def parse(raw: Mapping[str, Any]) -> RunConfig:
     if task in ("mpc", "min_width"):
         scenario = parse_scenario(_get(raw, "scenario", ""), system.build())
         mpc = _parse_mpc(_get(raw, "mpc", ""), len(system.x0), T)
+        if bound.options.get("rows") and scenario.obstacles:
+            raise ParameterError("bound.rows", True, "false with obstacles (the rows' union "
+                                 "covers the path constraints only; obstacles need the "
+                                 "whole ellipsoid)")
         sim = _get(raw, "sim", "")
         noisy = sim.get("noise", True)
         if not isinstance(noisy, bool):

@@ -22,7 +22,7 @@ this module calls it directly (the same numbers as before ellipsoidal tubes exis
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -64,6 +64,10 @@ class Erosion:
         from the tracked point); Euclidean tubes only.
     region : (low, high) arrays or None
         The state box where the tube's L holds (±inf: unbounded), None: everywhere.
+    row_depths : callable or None
+        ``rows (R, n) -> (T + 1, R)``: the depths of the path constraints' rows when the
+        bound guarantees them, all together, more tightly than the radii's support
+        (:attr:`pipeline.tubes.Tube.row_depths`); None: ``r_t · row_support``.
     """
 
     radii: np.ndarray
@@ -72,6 +76,7 @@ class Erosion:
     coordinates: tuple[int, ...] | None = None
     margin: float = 0.0
     region: tuple[np.ndarray, np.ndarray] | None = None
+    row_depths: Callable[[np.ndarray], np.ndarray] | None = None
     #: P = (W⁻¹)_pp, the shape of the unit shadow (I for the Euclidean norm).
     shadow: np.ndarray = field(init=False, repr=False)
     #: The unit shadow E as an ellipse at the origin (None for the Euclidean norm).
@@ -191,7 +196,14 @@ class Erosion:
 
     def tighten(self, rows: np.ndarray, bounds: np.ndarray) -> np.ndarray:
         """``bounds - r_t · row_support(rows)`` at every t, (T + 1, R): what the nominal must
-        keep so that ``rows · X <= bounds`` holds for the actual state in the tube."""
+        keep so that ``rows · X <= bounds`` holds for the actual state in the tube.
+
+        With :attr:`row_depths` the rows are guaranteed all together by their own depths
+        (every row of the path constraints must be passed in one call: their count is what
+        the probability is split over)."""
+        if self.row_depths is not None:
+            depths = np.asarray(self.row_depths(np.atleast_2d(rows)), dtype=float)
+            return np.asarray(bounds, dtype=float)[None, :] - depths
         support = self.row_support(rows)
         return np.asarray(bounds, dtype=float)[None, :] - self.radii[:, None] * support[None, :]
 
@@ -323,7 +335,7 @@ def _circle(num: int) -> np.ndarray:
 def erosion_of(tube) -> Erosion:
     """A :class:`~pipeline.tubes.Tube`'s erosion: its radii in its norm (Euclidean or M's)."""
     return Erosion(tube.radii, tube.weight, coordinates=tube.coordinates, margin=tube.margin,
-                   region=tube.region)
+                   region=tube.region, row_depths=tube.row_depths)
 
 
 def as_erosion(value: Erosion | np.ndarray) -> Erosion:

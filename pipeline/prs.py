@@ -12,6 +12,14 @@ linear system whose nominal twin is driven by the same inputs), ``e_t ~ N(0, Σ_
 Both are exact for linear dynamics with Gaussian noise only; for anything else (a
 linearisation, another noise) they are not a guarantee, and :class:`PRSBound` says so.
 
+``prs_union`` with ``rows: true`` also guarantees the linear path constraints ``G x <= g``
+(the state box) row by row: ``a·e_t ~ N(0, aᵀ Σ_t a)``, so with R rows of G and
+``z = Φ⁻¹(1 - δ/(R T))`` the event ``a·e_t <= z sqrt(aᵀ Σ_t a)`` fails for some row and some
+t = 1..T with probability at most ``R T δ/(R T) = δ`` (:class:`RowUnion`). That is tighter than
+the ellipsoid's ``sqrt(χ²_n(1 - δ/T)) sqrt(aᵀ Σ_∞ a)`` (one scalar quantile per row against
+a χ² one per time), and it covers those rows only: a run with obstacles, which need the
+whole ellipsoid, is refused in the config.
+
 The MPC erodes with one ellipsoid shape per tube (:class:`~pipeline.erosion.Erosion`), so
 the time-varying ellipsoids are enclosed in the stationary covariance's shape: with
 ``Σ_∞ = A Σ_∞ Aᵀ + W`` and ``Σ_t ⪯ Σ_∞``, ``{e : eᵀ Σ_t⁻¹ e <= c}`` lies in
@@ -21,14 +29,16 @@ stationarity (where a tightening is largest) and wider before it.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from scipy.linalg import solve_discrete_lyapunov
-from scipy.stats import chi2
+from scipy.stats import chi2, norm
 
 from pipeline import tubes
 from pipeline.errors import ParameterError
 
-__all__ = ["covariances", "prs_radii", "prs_tube", "stationary_covariance"]
+__all__ = ["RowUnion", "covariances", "prs_radii", "prs_tube", "stationary_covariance"]
 
 
 def covariances(A: np.ndarray, W: np.ndarray, T: int) -> np.ndarray:
@@ -69,8 +79,44 @@ def prs_radii(A: np.ndarray, W: np.ndarray, T: int, level: float, name: str = "p
     return np.sqrt(threshold * np.clip(spread, 0.0, None)), np.linalg.inv(stationary)
 
 
+@dataclass(frozen=True, eq=False)  # arrays inside
+class RowUnion:
+    """Depths of linear constraint rows that hold for all rows and all t at once.
+
+    Parameters
+    ----------
+    covariances : (T + 1, n, n) array
+        The error's exact covariances Σ_0 = 0, ..., Σ_T (:func:`covariances`).
+    delta : float
+        The probability that some row at some t = 1..T is exceeded, at most.
+    """
+
+    covariances: np.ndarray
+    delta: float
+
+    def multiplier(self, count: int) -> float:
+        """``z = Φ⁻¹(1 - δ/(count T))``: the standard deviations each of ``count`` rows gets."""
+        T = self.covariances.shape[0] - 1
+        return float(norm.isf(self.delta / (count * T)))
+
+    def depths(self, rows: np.ndarray) -> np.ndarray:
+        """``z sqrt(aᵀ Σ_t a)`` for each row a of ``rows`` (R, n) and t = 0..T, (T + 1, R).
+
+        Rows that weigh no state (input rows) are not exceeded by the error and take no
+        share of δ; every other row of the constraints must be in ``rows`` (their count
+        splits δ).
+        """
+        rows = np.atleast_2d(np.asarray(rows, dtype=float))
+        weighs = np.any(rows != 0.0, axis=1)
+        count = int(weighs.sum())
+        if count == 0:
+            return np.zeros((self.covariances.shape[0], rows.shape[0]))
+        spread = np.einsum("ri,tij,rj->tr", rows, self.covariances, rows)
+        return self.multiplier(count) * np.sqrt(np.clip(spread, 0.0, None)) * weighs[None, :]
+
+
 def prs_tube(A: np.ndarray, W: np.ndarray, T: int, delta: float, *, union: bool,
-             exact: bool) -> tubes.Tube:
+             exact: bool, rows: bool = False) -> tubes.Tube:
     """The ``prs`` (per time) or ``prs_union`` (all t) tube.
 
     Parameters
@@ -85,11 +131,19 @@ def prs_tube(A: np.ndarray, W: np.ndarray, T: int, delta: float, *, union: bool,
         All t at once (level ``1 - δ/T`` per step) rather than each t.
     exact : bool
         Whether the error really is linear and Gaussian (then the tube is guaranteed).
+    rows : bool
+        Also the path constraints' rows by a union over rows and t (:class:`RowUnion`);
+        ``union`` only.
     """
+    if rows and not union:
+        raise ParameterError("bound.rows", True, "false for prs (per time); rows: true is "
+                             "a union over rows and t, prs_union's")
     level = 1.0 - delta / T if union else 1.0 - delta
     name = "prs_union" if union else "prs"
     radii, weight = prs_radii(A, W, T, level, name)
+    row_union = RowUnion(covariances(A, W, T), delta) if rows else None
     return tubes.Tube(name=name, radii=radii, trajectory_level=union, guaranteed=exact,
                       delta=delta, weight=weight,
                       params={"level": level, "chi2": float(chi2.ppf(level, A.shape[0])),
-                              "linear_gaussian": exact})
+                              "linear_gaussian": exact, **({"rows": True} if rows else {})},
+                      row_depths=None if row_union is None else row_union.depths)

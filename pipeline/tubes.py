@@ -72,6 +72,10 @@ class Tube:
     region : (low, high) arrays or None
         The state box where the tube's L holds (±inf: unbounded); the MPC keeps the
         nominal inside it, shrunk by the tube. None: everywhere.
+    row_depths : callable or None
+        Depths of the linear path constraints' rows taken together, ``rows (R, n) -> (T + 1,
+        R)``, for a bound that guarantees those rows more tightly than its radii do (the
+        union over rows of ``prs_union``'s ``rows: true``); None: the radii's support.
     """
 
     name: str
@@ -84,6 +88,7 @@ class Tube:
     coordinates: tuple[int, ...] | None = None
     margin: float = 0.0
     region: tuple[np.ndarray, np.ndarray] | None = None
+    row_depths: Callable[[np.ndarray], np.ndarray] | None = None
 
     @property
     def T(self) -> int:
@@ -191,6 +196,9 @@ def with_bias(tube: Tube, *, L: float, bias: float, coordinates: tuple[int, ...]
     bounds) plus ``Σ_s L^(t-1-s) μ_s``, of norm at most ``bias (1 - L^t)/(1 - L)``: adding it
     keeps the guarantee (trajectory-level or per time, as ``tube``'s).
     """
+    if tube.row_depths is not None:
+        raise ParameterError("bound.rows", True, "false for a system whose error has a drift "
+                             "(the rows' depths are those of a centred Gaussian error)")
     drift = bias * geometric_sum(L, np.arange(tube.radii.shape[0]))
     params = {**tube.params, "bias_per_step": float(bias), "margin": float(margin)}
     return dataclasses.replace(tube, radii=tube.radii + drift, params=params,

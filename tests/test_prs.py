@@ -83,3 +83,71 @@ def test_noise_variance_takes_a_covariance_matrix(load_config):
         with pytest.raises(ParameterError, match=r"^noise\.variance") as error:
             build_model(load_config("system=ampyc_segway", f"noise.variance={bad}"))
         assert "\n" not in str(error.value)
+
+
+BOX_ROWS = np.vstack([np.eye(2), -np.eye(2)])
+
+
+def test_the_rows_union_holds_for_all_rows_and_t_and_is_not_loose():
+    """prs_union's rows: true: every row of the box at every t inside its depth with
+    probability >= 1 - δ, and 0.85 times those depths exceeded more often than δ (the test
+    of power: a depth that is far too deep would pass the first check)."""
+    T, delta, samples = 40, 0.05, 40_000
+    depths = prs.RowUnion(prs.covariances(A, W, T), delta).depths(BOX_ROWS)
+    e = simulated_errors(T, samples, seed=2)
+    projected = e @ BOX_ROWS.T
+    inside = (projected <= depths[None] + 1e-12).all(axis=(1, 2))
+    assert clopper_pearson(int(inside.sum()), samples)[1] >= 1.0 - delta
+    shallow = (projected <= 0.85 * depths[None]).all(axis=(1, 2))
+    assert clopper_pearson(int(shallow.sum()), samples)[1] < 1.0 - delta
+    # an input row takes no share of δ and gets no depth
+    with_input = prs.RowUnion(prs.covariances(A, W, T), delta).depths(
+        np.vstack([BOX_ROWS, np.zeros((1, 2))]))
+    assert np.array_equal(with_input[:, :4], depths) and not with_input[:, 4].any()
+
+
+def test_the_rows_union_is_within_1_2_of_the_exact_joint_quantile(load_config):
+    """On ampyc's segway at δ = 0.1 (where the ellipsoid's union bound is 1.23 times the
+    exact one-box quantile): the rows' depths through the config path are at most 1.2 times
+    the exact quantile of the largest box excursion, and never below it."""
+    T, delta = 40, 0.1
+    model = build_model(load_config("system=ampyc_segway", "bound=prs_union",
+                                    f"delta={delta}", "bound.rows=true"))
+    plain = build_model(load_config("system=ampyc_segway", "bound=prs_union",
+                                    f"delta={delta}"))
+    bounds_ = np.radians([30.0, 45.0, 30.0, 45.0])
+    deep = (bounds_ - model.erosion.tighten(BOX_ROWS, bounds_)).max(axis=0)[:2]
+    ellipsoid = (bounds_ - plain.erosion.tighten(BOX_ROWS, bounds_)).max(axis=0)[:2]
+    assert np.all(deep < ellipsoid)
+    e = simulated_errors(T, 100_000, seed=3)
+    shape = np.sqrt(np.diag(prs.stationary_covariance(A, W)))
+    exact = np.quantile((np.abs(e) / shape).max(axis=(1, 2)), 1.0 - delta) * shape
+    assert np.all(deep >= exact) and np.all(deep <= 1.2 * exact), deep / exact
+
+
+def test_the_rows_union_is_refused_where_it_would_not_hold(load_config):
+    with pytest.raises(ParameterError, match=r"^bound\.rows"):
+        load_config("system=ampyc_segway", "bound=prs", "+bound.rows=true")
+    with pytest.raises(ParameterError, match=r"^bound\.rows"):
+        load_config("system=ampyc_segway", "bound=prs_union", "bound.rows=5")
+    with pytest.raises(ParameterError, match=r"^bound\.rows.*obstacles"):
+        load_config("scenario=unicycle_gap", "bound=prs_union", "bound.rows=true")
+
+
+def test_the_mpc_keeps_the_box_rows_by_their_union_depths(load_config):
+    """scenario=ampyc_segway_smpc with prs_union's rows: the MPC's tightened state box is
+    the rows' union depths, a verified plan exists at t = 0 and no constraint is left."""
+    from pipeline.mpc.scp import tightened_path_constraints
+    from pipeline.tasks.closed_loop import run_closed_loop
+
+    cfg = load_config("scenario=ampyc_segway_smpc", "bound=prs_union", "bound.rows=true",
+                      "delta=0.01", "scenario.start=[0.2,0.3]", "sim.n_trajectories=4",
+                      "sim.workers=1")
+    model = build_model(cfg)
+    path, tightened = tightened_path_constraints(model.system, model.erosion)
+    assert path is not None and tightened is not None
+    union = prs.RowUnion(prs.covariances(model.system.jac_x(np.zeros(2), np.zeros(1)),
+                                         5e-4 * np.eye(2), cfg.T), cfg.delta)
+    assert np.allclose(path.g[None] - tightened, union.depths(path.G))
+    row = run_closed_loop(cfg, {}).summary.row()
+    assert row["feasible"] and row["path_safety_rate"] == 1.0, row

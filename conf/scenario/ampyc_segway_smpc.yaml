@@ -7,6 +7,7 @@
 # beside ampyc's own RI and IF SMPCs (pipeline/report/peers.py).
 defaults:
   - override /system: ampyc_segway
+  - override /bound: shaped
 system:
   state_box: {low: [-0.5235987755982988, -0.7853981633974483],
               high: [0.5235987755982988, 0.7853981633974483]}
@@ -18,8 +19,6 @@ scenario:
   layout: null
   obstacles: []
   terminal: {kind: ellipsoid, radius: 0.1}
-bound:
-  name: shaped
 mpc:
   horizon: 10
   cost: {kind: quadratic, q: [1.0, 1.0], r: [10.0], q_terminal: [1.0, 1.0]}

@@ -12,9 +12,11 @@ For each δ, the largest tightening over t = 0..T of the constraints ``|x1| <= 3
   ``p = 1 - δ`` (per time: what its SMPC uses) and ``p = 1 - δ/T`` (all t);
 - **kohler**: the per-time Chebyshev bound the paper compares with, in ``shaped``'s norm;
 - **ours**: ``bound=prs`` and ``bound=prs_union`` (the same sets, enclosed in the stationary
-  covariance's shape), our tube for any system, ``bound=shaped`` (the matrix supermartingale
-  of :mod:`pipeline.shaped`, sound for any sub-Gaussian noise), and ``bound=liu_metric`` (the
-  Liu tube in a fitted contraction metric), each through the config path on
+  covariance's shape), ``prs_union`` with ``rows: true`` (the box's rows by a union over rows
+  and t, :class:`pipeline.prs.RowUnion`), our tube for any system, ``bound=shaped`` (the
+  matrix supermartingale of :mod:`pipeline.shaped`, sound for any sub-Gaussian noise), and
+  ``bound=liu_metric`` (the Liu tube in a fitted contraction metric), each through the config
+  path on
   ``system=ampyc_segway``. An ellipsoid ``{eᵀ W e <= r²}`` tightens row i by ``r sqrt((W⁻¹)_ii)``.
 
 The exact quantile is a ground truth for this linear system, not a bound; the ratios say how
@@ -50,6 +52,11 @@ REPO = Path(__file__).resolve().parents[2]
 
 def tightening(tube: Tube) -> np.ndarray:
     """The largest tightening over t of each coordinate row ``±x_i`` by the tube."""
+    if tube.row_depths is not None:
+        # the box's rows +x_i, -x_i, all of them at once: their count splits δ
+        n = tube.weight.shape[0] if tube.weight is not None else 2
+        rows = np.vstack([np.eye(n), -np.eye(n)])
+        return np.asarray(tube.row_depths(rows), dtype=float).max(axis=0)[:n]
     reach = float(np.max(tube.radii))
     if tube.weight is None:
         return np.full(2, reach)
@@ -95,7 +102,9 @@ def exact_quantiles(A: np.ndarray, covariance: np.ndarray, T: int, deltas: tuple
 def _ours(bound: str, delta: float) -> Tube:
     if bound == "kohler":
         return _kohler_in_shaped_norm(delta)
-    cfg = config.parse(compose_raw("system=ampyc_segway", f"bound={bound}", f"delta={delta}"))
+    name, _, option = bound.partition(" ")
+    cfg = config.parse(compose_raw("system=ampyc_segway", f"bound={name}", f"delta={delta}",
+                                   *([option] if option else [])))
     return assemble.build_model(cfg).tube
 
 
@@ -199,8 +208,9 @@ def main(argv: list[str] | None = None) -> None:
               "exact, both rows, one box (all t)"]
     if peer is not None:
         header += ["ampyc p = 1 - δ (per t)", "ampyc p = 1 - δ/T (all t)"]
-    ours = ("kohler", "prs", "prs_union", "shaped", "liu_metric")
-    header += ["kohler (per t)", "prs (per t)", "prs_union (all t)", "shaped (all t)",
+    ours = ("kohler", "prs", "prs_union", "prs_union bound.rows=true", "shaped", "liu_metric")
+    header += ["kohler (per t)", "prs (per t)", "prs_union (all t)",
+               "prs_union, rows: true (all t, the box's rows)", "shaped (all t)",
                "liu_metric (all t)"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for delta in DELTAS:
@@ -237,7 +247,10 @@ def main(argv: list[str] | None = None) -> None:
         "s max_t sqrt(Σ_t,ii): the shape ampyc tightens each row with, so its union bound's "
         "ratio to it is that bound's own slack. One box (the smallest common multiple of the "
         "stationary standard deviations bounding both rows at all t) is tighter still, because "
-        "it may spend more of δ at early t.*",
+        "it may spend more of δ at early t. `prs_union` with `rows: true` tightens each of "
+        "the box's 4 rows by Φ⁻¹(1 - δ/(4T)) sqrt(Σ_t,ii), a union over rows and t (one "
+        "scalar quantile per row where the ellipsoid takes a χ²₂ one): it covers those rows "
+        "only, so a run with obstacles refuses it.*",
     ]
     closed = closed_loop_table(args.ampyc, args.runs)
     closed_notes = [
