@@ -157,16 +157,17 @@ sound-runs: $(STAMP)
 # The ordinary robots (docs/robots.md): for each robot scenario the noise-free closed loop
 # and a Monte Carlo of ROBOTS_N trajectories, then results/robots.md, whose report certifies
 # each metric afresh (timed) and compares its tube with the Monte Carlo quantile
-# (pipeline/report/robots.py).
+# (pipeline/report/robots.py). ROBOT_SCENARIOS="two_link_arm:two_link_arm_reach" runs and
+# recomputes one robot and keeps the other rows (results/robots.json).
 ROBOTS_N ?= 1000
 ROBOTS_DIR := $(OUT)/robots
-ROBOT_SCENARIOS := cartpole:cartpole_certified cartpole_ledge:cartpole_ledge quadrotor3d:quadrotor3d_gap
+ROBOT_SCENARIOS ?= cartpole:cartpole_certified cartpole_ledge:cartpole_ledge quadrotor3d:quadrotor3d_gap two_link_arm:two_link_arm_reach
 robots: $(STAMP)
 	@set -e; for pair in $(ROBOT_SCENARIOS); do name=$${pair%%:*}; scenario=$${pair#*:}; \
 	  $(RUN) scenario=$$scenario sim.noise=false hydra.run.dir=$(ROBOTS_DIR)/$${name}_nominal; \
 	  $(RUN) scenario=$$scenario sim.n_trajectories=$(ROBOTS_N) sim.workers=2 hydra.run.dir=$(ROBOTS_DIR)/$${name}_mpc; \
 	done
-	$(PY) -m pipeline.report.robots $(ROBOTS_DIR) --out results/robots.md
+	$(PY) -m pipeline.report.robots $(ROBOTS_DIR) --out results/robots.md --only $(foreach pair,$(ROBOT_SCENARIOS),$(firstword $(subst :, ,$(pair))))
 
 # The golden closed loops (tests/golden/*.csv, compared by tests/test_golden.py): regenerate
 # them on purpose, when a change is meant to move a closed loop

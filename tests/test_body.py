@@ -133,6 +133,23 @@ FAST_SYNTHESIS = ("bound.budget=5000", "bound.metric.conditions=[100]", "bound.r
 LEDGE = (-0.95, -0.85)  # the ledge's span in x_tip (conf/scenario/cartpole_ledge.yaml)
 
 
+def checked_clear(run, cfg, body) -> tuple[np.ndarray, np.ndarray]:
+    """A noise-free closed loop's checks at its body, by the test's own ``body`` map: every
+    step solved and verified, the actual body clear of the obstacles, the nominal clear of
+    them inflated by κ r_t and touching that inflation (the row was active). Returns the
+    nominal and actual states."""
+    measured = run.summary.measured
+    assert measured.feasible_every_step and measured.fallback_count == 0
+    assert run.body_radii is not None and run.body_radii[-1] > 0
+    x, X = run.loop.x, run.loop.X
+    scenario = cfg.closed_loop_scenario
+    assert np.all(scenario.min_clearance(body(X)) > 0)
+    inflated = scenario.min_clearance(body(x), run.body_radii)
+    assert np.all(inflated >= -1e-6) and inflated.min() < 1e-3
+    assert np.allclose(run.steps["clearance_actual"], scenario.min_clearance(body(X)))
+    return x, X
+
+
 @pytest.mark.slow
 def test_the_mpc_keeps_the_pole_tip_clear_of_the_ledge(load_config, tmp_path):
     """Noise-free, with a quickly synthesised metric (pipeline/synthesis.py): every step
@@ -145,19 +162,10 @@ def test_the_mpc_keeps_the_pole_tip_clear_of_the_ledge(load_config, tmp_path):
     fast = (*FAST_SYNTHESIS, f"bound.metric.cache={tmp_path}")
     cfg = load_config("scenario=cartpole_ledge", "sim.noise=false", *fast)
     run = run_closed_loop(cfg, {})
-    measured = run.summary.measured
-    assert measured.feasible_every_step and measured.fallback_count == 0
-    assert run.body_radii is not None and run.body_radii[-1] > 0
-    x, X = run.loop.x, run.loop.X
-    scenario = cfg.closed_loop_scenario
+    # judged at the tip, by hand
+    x, _ = checked_clear(run, cfg, tip)
     over = (tip(x)[:, 0] > LEDGE[0]) & (tip(x)[:, 0] < LEDGE[1])
     assert over.any() and tip(x)[-1, 0] > -0.3
-    # judged at the tip, by hand: clear of the ledge itself and of it inflated by κ r_t,
-    # and the inflated ledge touched (the row was active)
-    assert np.all(scenario.min_clearance(tip(X)) > 0)
-    inflated = scenario.min_clearance(tip(x), run.body_radii)
-    assert np.all(inflated >= -1e-6) and inflated.min() < 1e-3
-    assert np.allclose(run.steps["clearance_actual"], scenario.min_clearance(tip(X)))
 
     out_of_reach = "scenario.obstacles=[{kind: polygon, vertices: [[-0.95, 0.0], [-0.85, 0.0], " \
         "[-0.85, 0.1], [-0.95, 0.1]]}]"
@@ -166,3 +174,32 @@ def test_the_mpc_keeps_the_pole_tip_clear_of_the_ledge(load_config, tmp_path):
     # the ledge inflated by κ r_t, where the first run's nominal tip had to stay out
     ledge = load_config("scenario=cartpole_ledge").closed_loop_scenario
     assert ledge.min_clearance(tip(free.loop.x), run.body_radii).min() < -1e-4
+
+
+def end_effector(states: np.ndarray) -> np.ndarray:
+    """The arm's end effector by hand (links of 0.5 m), independent of the declaration."""
+    q1, q12 = states[..., 0], states[..., 0] + states[..., 1]
+    return 0.5 * np.stack([np.cos(q1) + np.cos(q12), np.sin(q1) + np.sin(q12)], -1)
+
+
+@pytest.mark.slow
+def test_the_arm_keeps_its_end_effector_clear_of_the_disc(load_config, tmp_path):
+    """The two-link arm under computed torque with a model error (scenario=two_link_arm_reach),
+    noise-free with a quickly synthesised metric: its L_M certified below 1, every step
+    solved and verified at the end effector, which touches the disc inflated by κ r_t and
+    stays clear of it, while the stabiliser alone sweeps through the disc itself."""
+    from pipeline.assemble import build_model
+    from pipeline.tasks.closed_loop import run_closed_loop
+
+    # the arm's own quick synthesis: its best metric is a well-conditioned one (cond 3)
+    quick = ("bound.budget=10000", "bound.metric.conditions=[3]", "bound.refits=1",
+             "bound.metric.tol=1e-3")
+    cfg = load_config("scenario=two_link_arm_reach", "sim.noise=false", *quick,
+                      f"bound.metric.cache={tmp_path}")
+    assert build_model(cfg).L < 1.0  # from the test's store: certified once
+    run = run_closed_loop(cfg, {})
+    _, X = checked_clear(run, cfg, end_effector)
+    assert np.linalg.norm(end_effector(X[-1]) - end_effector(np.array(cfg.scenario.goal))) < 0.01
+    # the stabiliser alone (u = 0) from the same start: through the disc
+    assert run.stabiliser_nominal is not None
+    assert cfg.closed_loop_scenario.min_clearance(end_effector(run.stabiliser_nominal)).min() < 0

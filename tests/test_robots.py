@@ -32,3 +32,26 @@ def test_a_robot_row_comes_from_its_runs_and_its_own_certificate(tmp_path):
     assert (row.safe, row.held, row.n) == (4, 4, 4)
     table = robots_markdown([row])
     assert "| ledge (`cartpole_ledge`) |" in table and "4 / 4 [" in table
+
+
+def test_the_committed_table_is_its_kept_rows():
+    """results/robots.md is what results/robots.json's rows render to (--only recomputes some
+    rows and keeps the others from it), machine line aside."""
+    from pathlib import Path
+
+    from pipeline.report.robots import ROBOTS, load_rows
+
+    root = Path(__file__).resolve().parents[1] / "results"
+    rows = load_rows(root / "robots.json")
+    assert list(rows) == list(ROBOTS)
+    table = robots_markdown(list(rows.values()), where="WHERE")
+    committed = (root / "robots.md").read_text()
+    assert table.split("\n\n")[0] == committed.split("\n\n")[0]
+
+
+def test_only_refuses_without_the_kept_rows(tmp_path, capsys):
+    from pipeline.report.robots import main
+
+    with pytest.raises(SystemExit):
+        main([str(tmp_path), "--out", str(tmp_path / "robots.md"), "--only", "cartpole"])
+    assert "no kept row for" in capsys.readouterr().err

@@ -1,16 +1,22 @@
 """The ordinary robots' table (docs/robots.md): one row per robot scenario.
 
-``python -m pipeline.report.robots RUNS_DIR [--out FILE]`` reads, for each robot of
-:data:`ROBOTS`, the noise-free closed loop ``RUNS_DIR/<robot>_nominal`` and the Monte Carlo
-``RUNS_DIR/<robot>_mpc`` (``make robots`` runs both), and computes the rest itself: the
+``python -m pipeline.report.robots RUNS_DIR [--out FILE] [--only NAME ...]`` reads, for each
+robot of :data:`ROBOTS` (or those named by ``--only``), the noise-free closed loop
+``RUNS_DIR/<robot>_nominal`` and the Monte Carlo ``RUNS_DIR/<robot>_mpc`` (``make robots``
+runs both), and computes the rest itself: the
 metric certified afresh (timed, into a store of its own so that nothing cached is timed), and
 the tube comparison at the scenario's δ, T and noise, whose ``empirical`` row is the
-(1 - δ) quantile of max_t ‖X_t - x_t‖_M over stabiliser-only rollouts.
+(1 - δ) quantile of max_t ‖X_t - x_t‖_M over stabiliser-only rollouts. Each row is also
+kept in a JSON file beside the table (``--out`` with ``.json``), so that ``--only`` recomputes
+the named robots and keeps the other rows as they were measured (a quadrotor's Monte Carlo
+takes most of an hour).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
 import os
 import platform
 import tempfile
@@ -27,13 +33,14 @@ from pipeline.sinks.atomic import write_text
 from pipeline.tasks.certification import describe_box
 from pipeline.tasks.tube_comparison import compare
 
-__all__ = ["ROBOTS", "RobotRow", "machine", "main", "robot_row", "robots_markdown"]
+__all__ = ["ROBOTS", "RobotRow", "load_rows", "machine", "main", "robot_row", "robots_markdown"]
 
 #: name -> the scenario that runs it
 ROBOTS: dict[str, str] = {
     "cartpole": "cartpole_certified",
     "cartpole_ledge": "cartpole_ledge",
     "quadrotor3d": "quadrotor3d_gap",
+    "two_link_arm": "two_link_arm_reach",
 }
 
 
@@ -116,14 +123,36 @@ def robots_markdown(rows: list[RobotRow], where: str | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
+def load_rows(path: Path) -> dict[str, RobotRow]:
+    """The rows kept at ``path`` (JSON), by robot; none if it does not exist."""
+    if not path.exists():
+        return {}
+    stored = json.loads(path.read_text())
+    return {name: RobotRow(**{**row, "safety_ci": tuple(row["safety_ci"])})
+            for name, row in stored.items()}
+
+
 def main(argv: list[str] | None = None) -> None:
     """Print and write the robots' table from the runs of ``make robots``."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", type=Path, help="the directory make robots ran into")
     parser.add_argument("--out", type=Path, default=Path("results/robots.md"))
+    parser.add_argument("--only", nargs="+", choices=sorted(ROBOTS), metavar="NAME",
+                        help="recompute these robots' rows and keep the others' "
+                             f"(one of {', '.join(ROBOTS)})")
     args = parser.parse_args(argv)
-    rows = [robot_row(name, scenario, args.runs) for name, scenario in ROBOTS.items()]
+    store = args.out.with_suffix(".json")
+    kept = load_rows(store) if args.only else {}
+    missing = sorted(set(ROBOTS) - set(kept) - set(args.only or ROBOTS))
+    if missing:
+        parser.error(f"--only: no kept row for {', '.join(missing)} in {store}; run without "
+                     "--only first")
+    for name in args.only or ROBOTS:
+        kept[name] = robot_row(name, ROBOTS[name], args.runs)
+    rows = [kept[name] for name in ROBOTS]
     text = robots_markdown(rows)
+    write_text(store, json.dumps({row.robot: dataclasses.asdict(row) for row in rows},
+                                 indent=1) + "\n")
     print(text, end="")
     print(f"wrote {write_text(args.out, text)}")
 
