@@ -73,7 +73,12 @@ def test_every_bound_is_registered_and_parses_its_own_options():
     with pytest.raises(ParameterError, match=r"bound\.grid"):
         bounds.get("liu_certified").parse_options({"name": "liu_certified", "box": {},
                                                    "grid": -1}, T=30)
-    assert bounds.get("prs_union").parse_options({"name": "prs_union"}, T=30) == {}
+    assert bounds.get("prs_union").parse_options({"name": "prs_union"}, T=30) == \
+        {"rows": False}
+    assert bounds.get("prs_union").parse_options({"name": "prs_union", "rows": True},
+                                                 T=30) == {"rows": True}
+    with pytest.raises(ParameterError, match=r"bound\.rows"):
+        bounds.get("prs").parse_options({"name": "prs", "rows": True}, T=30)
     shaped = bounds.get("shaped").parse_options({"name": "shaped", "eps": None, "dt": 2},
                                                 T=30)
     assert shaped["dt"] == 2 and shaped["metric"] == MetricSettings()
