@@ -161,7 +161,7 @@ sound-runs: $(STAMP)
 # recomputes one robot and keeps the other rows (results/robots.json).
 ROBOTS_N ?= 1000
 ROBOTS_DIR := $(OUT)/robots
-ROBOT_SCENARIOS ?= cartpole:cartpole_certified cartpole_ledge:cartpole_ledge quadrotor3d:quadrotor3d_gap two_link_arm:two_link_arm_reach
+ROBOT_SCENARIOS ?= cartpole:cartpole_certified cartpole_ledge:cartpole_ledge quadrotor3d:quadrotor3d_gap two_link_arm:two_link_arm_reach bicycle:bicycle_overtake
 robots: $(STAMP)
 	@set -e; for pair in $(ROBOT_SCENARIOS); do name=$${pair%%:*}; scenario=$${pair#*:}; \
 	  $(RUN) scenario=$$scenario sim.noise=false hydra.run.dir=$(ROBOTS_DIR)/$${name}_nominal; \

@@ -203,3 +203,34 @@ def test_the_arm_keeps_its_end_effector_clear_of_the_disc(load_config, tmp_path)
     # the stabiliser alone (u = 0) from the same start: through the disc
     assert run.stabiliser_nominal is not None
     assert cfg.closed_loop_scenario.min_clearance(end_effector(run.stabiliser_nominal)).min() < 0
+
+
+@pytest.mark.slow
+def test_the_bicycle_overtakes_the_car_at_every_step(load_config, tmp_path):
+    """The kinematic bicycle in the frame of its moving reference (scenario=bicycle_overtake),
+    noise-free with a quickly synthesised metric: L_M certified below 1, a verified plan at
+    every step, the car (a disc in this frame) cleared by the actual and its inflation by
+    the nominal, the reference reached, while the stabiliser alone drives through the car."""
+    from pipeline.assemble import build_model
+    from pipeline.tasks.closed_loop import run_closed_loop
+
+    quick = ("bound.budget=10000", "bound.metric.conditions=[3]", "bound.refits=1",
+             "bound.metric.tol=1e-3")
+    cfg = load_config("scenario=bicycle_overtake", "sim.noise=false", *quick,
+                      f"bound.metric.cache={tmp_path}")
+    model = build_model(cfg)
+    assert model.L < 1.0
+    run = run_closed_loop(cfg, {})
+    measured = run.summary.measured
+    assert measured.feasible_every_step and measured.fallback_count == 0
+    scenario = cfg.closed_loop_scenario
+    x, X = run.loop.x, run.loop.X
+    assert np.all(scenario.min_clearance(X[:, :2]) > 0)
+    # the car inflated by the tube's shadow (an ellipse in the plane) at each t
+    inflated = model.erosion.clearance(scenario.obstacles, x[:, :2], np.arange(len(x)))
+    assert np.all(inflated >= -1e-6) and inflated.min() < 1e-3
+    # and the disc around that shadow is not what it kept clear of: the ellipse is narrower
+    assert scenario.min_clearance(x[:, :2], model.erosion.reach).min() < inflated.min()
+    assert np.linalg.norm(X[-1] - np.array(cfg.scenario.goal)) < 0.02
+    assert run.stabiliser_nominal is not None
+    assert scenario.min_clearance(run.stabiliser_nominal[:, :2]).min() < 0

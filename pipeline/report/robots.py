@@ -41,6 +41,7 @@ ROBOTS: dict[str, str] = {
     "cartpole_ledge": "cartpole_ledge",
     "quadrotor3d": "quadrotor3d_gap",
     "two_link_arm": "two_link_arm_reach",
+    "bicycle": "bicycle_overtake",
 }
 
 
