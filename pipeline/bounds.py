@@ -12,7 +12,7 @@ erodes with and the Lipschitz constant that tube used (:class:`ResolvedBound`):
 - ``liu_certified`` is a :class:`CertifiedMetricBound`: the same fits on a box, each metric's
   L_M certified over the whole box and every input (:mod:`pipeline.certify`, or the
   quadrotor's own derivation), and the tube carries the box as the region the MPC keeps the
-  nominal in;
+  nominal in; ``shaped_certified`` is the same certificate carrying the shaped tube;
 - ``shaped`` is a :class:`ShapedBound`: ellipsoids from a matrix supermartingale with the
   noise's whole covariance (:mod:`pipeline.shaped`), from the one Jacobian of a system affine
   in x, else in a fitted metric as ``liu_metric``'s;
@@ -344,9 +344,20 @@ class CertifiedMetricBound:
     The tube carries the box as its region: the MPC keeps the nominal inside the box shrunk
     by the tube's shadow, so the actual state stays where L holds (f extends off the box
     with the same L, Kirszbraun, so the tube argument is unchanged).
+
+    With ``shaped`` (``bound=shaped_certified``) the same certified metric and L_M carry the
+    shaped tube of :func:`pipeline.shaped.metric_tube` instead (the noise's whole covariance,
+    a matrix supermartingale; the Liu tube kept where it is smaller). Its premise is the
+    Liu tube's, ``‖M^½ J M^{-½}‖ <= L_M`` for every Jacobian on the box, which the
+    certificate proves; the metric, the certificate and its store are the same.
     """
 
-    name: str = "liu_certified"
+    shaped: bool = False
+
+    @property
+    def name(self) -> str:
+        """``shaped_certified`` with the shaped tube, else ``liu_certified``."""
+        return "shaped_certified" if self.shaped else "liu_certified"
 
     _OWN = ("metric", "box", "grid", "fit_spacing", "tol", "budget", "refits", "second_order")
 
@@ -424,9 +435,16 @@ class CertifiedMetricBound:
         if not hand_written:
             region = certify.certified_region(system, low, high)
 
+        noise = (np.asarray(request.covariance, dtype=float) if request.covariance is not None
+                 else request.sigma**2 * np.eye(system.n))
+
         def tube_of(metric: Metric) -> tubes.Tube:
-            tube = metric_tube(metric, request.sigma, system.n, request.T, request.delta,
-                               **liu_options)
+            tube = (shaped.metric_tube(metric.M, metric.L, noise, request.T, request.delta,
+                                       liu_options=liu_options,
+                                       params={"condition": metric.condition})
+                    if self.shaped else
+                    metric_tube(metric, request.sigma, system.n, request.T, request.delta,
+                                **liu_options))
             params = {**tube.params, **details[id(metric)][0]}
             return dataclasses.replace(tube, name=self.name, params=params, region=region)
 
@@ -699,6 +717,7 @@ for _name in tubes.available():
     register(FormulaBound(_name))
 register(MetricBound())
 register(CertifiedMetricBound())
+register(CertifiedMetricBound(shaped=True))
 register(PRSBound(union=False))
 register(PRSBound(union=True))
 register(ShapedBound())

@@ -333,11 +333,12 @@ def _with_grown_region(system: SystemConfig, bound: BoundConfig, T: int,
     """``system`` with its ``lipschitz_region: auto`` grown (:mod:`pipeline.region`)."""
     assert system.grow_to is not None
     allowed = "{low: [...], high: [...]}"
-    if bound.name != "liu_certified" or bound.options.get("box") is not None:
+    if bound.name not in ("liu_certified", "shaped_certified") \
+            or bound.options.get("box") is not None:
         raise ParameterError("system.lipschitz_region", "auto",
                              f"{allowed}: 'auto' grows the box on which a metric's L_M is "
-                             f"certified, which bound=liu_certified (with bound.box null) "
-                             f"runs on; this run's bound is {bound.name}")
+                             f"certified, which bound=liu_certified or shaped_certified (with "
+                             f"bound.box null) runs on; this run's bound is {bound.name}")
     kappa = float(max(bound.options["metric"].conditions))
     grown = _grown(system, T, kappa, bound.options["certificate"], seed)
     line = region.grown_line(grown, system.grow_to)

@@ -57,7 +57,7 @@ def test_statuses_are_str_enums_and_the_tables_hold_plain_strings(load_config):
 
 def test_every_bound_is_registered_and_parses_its_own_options():
     assert set(tubes.available()) | {"liu_metric", "liu_certified", "prs", "prs_union",
-                                  "shaped"} == \
+                                  "shaped", "shaped_certified"} == \
         set(bounds.available())
     liu = bounds.get("liu").parse_options({"name": "liu", "eps": 0.3, "dt": None}, T=30)
     assert liu == {"eps": 0.3}
@@ -85,7 +85,8 @@ def test_every_bound_is_registered_and_parses_its_own_options():
     with pytest.raises(ParameterError, match=r"bound\.eps"):
         bounds.get("prs").parse_options({"name": "prs", "eps": 0.5}, T=30)
     with pytest.raises(ParameterError, match="one of empirical, kohler, kohler_union, liu, "
-                                             "liu_certified, liu_metric, prs, prs_union, shaped"):
+                                             "liu_certified, liu_metric, prs, prs_union, shaped, "
+                                             "shaped_certified"):
         bounds.get("nonsense")
 
 

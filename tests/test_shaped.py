@@ -214,3 +214,26 @@ def test_a_rank_deficient_noise_keeps_the_shaped_chain_and_zero_noise_is_refused
     assert tube.params["chain"].startswith("matrix")
     with pytest.raises(ParameterError, match="positive semidefinite"):
         shaped.jacobian_tube(J, np.zeros((2, 2)), 20, 0.05, guaranteed=True)
+
+
+@pytest.mark.slow
+def test_the_shaped_tube_in_a_certified_metric(load_config, tmp_path):
+    """bound=shaped_certified: liu_certified's certificate (one store, the same metric and
+    L_M) carrying the shaped tube, guaranteed, never wider than the Liu tube, narrower at T,
+    above the Monte Carlo quantile and consistent with its coverage check, in its own norm."""
+    from pipeline.assemble import build_model
+    from pipeline.tasks.tube_comparison import compare
+
+    fast = ("bound.budget=5000", "bound.metric.conditions=[100]", "bound.refits=2",
+            "bound.metric.tol=1e-3", f"bound.metric.cache={tmp_path}")
+    liu = build_model(load_config("system=cartpole", "bound=liu_certified", *fast))
+    tube = build_model(load_config("system=cartpole", "bound=shaped_certified", *fast))
+    assert tube.metric is not None and liu.metric is not None
+    assert tube.L == liu.L < 1.0 and np.array_equal(tube.metric.M, liu.metric.M)
+    assert tube.tube.guaranteed and tube.tube.trajectory_level
+    assert np.all(tube.tube.radii <= liu.tube.radii + 1e-12)
+    assert tube.tube.radii[-1] < 0.9 * liu.tube.radii[-1]
+    rows = compare(load_config("system=cartpole", "bound=shaped_certified",
+                               "experiment=tubes", *fast)).summary.set_index("bound")
+    assert rows.loc["shaped_certified", "coverage_verdict"] == "consistent"
+    assert rows.loc["shaped_certified", "r_T"] > rows.loc["empirical", "r_T"]

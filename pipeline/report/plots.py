@@ -28,6 +28,7 @@ BOUND_STYLE: dict[str, tuple[str, Any, str]] = {
     "prs": ("tab:purple", "--", "reachable sets, per time (linear Gaussian only)"),
     "prs_union": ("tab:purple", "-", "reachable sets + union bound (linear Gaussian only)"),
     "shaped": ("tab:green", "-", "shaped (ours: whole covariance, trajectory-level)"),
+    "shaped_certified": ("tab:green", _OVERLAY, "shaped, certified metric (trajectory-level)"),
 }
 
 

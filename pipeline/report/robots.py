@@ -67,6 +67,11 @@ class RobotRow:
     n: int
     safety_ci: tuple[float, float]
     held: int
+    shaped_r_T: float | None = None
+    """``bound=shaped_certified``'s radius at T: the same certificate, the shaped tube (None:
+    a row kept from before it was computed)"""
+    shaped_verdict: str | None = None
+    """its coverage check by the stabiliser-only rollouts"""
 
 
 def robot_row(name: str, scenario: str, runs: Path, extra: tuple[str, ...] = ()) -> RobotRow:
@@ -79,6 +84,9 @@ def robot_row(name: str, scenario: str, runs: Path, extra: tuple[str, ...] = ())
         model = build_model(cfg)
         seconds = time.perf_counter() - start
         tubes = compare(load(*overrides, "experiment=tubes")).summary.set_index("bound")
+        # the same certificate (from the store) carrying the shaped tube
+        shaped = compare(load(*overrides, "experiment=tubes", "bound=shaped_certified")
+                         ).summary.set_index("bound").loc["shaped_certified"]
     nominal = pd.read_parquet(runs / f"{name}_nominal" / "runs.parquet").iloc[0]
     mc = pd.read_parquet(runs / f"{name}_mpc" / "runs.parquet").iloc[0]
     n = int(mc["n_trajectories"])
@@ -93,7 +101,8 @@ def robot_row(name: str, scenario: str, runs: Path, extra: tuple[str, ...] = ())
         fallbacks=int(nominal["fallback_count"]),
         safe=round(float(mc["safety_rate"]) * n), n=n,
         safety_ci=(float(mc["safety_ci_low"]), float(mc["safety_ci_high"])),
-        held=round(float(mc["coverage_rate"]) * n))
+        held=round(float(mc["coverage_rate"]) * n), shaped_r_T=float(shaped["r_T"]),
+        shaped_verdict=str(shaped["coverage_verdict"]))
 
 
 def machine() -> str:
@@ -104,8 +113,9 @@ def machine() -> str:
 def robots_markdown(rows: list[RobotRow], where: str | None = None) -> str:
     """The table of :func:`robot_row` rows, and the machine its seconds come from."""
     lines = ["| robot (scenario) | certified L_M (cond M) | region | tube r_T / (1 − δ) "
-             "quantile | certificate | noise-free MPC | safe | tube held |",
-             "|---|---|---|---|---|---|---|---|"]
+             "quantile | certificate | noise-free MPC | safe | tube held | shaped_certified "
+             "r_T / quantile |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for row in rows:
         nominal = ("feasible, solved at every step" if row.every_step else
                    f"feasible, {row.fallbacks} fallbacks" if row.feasible else
@@ -115,12 +125,18 @@ def robots_markdown(rows: list[RobotRow], where: str | None = None) -> str:
             f"| {row.robot} (`{row.scenario}`) | {row.L_M:.6g} ({row.condition:.3g}) | "
             f"{row.region} | {row.r_T:.4g} / {row.quantile:.4g} = "
             f"{row.r_T / row.quantile:.2f} | {row.seconds:.0f} s | {nominal} | "
-            f"{row.safe} / {row.n} [{low:.4f}, {high:.4f}] | {row.held} / {row.n} |")
+            f"{row.safe} / {row.n} [{low:.4f}, {high:.4f}] | {row.held} / {row.n} | "
+            + ("not computed" if row.shaped_r_T is None else
+               f"{row.shaped_r_T:.4g} / {row.quantile:.4g} = "
+               f"{row.shaped_r_T / row.quantile:.2f} ({row.shaped_verdict})") + " |")
     lines += ["", "certificate: seconds to certify the metric afresh (fits, cuts and the "
               "certificates) on the machine that ran the report "
               f"({where or machine()}); the quantile: of max_t ‖X_t − x_t‖_M over 20 000 "
               "stabiliser-only rollouts at the scenario's noise and horizon; safe: every "
-              "obstacle and path constraint at every step, with its 95% interval."]
+              "obstacle and path constraint at every step, with its 95% interval; tube held "
+              "and the closed loops: the scenario's bound (liu_certified); shaped_certified: "
+              "the same certificate carrying the shaped tube, with its coverage check by "
+              "the same rollouts (not run in closed loop here)."]
     return "\n".join(lines) + "\n"
 
 

@@ -68,7 +68,7 @@ def write_mpc_run(cfg: RunConfig, result: MPCRun, job: Mapping[str, str],
 
 #: bounds that measure the tube in a contraction metric, where a system whose Euclidean L is
 #: at least 1 may still contract
-METRIC_BOUNDS = ("shaped", "liu_metric", "liu_certified")
+METRIC_BOUNDS = ("shaped", "liu_metric", "liu_certified", "shaped_certified")
 
 
 def growth_hint(L: float, bound: str) -> str:
