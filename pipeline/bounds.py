@@ -49,6 +49,7 @@ from pipeline.metric import (
 )
 from pipeline.provenance import code_version
 from pipeline.systems import ErrorModel, System
+from pipeline.systems.linear import Linear
 
 __all__ = ["Bound", "BoundRequest", "CertifiedMetricBound", "FormulaBound", "MetricBound",
            "PRSBound", "ResolvedBound", "ShapedBound", "available",
@@ -547,8 +548,9 @@ class PRSBound:
     """``prs`` / ``prs_union``: reachable sets of the linear(ised) error's covariance.
 
     The error's dynamics are ∂f/∂x at the system's goal (u = 0). They are exact, and the
-    tube ``guaranteed``, only if that Jacobian is the same at every sampled point of the
-    Lipschitz region and every vertex of U (f affine in x) and the noise is Gaussian. The
+    tube ``guaranteed``, only if f is proved affine in x (a declared system's Jacobian tape,
+    or the linear class; a Jacobian equal at sampled points is not a proof, since the sets
+    carry no region) and the noise is Gaussian. The
     tube is measured in ``sqrt(eᵀ Σ_∞⁻¹ e)``, and its L is the error's contraction in that
     norm, ``‖Σ_∞^{-½} A Σ_∞^{½}‖₂`` (at most 1: the stationary covariance is a Lyapunov
     matrix of A), which the closed loop checks on its visited states like any other L.
@@ -577,18 +579,24 @@ class PRSBound:
         """The reachable sets of the run's error at δ over T."""
         system = request.system
         A = system.jac_x(_goal_state(system), np.zeros(system.p))
-        linear = self._is_linear(request, A)
+        # proved affine (a declared system's tape, or the linear class), else only sampled:
+        # a sample inside the region says nothing of the dynamics outside it, where the
+        # reachable sets reach too (they carry no region)
+        proved = _proved_affine(system) or isinstance(system, Linear)
+        linear = proved or self._is_linear(request, A)
         gaussian = request.covariance is not None
         W = (np.asarray(request.covariance, dtype=float) if gaussian
              else request.sigma**2 * np.eye(system.n))
         tube = prs.prs_tube(A, W, request.T, request.delta, union=self.union,
-                            exact=linear and gaussian, rows=bool(options.get("rows")))
+                            exact=proved and gaussian, rows=bool(options.get("rows")))
         assert tube.weight is not None
         root = shaped.symmetric_root(tube.weight)
         L = float(np.linalg.norm(root @ A @ np.linalg.inv(root), ord=2))
-        why = ("exact: f is affine in x and the noise Gaussian" if linear and gaussian else
-               "not a guarantee: " + ("f is not affine in x (a linearisation at the goal)"
-                                      if not linear else "the noise is not Gaussian"))
+        why = ("exact: f is affine in x (proved) and the noise Gaussian" if proved and gaussian
+               else "not a guarantee: " + (
+                   "f is not affine in x (a linearisation at the goal)" if not linear else
+                   "f is affine in x only at sampled states of the region (declare the "
+                   "system to prove it)" if not proved else "the noise is not Gaussian"))
         return ResolvedBound(tube=tube, L=L, lipschitz_source=(
             f"{self.name}: covariance-propagated reachable sets of ∂f/∂x at the goal "
             f"(spectral radius {np.max(np.abs(np.linalg.eigvals(A))):.4g}), {why}; L is "
@@ -641,7 +649,7 @@ class ShapedBound:
         noise_words = ("the Gaussian noise's covariance" if request.covariance is not None
                        else f"σ² I (σ = {request.sigma:.4g})")
         J = system.jac_x(_goal_state(system), np.zeros(system.p))
-        proved = self._proved_affine(system)
+        proved = _proved_affine(system)
         if proved or (not system.angle_indices and PRSBound._is_linear(request, J)):
             tube = shaped.jacobian_tube(J, noise, request.T, request.delta,
                                         guaranteed=proved, liu_options=liu_options)
@@ -660,14 +668,15 @@ class ShapedBound:
                   f"{noise_words}")
         return ResolvedBound(tube=tube, L=metric.L, lipschitz_source=source, metric=metric)
 
-    @staticmethod
-    def _proved_affine(system: System) -> bool:
-        """Whether the Jacobian's tape shows ∂f/∂x reads no coordinate (and no angle is
-        wrapped, which would make the error's dynamics piecewise)."""
-        if system.angle_indices or not certify.supports(system):
-            return False
-        tapes = getattr(system, "jacobian_tapes")()  # noqa: B009 - not on System
-        return all(kind == "none" for kind in tapes.dependence)
+
+
+def _proved_affine(system: System) -> bool:
+    """Whether a declared system's Jacobian tape shows ∂f/∂x reads no coordinate (and no
+    angle is wrapped, which would make the error's dynamics piecewise)."""
+    if system.angle_indices or not certify.supports(system):
+        return False
+    tapes = getattr(system, "jacobian_tapes")()  # noqa: B009 - not on System
+    return all(kind == "none" for kind in tapes.dependence)
 
 
 def _goal_state(system: System) -> np.ndarray:

@@ -85,34 +85,77 @@ class RowUnion:
 
     Parameters
     ----------
-    covariances : (T + 1, n, n) array
-        The error's exact covariances Σ_0 = 0, ..., Σ_T (:func:`covariances`).
+    A : (n, n) array
+        The error's dynamics, ``e_{t+1} = A e_t + w_t``, ``e_0 = 0``.
+    W : (n, n) array
+        The noise covariance (positive semi-definite).
+    T : int
     delta : float
-        The probability that some row at some t = 1..T is exceeded, at most.
+        The probability that some row at some t = 1..T is exceeded, at most; in (0, 1).
+
+    The variance of ``a·e_t`` is ``Σ_{k<t} ‖Rᵀ (Aᵀ)^k a‖²`` (``W = R Rᵀ``), summed from the
+    propagated row rather than read off ``Σ_t``: a sum of squares, so a non-normal A whose
+    ``Σ_t`` has huge entries cannot cancel a small variance away (``aᵀ Σ_t a`` in floating
+    point can, to zero). Rows are scaled to unit length first (the depth scales with
+    ``|a|``), so that a tiny row cannot underflow. The sum is still floating point: on an
+    adversarial A with entries 1.5e5 it is within 1e-6 relative of an 80-digit value
+    (``tests/test_prs.py``).
     """
 
-    covariances: np.ndarray
+    A: np.ndarray
+    W: np.ndarray
+    T: int
     delta: float
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.delta < 1.0:
+            raise ParameterError("delta", self.delta, "in (0, 1)")
+        if int(self.T) < 1:
+            raise ParameterError("T", self.T, "an integer >= 1")
 
     def multiplier(self, count: int) -> float:
         """``z = Φ⁻¹(1 - δ/(count T))``: the standard deviations each of ``count`` rows gets."""
-        T = self.covariances.shape[0] - 1
-        return float(norm.isf(self.delta / (count * T)))
+        return float(norm.isf(self.delta / (count * self.T)))
+
+    def standard_deviations(self, rows: np.ndarray) -> np.ndarray:
+        """``sqrt(Var(a·e_t))`` for each unit row a of ``rows`` (R, n) and t = 0..T."""
+        values, vectors = np.linalg.eigh(0.5 * (self.W + self.W.T))
+        root = vectors * np.sqrt(np.clip(values, 0.0, None))          # W = root rootᵀ
+        propagated = np.array(rows, dtype=float)                      # (Aᵀ)^k a, as rows
+        variance = np.zeros((self.T + 1, rows.shape[0]))
+        for t in range(1, self.T + 1):
+            variance[t] = variance[t - 1] + np.sum((propagated @ root) ** 2, axis=1)
+            propagated = propagated @ self.A
+        return np.sqrt(variance)
 
     def depths(self, rows: np.ndarray) -> np.ndarray:
-        """``z sqrt(aᵀ Σ_t a)`` for each row a of ``rows`` (R, n) and t = 0..T, (T + 1, R).
+        """``z sqrt(Var(a·e_t))`` for each row a of ``rows`` (R, n) and t = 0..T, (T + 1, R).
 
         Rows that weigh no state (input rows) are not exceeded by the error and take no
         share of δ; every other row of the constraints must be in ``rows`` (their count
         splits δ).
+
+        Raises
+        ------
+        ParameterError
+            ``rows`` is not a finite (R, n) array.
         """
         rows = np.atleast_2d(np.asarray(rows, dtype=float))
-        weighs = np.any(rows != 0.0, axis=1)
+        n = self.A.shape[0]
+        if rows.ndim != 2 or rows.shape[1] != n or not np.all(np.isfinite(rows)):
+            raise ParameterError("rows", list(rows.shape), f"a finite (R, {n}) array")
+        scale = np.max(np.abs(rows), axis=1)
+        weighs = scale > 0.0
         count = int(weighs.sum())
+        depths = np.zeros((self.T + 1, rows.shape[0]))
         if count == 0:
-            return np.zeros((self.covariances.shape[0], rows.shape[0]))
-        spread = np.einsum("ri,tij,rj->tr", rows, self.covariances, rows)
-        return self.multiplier(count) * np.sqrt(np.clip(spread, 0.0, None)) * weighs[None, :]
+            return depths
+        unit = rows[weighs] / scale[weighs, None]
+        length = np.linalg.norm(unit, axis=1)
+        unit = unit / length[:, None]
+        depths[:, weighs] = (self.multiplier(count) * self.standard_deviations(unit)
+                             * (scale[weighs] * length)[None, :])
+        return depths
 
 
 def prs_tube(A: np.ndarray, W: np.ndarray, T: int, delta: float, *, union: bool,
@@ -141,7 +184,8 @@ def prs_tube(A: np.ndarray, W: np.ndarray, T: int, delta: float, *, union: bool,
     level = 1.0 - delta / T if union else 1.0 - delta
     name = "prs_union" if union else "prs"
     radii, weight = prs_radii(A, W, T, level, name)
-    row_union = RowUnion(covariances(A, W, T), delta) if rows else None
+    row_union = RowUnion(np.asarray(A, dtype=float), np.asarray(W, dtype=float), T,
+                         delta) if rows else None
     return tubes.Tube(name=name, radii=radii, trajectory_level=union, guaranteed=exact,
                       delta=delta, weight=weight,
                       params={"level": level, "chi2": float(chi2.ppf(level, A.shape[0])),

@@ -93,7 +93,7 @@ def test_the_rows_union_holds_for_all_rows_and_t_and_is_not_loose():
     probability >= 1 - δ, and 0.85 times those depths exceeded more often than δ (the test
     of power: a depth that is far too deep would pass the first check)."""
     T, delta, samples = 40, 0.05, 40_000
-    depths = prs.RowUnion(prs.covariances(A, W, T), delta).depths(BOX_ROWS)
+    depths = prs.RowUnion(A, W, T, delta).depths(BOX_ROWS)
     e = simulated_errors(T, samples, seed=2)
     projected = e @ BOX_ROWS.T
     inside = (projected <= depths[None] + 1e-12).all(axis=(1, 2))
@@ -101,8 +101,7 @@ def test_the_rows_union_holds_for_all_rows_and_t_and_is_not_loose():
     shallow = (projected <= 0.85 * depths[None]).all(axis=(1, 2))
     assert clopper_pearson(int(shallow.sum()), samples)[1] < 1.0 - delta
     # an input row takes no share of δ and gets no depth
-    with_input = prs.RowUnion(prs.covariances(A, W, T), delta).depths(
-        np.vstack([BOX_ROWS, np.zeros((1, 2))]))
+    with_input = prs.RowUnion(A, W, T, delta).depths(np.vstack([BOX_ROWS, np.zeros((1, 2))]))
     assert np.array_equal(with_input[:, :4], depths) and not with_input[:, 4].any()
 
 
@@ -146,8 +145,54 @@ def test_the_mpc_keeps_the_box_rows_by_their_union_depths(load_config):
     model = build_model(cfg)
     path, tightened = tightened_path_constraints(model.system, model.erosion)
     assert path is not None and tightened is not None
-    union = prs.RowUnion(prs.covariances(model.system.jac_x(np.zeros(2), np.zeros(1)),
-                                         5e-4 * np.eye(2), cfg.T), cfg.delta)
+    union = prs.RowUnion(model.system.jac_x(np.zeros(2), np.zeros(1)), 5e-4 * np.eye(2),
+                         cfg.T, cfg.delta)
     assert np.allclose(path.g[None] - tightened, union.depths(path.G))
     row = run_closed_loop(cfg, {}).summary.row()
     assert row["feasible"] and row["path_safety_rate"] == 1.0, row
+
+
+def test_the_rows_variance_survives_a_non_normal_error_and_tiny_rows():
+    """A non-normal A (eigenvalues 0.5, 0.5; entries 1.5e5) makes Σ_t's entries huge while
+    the variance along (1, -1) stays small: read off Σ_t in floating point it cancels to 0
+    (a depth of 0: exceeded almost surely); propagated along the row it equals the variance
+    computed in 80 digits (mpmath). A row of length 1e-170 gets its depth scaled, not an
+    underflowed 0."""
+    import mpmath
+
+    A_bad = np.array([[-149999.5, 150000.0], [-150000.0, 150000.5]])
+    row = np.array([[1.0, -1.0]]) / np.sqrt(2.0)
+    union = prs.RowUnion(A_bad, np.eye(2), 10, 0.05)
+    with mpmath.workdps(80):
+        a, M, variance = mpmath.matrix(row.tolist()), mpmath.matrix(A_bad.tolist()), 0
+        for _ in range(10):
+            variance += (a * a.T)[0]
+            a = a * M
+    exact = float(mpmath.sqrt(variance))
+    # floating point still rounds the propagated row (the nilpotent part amplifies a 1e-16
+    # error by k·1.5e5): about 1e-6 relative here, against a variance cancelled to 0
+    assert union.standard_deviations(row)[-1, 0] == pytest.approx(exact, rel=1e-5)
+    assert union.depths(row)[-1, 0] == pytest.approx(union.multiplier(1) * exact, rel=1e-5)
+    cancelled = np.sqrt(max(float((row @ prs.covariances(A_bad, np.eye(2), 10)[-1] @ row.T)[0, 0]),
+                            0.0))
+    assert abs(cancelled - exact) > 0.5 * exact  # what reading it off Σ_t gave
+    tiny = prs.RowUnion(A, W, 5, 0.05)
+    assert tiny.depths(np.array([[1e-170, 0.0]]))[-1, 0] == pytest.approx(
+        1e-170 * tiny.depths(np.array([[1.0, 0.0]]))[-1, 0], rel=1e-12)
+    for bad in (0.0, 1.0):
+        with pytest.raises(ParameterError, match=r"^delta"):
+            prs.RowUnion(A, W, 5, bad)
+    with pytest.raises(ParameterError, match=r"^rows"):
+        tiny.depths(np.ones((2, 3)))
+
+
+def test_a_system_affine_only_where_sampled_is_not_labelled_exact(load_config):
+    """The reachable sets carry no region: a saturated system sampled only inside its
+    linear zone is not called exact (its tube is labelled not guaranteed), while a declared
+    linear system is proved affine on its tape."""
+    small = ("system=saturated_double_integrator", "bound=prs_union",
+             "system.lipschitz_region.low=[-0.05,-0.05]",
+             "system.lipschitz_region.high=[0.05,0.05]")
+    model = build_model(load_config(*small))
+    assert not model.tube.guaranteed and "only at sampled states" in model.lipschitz_source
+    assert build_model(load_config("system=ampyc_segway", "bound=prs_union")).tube.guaranteed
