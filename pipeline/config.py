@@ -333,7 +333,7 @@ def _with_grown_region(system: SystemConfig, bound: BoundConfig, T: int,
     """``system`` with its ``lipschitz_region: auto`` grown (:mod:`pipeline.region`)."""
     assert system.grow_to is not None
     allowed = "{low: [...], high: [...]}"
-    if bound.name not in ("liu_certified", "shaped_certified") \
+    if not isinstance(bounds.get(bound.name), bounds.CertifiedMetricBound) \
             or bound.options.get("box") is not None:
         raise ParameterError("system.lipschitz_region", "auto",
                              f"{allowed}: 'auto' grows the box on which a metric's L_M is "

@@ -196,9 +196,6 @@ def with_bias(tube: Tube, *, L: float, bias: float, coordinates: tuple[int, ...]
     bounds) plus ``Σ_s L^(t-1-s) μ_s``, of norm at most ``bias (1 - L^t)/(1 - L)``: adding it
     keeps the guarantee (trajectory-level or per time, as ``tube``'s).
     """
-    if tube.row_depths is not None:
-        raise ParameterError("bound.rows", True, "false for a system whose error has a drift "
-                             "(the rows' depths are those of a centred Gaussian error)")
     drift = bias * geometric_sum(L, np.arange(tube.radii.shape[0]))
     params = {**tube.params, "bias_per_step": float(bias), "margin": float(margin)}
     return dataclasses.replace(tube, radii=tube.radii + drift, params=params,

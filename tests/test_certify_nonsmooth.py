@@ -48,7 +48,7 @@ def sampled_norm(system: DeclaredSystem, low, high, samples: int = 60_000, seed:
 BOX2 = ([-1.0, -1.0], [1.0, 1.0])
 
 
-# --- the examples, each class at its root ---------------------------------------------
+# --- the reported counter-examples, each class at its root ----------------------------------------
 
 @pytest.mark.parametrize(("expressions", "true"), [
     # a saturation inside the box: its plateau is not at a vertex
