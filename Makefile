@@ -154,9 +154,10 @@ sound-runs: $(STAMP)
 	$(PY) -m pipeline.report.figures --mpc $(SOUND_DIR)/quadrotor_certified_mpc --stabiliser $(OUT)/quadrotor_stabiliser --out $(OUT)/figures --name quadrotor_certified
 	$(PY) -m pipeline.report.sound_variants $(OUT)/unicycle_mpc $(OUT)/quadrotor_mpc $(SOUND_DIR) --out $(OUT)/figures
 
-# The ordinary robots (docs/robots.md): for each robot scenario the noise-free closed loop
-# and a Monte Carlo of ROBOTS_N trajectories, then results/robots.md, whose report certifies
-# each metric afresh (timed) and compares its tube with the Monte Carlo quantile
+# The ordinary robots (docs/robots.md): for each robot scenario its metric certified afresh
+# and timed (into ROBOTS_DIR/<robot>_certificate, once: the closed loops read it from there),
+# the noise-free closed loop and a Monte Carlo of ROBOTS_N trajectories, then
+# results/robots.md, which compares each tube with the Monte Carlo quantile
 # (pipeline/report/robots.py). ROBOT_SCENARIOS="two_link_arm:two_link_arm_reach" runs and
 # recomputes one robot and keeps the other rows (results/robots.json).
 ROBOTS_N ?= 1000
@@ -164,8 +165,10 @@ ROBOTS_DIR := $(OUT)/robots
 ROBOT_SCENARIOS ?= cartpole:cartpole_certified cartpole_ledge:cartpole_ledge quadrotor3d:quadrotor3d_gap two_link_arm:two_link_arm_reach bicycle:bicycle_overtake
 robots: $(STAMP)
 	@set -e; for pair in $(ROBOT_SCENARIOS); do name=$${pair%%:*}; scenario=$${pair#*:}; \
-	  $(RUN) scenario=$$scenario sim.noise=false hydra.run.dir=$(ROBOTS_DIR)/$${name}_nominal; \
-	  $(RUN) scenario=$$scenario sim.n_trajectories=$(ROBOTS_N) sim.workers=2 hydra.run.dir=$(ROBOTS_DIR)/$${name}_mpc; \
+	  store=bound.metric.cache=$(ROBOTS_DIR)/$${name}_certificate; \
+	  $(PY) -m pipeline.report.robots $(ROBOTS_DIR) --certify --only $$name; \
+	  $(RUN) scenario=$$scenario $$store sim.noise=false hydra.run.dir=$(ROBOTS_DIR)/$${name}_nominal; \
+	  $(RUN) scenario=$$scenario $$store sim.n_trajectories=$(ROBOTS_N) sim.workers=2 hydra.run.dir=$(ROBOTS_DIR)/$${name}_mpc; \
 	done
 	$(PY) -m pipeline.report.robots $(ROBOTS_DIR) --out results/robots.md --only $(foreach pair,$(ROBOT_SCENARIOS),$(firstword $(subst :, ,$(pair))))
 

@@ -16,6 +16,8 @@ Obstacles are plain config data::
 
 from __future__ import annotations
 
+import math
+
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -125,15 +127,28 @@ class Ellipse(Obstacle):
         self.angle = check_range(f"{field}.angle", angle)
         c, s = np.cos(self.angle), np.sin(self.angle)
         self.rotation = np.array([[c, -s], [s, c]])
+        #: the coarse search's parameters and boundary points, computed once
+        self._grid = np.linspace(-np.pi, np.pi, self.samples, endpoint=False)
+        self._grid_points = (semi_axes[0] * np.cos(self._grid), semi_axes[1] * np.sin(self._grid))
 
     def _local(self, points: np.ndarray) -> np.ndarray:
         return (_points(points) - self.center) @ self.rotation
 
     def _nearest_local(self, y: np.ndarray) -> np.ndarray:
-        """Nearest boundary parameter θ (x = (a cos θ, b sin θ)) for local points y."""
+        """Nearest boundary parameter θ (x = (a cos θ, b sin θ)) for local points y.
+
+        A compiled kernel of :meth:`_nearest_local_reference`'s maths (tested equal): the
+        metric tube's elliptic shadow asks this of every near continuation point, at every
+        step of a certified quadrotor's task (40% of its step, measured)."""
         a, b = self.axes
-        grid = np.linspace(-np.pi, np.pi, self.samples, endpoint=False)
-        px, py = a * np.cos(grid), b * np.sin(grid)
+        return _ellipse_nearest_parameter(np.ascontiguousarray(y, dtype=float), float(a),
+                                          float(b), self._grid, *self._grid_points)
+
+    def _nearest_local_reference(self, y: np.ndarray) -> np.ndarray:
+        """:meth:`_nearest_local` in numpy: a grid search over the parameter, then Newton."""
+        a, b = self.axes
+        grid = self._grid
+        px, py = self._grid_points
         d2 = (y[:, :1] - px) ** 2 + (y[:, 1:] - py) ** 2
         theta = grid[np.argmin(d2, axis=1)]
         for _ in range(30):  # Newton on g(θ) = (x(θ) - y)·x'(θ)
@@ -308,6 +323,35 @@ def from_config(spec: Mapping[str, Any], field: str = "obstacle") -> Obstacle:
     if "A" in spec and "b" in spec:
         return _polygon_from_halfspaces(spec["A"], spec["b"], field)
     raise ParameterError(f"{field}.vertices", None, "vertices, or half-spaces A and b")
+
+
+@numba.njit(cache=True)
+def _ellipse_nearest_parameter(y: np.ndarray, a: float, b: float, grid: np.ndarray,
+                               px: np.ndarray, py: np.ndarray) -> np.ndarray:
+    """:meth:`Ellipse._nearest_local_reference` per point, compiled: (K,) parameters θ.
+
+    The grid's nearest sample (the first, on a tie, as ``argmin``), then Newton on
+    ``g(θ) = (x(θ) - y)·x'(θ)`` with steps clipped to 0.1, until a step is below 1e-13
+    (at most 30)."""
+    K = y.shape[0]
+    out = np.empty(K)
+    for k in range(K):
+        yx, yy = y[k, 0], y[k, 1]
+        best, theta = np.inf, 0.0
+        for i in range(grid.size):
+            d2 = (yx - px[i]) ** 2 + (yy - py[i]) ** 2
+            if d2 < best:
+                best, theta = d2, grid[i]
+        for _ in range(30):
+            c, s = math.cos(theta), math.sin(theta)
+            g = (a * c - yx) * (-a * s) + (b * s - yy) * (b * c)
+            dg = (a * s) ** 2 + (b * c) ** 2 + (a * c - yx) * (-a * c) + (b * s - yy) * (-b * s)
+            step = min(max(g / dg, -0.1), 0.1) if abs(dg) > 1e-14 else 0.0
+            theta = theta - step
+            if abs(step) < 1e-13:
+                break
+        out[k] = theta
+    return out
 
 
 @numba.njit(cache=True)

@@ -31,8 +31,6 @@ from pipeline.compose import CONF_DIR, check_group_choices, load_group, search_d
 from pipeline.config import flatten
 from pipeline.errors import ParameterError
 from pipeline.region import grow_region, grown_line
-from pipeline.report import min_width as min_width_figure
-from pipeline.report.plots import plot_tube_comparison
 from pipeline.sinks.atomic import write_text
 from pipeline.sinks.parquet import (
     MIN_WIDTH_SCHEMA,
@@ -61,6 +59,9 @@ def _fail(message: str) -> None:
 
 def run_tubes(cfg: config.RunConfig, out_dir: Path) -> list[Path]:
     """The tube comparison: Parquet tables, a figure and a short printed table."""
+    # matplotlib is imported only by the experiments that draw (0.35 s of every run's start)
+    from pipeline.report.plots import plot_tube_comparison
+
     result = compare(cfg)
     written = [
         write_table(result.summary, out_dir / "summary.parquet", SUMMARY_SCHEMA),
@@ -140,6 +141,8 @@ def run_mpc(cfg: config.RunConfig, raw: dict, out_dir: Path,
 
 def run_narrowest(cfg: config.RunConfig, raw: dict, out_dir: Path) -> list[Path]:
     """The narrowest-gap experiment: probes, the result table, Fig. 1(d) and its recording."""
+    from pipeline.report import min_width as min_width_figure
+
     start = time.perf_counter()
     # a bound of the user's conf dir (hydra.searchpath) is read from there
     user_dirs = search_dirs([f"hydra.searchpath=[{','.join(HydraConfig.get().searchpath)}]"])

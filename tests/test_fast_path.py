@@ -154,16 +154,34 @@ def test_monte_carlo_gives_the_same_safety_statistics_with_both_paths():
     assert costs["direct"] == pytest.approx(costs["cvxpy"], rel=0.02)
 
 
+def _first_and_after_another(overrides: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """Trajectory 1's inputs from a fresh controller, and from one that ran trajectory 2
+    first (its solvers were built on trajectory 2's data)."""
+    cfg, model, _, fresh = _controllers(raw_config(*overrides))
+    _, _, _, used = _controllers(raw_config(*overrides))
+
+    def run(controller, seed: int) -> np.ndarray:
+        return closed_loop(model.system, controller, model.noise, cfg.scenario.start, cfg.T,
+                           np.random.default_rng(seed)).u
+
+    first = run(fresh, 1)
+    run(used, 2)
+    return first, run(used, 1)
+
+
 @pytest.mark.slow
-def test_a_trajectory_does_not_depend_on_the_trajectories_run_before_it():
-    cfg, model, _, fast = _controllers(raw_config())
+@pytest.mark.parametrize("equilibrate", ["false", "true"])
+def test_a_trajectory_does_not_depend_on_the_trajectories_run_before_it(equilibrate):
+    # without equilibration the solvers are kept across trajectories (no set-up per
+    # trajectory); with it they are rebuilt at every trajectory's start
+    first, again = _first_and_after_another(
+        (f"mpc.solver_options.equilibrate_enable={equilibrate}",))
+    np.testing.assert_array_equal(first, again)
 
-    def run(seed: int):
-        return closed_loop(model.system, fast, model.noise, cfg.scenario.start, cfg.T,
-                           np.random.default_rng(seed))
 
-    first = run(1)
-    run(2)
-    again = run(1)
-    np.testing.assert_array_equal(first.u, again.u)
-    assert [s.objective for s in first.steps] == [s.objective for s in again.steps]
+@pytest.mark.slow
+def test_keeping_an_equilibrated_solver_would_carry_history(monkeypatch):
+    # the check above can fail: a solver kept with the scaling of another trajectory's data
+    monkeypatch.setattr(ClarabelSession, "reset", lambda self: None)
+    first, again = _first_and_after_another(("mpc.solver_options.equilibrate_enable=true",))
+    assert not np.array_equal(first, again)

@@ -124,3 +124,17 @@ def test_compiled_circle_kernels_equal_the_per_obstacle_numpy_code():
     np.testing.assert_allclose(min_clearance(circles, points, radii),
                                np.min([c.clearance(points, radii) for c in circles], axis=0),
                                rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("axes", [(0.8, 0.3), (0.4, 0.4), (2.0, 0.05)])
+def test_compiled_nearest_ellipse_parameter_equals_the_numpy_one(axes):
+    ellipse = Ellipse([0.0, 0.0], axes, 0.0)
+    rng = np.random.default_rng(11)
+    # inside, on and far outside the ellipse, and its centre (every grid point ties)
+    points = np.vstack([rng.normal(size=(300, 2)) * s for s in (0.1, 0.5, 3.0)]
+                       + [np.zeros((1, 2)), [[axes[0], 0.0]]])
+    fast, reference = ellipse._nearest_local(points), ellipse._nearest_local_reference(points)
+    a, b = axes
+    np.testing.assert_allclose(np.c_[a * np.cos(fast), b * np.sin(fast)],
+                               np.c_[a * np.cos(reference), b * np.sin(reference)],
+                               rtol=0, atol=1e-12)

@@ -4,12 +4,13 @@ certificate and tube comparison."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 
 import pytest
 
-from pipeline.report.robots import robot_row, robots_markdown
+from pipeline.report.robots import certificate_store, certify_robot, robot_row, robots_markdown
 
 FAST_SYNTHESIS = ("bound.budget=5000", "bound.metric.conditions=[100]", "bound.refits=2",
                   "bound.metric.tol=1e-3")
@@ -17,14 +18,21 @@ FAST_SYNTHESIS = ("bound.budget=5000", "bound.metric.conditions=[100]", "bound.r
 
 @pytest.mark.slow
 def test_a_robot_row_comes_from_its_runs_and_its_own_certificate(tmp_path):
-    cache = f"bound.metric.cache={tmp_path / 'cache'}"
+    # make robots' order: the certificate (timed, once), then the closed loops reading it
+    seconds = certify_robot("ledge", "cartpole_ledge", tmp_path, extra=FAST_SYNTHESIS)
+    store = certificate_store(tmp_path, "ledge")
+    certificates = sorted(store.glob("*.npz"))
+    assert seconds > 0 and len(certificates) == 1
     for name, extra in (("ledge_nominal", ("sim.noise=false",)),
                         ("ledge_mpc", ("sim.n_trajectories=4", "sim.workers=1"))):
         subprocess.run([sys.executable, "-m", "pipeline.run", "scenario=cartpole_ledge",
-                        *FAST_SYNTHESIS, cache, *extra, f"hydra.run.dir={tmp_path / name}"],
+                        *FAST_SYNTHESIS, f"bound.metric.cache={store}", *extra,
+                        f"hydra.run.dir={tmp_path / name}"],
                        check=True, capture_output=True, text=True)
     row = robot_row("ledge", "cartpole_ledge", tmp_path, extra=FAST_SYNTHESIS)
-    assert row.L_M < 1.0 and row.condition <= 100.0 + 1e-6 and row.seconds > 0
+    # the row read the certificate and its time: nothing was certified again
+    assert row.seconds == seconds and sorted(store.glob("*.npz")) == certificates
+    assert row.L_M < 1.0 and row.condition <= 100.0 + 1e-6
     assert "theta ∈ [-0.15, 0.15]" in row.region
     # the sound tube is above the Monte Carlo's quantile of the same error, in the same norm
     assert row.r_T > row.quantile > 0
@@ -32,6 +40,20 @@ def test_a_robot_row_comes_from_its_runs_and_its_own_certificate(tmp_path):
     assert (row.safe, row.held, row.n) == (4, 4, 4)
     table = robots_markdown([row])
     assert "| ledge (`cartpole_ledge`) |" in table and "4 / 4 [" in table
+
+
+def test_a_stored_time_counts_only_for_the_certificate_it_timed(tmp_path):
+    from pipeline.report.robots import _stored_seconds
+
+    store = certificate_store(tmp_path, "ledge")
+    store.mkdir()
+    assert _stored_seconds(store, "cartpole_ledge", FAST_SYNTHESIS) is None
+    (store / "certificate.json").write_text(json.dumps(
+        {"scenario": "cartpole_ledge", "extra": list(FAST_SYNTHESIS), "seconds": 12.5}))
+    assert _stored_seconds(store, "cartpole_ledge", FAST_SYNTHESIS) == 12.5
+    # another scenario or other certificate settings: not this time
+    assert _stored_seconds(store, "cartpole_certified", FAST_SYNTHESIS) is None
+    assert _stored_seconds(store, "cartpole_ledge", ()) is None
 
 
 def test_the_committed_table_is_its_kept_rows():

@@ -195,7 +195,7 @@ def test_bad_system_and_noise_parameters(call, field):
     assert info.value.field == field
 
 
-@pytest.mark.parametrize("name", ["unicycle", "quadrotor"])
+@pytest.mark.parametrize("name", ["unicycle", "quadrotor", "unicycle_lookahead"])
 def test_fast_rollout_equals_the_generic_one(name):
     from pipeline.systems.base import System
 
@@ -203,8 +203,11 @@ def test_fast_rollout_equals_the_generic_one(name):
     rng = np.random.default_rng(4)
     x0 = rng.normal(size=(3, system.n)) * 2.0
     u = rng.uniform(system.u_low, system.u_high, size=(25, system.p))  # headings wrap
-    np.testing.assert_allclose(system.rollout(x0, u), System.rollout(system, x0, u),
-                               rtol=0, atol=1e-12)
+    fast = system.rollout(x0, u)
+    np.testing.assert_allclose(fast, System.rollout(system, x0, u), rtol=0, atol=1e-12)
+    if name == "unicycle_lookahead":  # both of its branches were taken
+        exact = system._turn(fast[:-1], np.broadcast_to(u[:, None], (25, 3, 2)))[4]
+        assert exact.any() and not exact.all()
 
 
 def test_compiled_quadrotor_linearisation_equals_the_numpy_jacobians():

@@ -41,8 +41,11 @@ mpc:
   solver: CLARABEL
   # Clarabel settings (both backends). Without iterative refinement each interior-point
   # iteration costs about half here; the direct backend repeats a solve that does not reach
-  # "Solved" with refinement on, so this trades time, not answers.
-  solver_options: {iterative_refinement_enable: false}
+  # "Solved" with refinement on, so this trades time, not answers. Without equilibration
+  # (these programs are scaled to order one already: every solve of 60 trajectories reached
+  # "Solved" in as many iterations) a solver keeps nothing of the data it was built with, so
+  # it is kept across trajectories instead of rebuilt for each (pipeline/mpc/conic.py).
+  solver_options: {iterative_refinement_enable: false, equilibrate_enable: false}
 sim:
   noise: true
   # mpc: the set-erosion MPC; stabiliser: u = 0 (the comparison of Fig. 1(c))

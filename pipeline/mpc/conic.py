@@ -200,6 +200,10 @@ class ClarabelSession:
     a solve's last digits depend on the program the solver was built with. :meth:`reset`
     drops the solvers; the MPC resets at the start of every trajectory, so a trajectory's
     results depend on its own history only, not on which trajectories a worker ran before.
+    With ``equilibrate_enable = False`` nothing a solver keeps depends on the data it was
+    built with (the KKT system's symbolic factorisation depends on the sparsity only, and an
+    interior-point solve starts afresh), so :meth:`reset` keeps the solvers: a trajectory
+    then costs no set-up, and its answers are still its own (tested bit for bit).
     """
 
     def __init__(self, program: ConicProgram, options: dict | None = None) -> None:
@@ -216,8 +220,10 @@ class ClarabelSession:
         self.solve_time = 0.0
 
     def reset(self) -> None:
-        """Build the solvers afresh at the next solve."""
-        self._solver = self._careful = None
+        """Build the solvers afresh at the next solve, unless nothing they keep depends on
+        the data they were built with (no equilibration)."""
+        if self.settings.equilibrate_enable:
+            self._solver = self._careful = None
 
     @staticmethod
     def _settings(options: dict, **overrides) -> clarabel.DefaultSettings:
@@ -234,7 +240,8 @@ class ClarabelSession:
 
     def _solve_with(self, solver):
         p = self.program
-        solver.update(A=p.A.data, b=p.b, q=p.q)
+        # q is fixed when the program is compiled: only A and b change between solves
+        solver.update(A=p.A.data, b=p.b)
         return solver.solve()
 
     def solve(self) -> SolverStatus:

@@ -58,12 +58,9 @@ class DirectRestriction:
             jac_x = t.coefficients(rows[:, :, None], state[:-1, None, :])  # (m, n, n)
             jac_u = t.coefficients(rows[:, :, None], u[:, None, :])        # (m, n, p)
             self._dynamics.append((rows, jac_x, jac_u))
-        # --- inequalities A x <= b: input box, then the trust region around u_ref
-        box_high, box_low = t.rows("nonneg", m * p), t.rows("nonneg", m * p)
-        t.coefficients(box_high, u.ravel(), 1.0)
-        t.coefficients(box_low, u.ravel(), -1.0)
-        t.rhs(box_high, np.tile(u_high, m))
-        t.rhs(box_low, -np.tile(u_low, m))
+        # --- inequalities A x <= b: the input box intersected with the trust region around
+        # u_ref, one pair of rows per input (the same set as both boxes, 2 m p rows fewer)
+        self._u_low, self._u_high = np.tile(u_low, m), np.tile(u_high, m)
         self._trust_high, self._trust_low = t.rows("nonneg", m * p), t.rows("nonneg", m * p)
         t.coefficients(self._trust_high, u.ravel(), 1.0)
         t.coefficients(self._trust_low, u.ravel(), -1.0)
@@ -173,8 +170,9 @@ class DirectRestriction:
             prog.set(jac_x, -lin.A)
             prog.set(jac_u, -lin.B)
             b[rows.ravel()] = np.ravel(lin.c)
-        b[self._trust_high] = (data.u_ref + data.trust).ravel()
-        b[self._trust_low] = (data.trust - data.u_ref).ravel()
+        u_ref = np.ravel(data.u_ref)
+        b[self._trust_high] = np.minimum(self._u_high, u_ref + data.trust)
+        b[self._trust_low] = -np.maximum(self._u_low, u_ref - data.trust)
         if self.n_obstacles:
             assert data.normals is not None and data.offsets is not None
             for column, normal in enumerate(self._normals):

@@ -3,13 +3,20 @@
 ``python -m pipeline.report.robots RUNS_DIR [--out FILE] [--only NAME ...]`` reads, for each
 robot of :data:`ROBOTS` (or those named by ``--only``), the noise-free closed loop
 ``RUNS_DIR/<robot>_nominal`` and the Monte Carlo ``RUNS_DIR/<robot>_mpc`` (``make robots``
-runs both), and computes the rest itself: the
-metric certified afresh (timed, into a store of its own so that nothing cached is timed), and
-the tube comparison at the scenario's δ, T and noise, whose ``empirical`` row is the
-(1 - δ) quantile of max_t ‖X_t - x_t‖_M over stabiliser-only rollouts. Each row is also
-kept in a JSON file beside the table (``--out`` with ``.json``), so that ``--only`` recomputes
-the named robots and keeps the other rows as they were measured (a quadrotor's Monte Carlo
-takes most of an hour).
+runs both), and computes the rest itself: the metric's certificate and the tube comparison
+at the scenario's δ, T and noise, whose ``empirical`` row is the (1 - δ) quantile of
+max_t ‖X_t - x_t‖_M over stabiliser-only rollouts. Each row is also kept in a JSON file
+beside the table (``--out`` with ``.json``), so that ``--only`` recomputes the named robots
+and keeps the other rows as they were measured (a quadrotor's Monte Carlo takes most of an
+hour).
+
+The certificate is made once and timed: ``--certify`` (the first step of ``make robots``)
+certifies each named robot's metric afresh into a store of its own,
+``RUNS_DIR/<robot>_certificate`` (so that nothing cached is timed), and writes its time
+there; the closed loops then read their metric from that store (``bound.metric.cache``),
+and the table takes the time from it. Without such a store, or when its certificate is not
+the one the scenario asks for (a new file appears in it), the table certifies afresh and
+times that.
 """
 
 from __future__ import annotations
@@ -19,6 +26,7 @@ import dataclasses
 import json
 import os
 import platform
+import shutil
 import tempfile
 import time
 from dataclasses import dataclass
@@ -33,7 +41,8 @@ from pipeline.sinks.atomic import write_text
 from pipeline.tasks.certification import describe_box
 from pipeline.tasks.tube_comparison import compare
 
-__all__ = ["ROBOTS", "RobotRow", "load_rows", "machine", "main", "robot_row", "robots_markdown"]
+__all__ = ["ROBOTS", "RobotRow", "certificate_store", "certify_robot", "load_rows", "machine",
+           "main", "robot_row", "robots_markdown"]
 
 #: name -> the scenario that runs it
 ROBOTS: dict[str, str] = {
@@ -74,15 +83,65 @@ class RobotRow:
     """its coverage check by the stabiliser-only rollouts"""
 
 
+#: the time of a store's certificate, beside its ``.npz`` files
+_TIMING = "certificate.json"
+
+
+def certificate_store(runs: Path, name: str) -> Path:
+    """Where ``--certify`` keeps robot ``name``'s certificate and its time."""
+    return runs / f"{name}_certificate"
+
+
+def certify_robot(name: str, scenario: str, runs: Path, extra: tuple[str, ...] = ()) -> float:
+    """Certify robot ``name``'s metric afresh into :func:`certificate_store` and time it.
+
+    The store is emptied first, so that nothing cached is timed; the closed loops then read
+    their metric from it (``bound.metric.cache=<store>``). Returns the seconds.
+    """
+    store = certificate_store(runs, name)
+    shutil.rmtree(store, ignore_errors=True)
+    store.mkdir(parents=True)
+    cfg = load(f"scenario={scenario}", *extra, f"bound.metric.cache={store}")
+    start = time.perf_counter()
+    build_model(cfg)
+    seconds = time.perf_counter() - start
+    write_text(store / _TIMING, json.dumps({"scenario": scenario, "extra": list(extra),
+                                            "seconds": seconds, "machine": machine()}) + "\n")
+    return seconds
+
+
+def _stored_seconds(store: Path, scenario: str, extra: tuple[str, ...]) -> float | None:
+    """The time ``--certify`` wrote into ``store`` for this scenario, or None."""
+    path = store / _TIMING
+    if not path.is_file():
+        return None
+    timing = json.loads(path.read_text())
+    if timing.get("scenario") != scenario or timing.get("extra") != list(extra):
+        return None
+    return float(timing["seconds"])
+
+
 def robot_row(name: str, scenario: str, runs: Path, extra: tuple[str, ...] = ()) -> RobotRow:
     """One robot's row: its certificate (timed), tube against the quantile, and runs
-    (``extra``: overrides for the certificate and the tubes, e.g. a faster synthesis)."""
-    with tempfile.TemporaryDirectory() as store:
+    (``extra``: overrides for the certificate and the tubes, e.g. a faster synthesis).
+
+    The certificate is read from the robot's :func:`certificate_store` with the time
+    ``--certify`` measured, or, without one (or when the store does not hold the
+    certificate the scenario asks for), made afresh into a temporary store and timed here.
+    """
+    kept = certificate_store(runs, name)
+    stored = _stored_seconds(kept, scenario, extra)
+    with tempfile.TemporaryDirectory() as scratch:
+        store = kept if stored is not None else Path(scratch)
+        before = set(store.glob("*.npz"))
         overrides = (f"scenario={scenario}", *extra, f"bound.metric.cache={store}")
         cfg = load(*overrides)
         start = time.perf_counter()
         model = build_model(cfg)
-        seconds = time.perf_counter() - start
+        measured = time.perf_counter() - start
+        # a new file: the store did not hold this certificate, which was made (and timed) now
+        seconds = stored if stored is not None and set(store.glob("*.npz")) == before \
+            else measured
         tubes = compare(load(*overrides, "experiment=tubes")).summary.set_index("bound")
         # the same certificate (from the store) carrying the shaped tube
         shaped = compare(load(*overrides, "experiment=tubes", "bound=shaped_certified")
@@ -130,7 +189,8 @@ def robots_markdown(rows: list[RobotRow], where: str | None = None) -> str:
                f"{row.shaped_r_T:.4g} / {row.quantile:.4g} = "
                f"{row.shaped_r_T / row.quantile:.2f} ({row.shaped_verdict})") + " |")
     lines += ["", "certificate: seconds to certify the metric afresh (fits, cuts and the "
-              "certificates) on the machine that ran the report "
+              "certificates; make robots does it once, before the closed loops, which read "
+              "it) on the machine that ran it "
               f"({where or machine()}); the quantile: of max_t ‖X_t − x_t‖_M over 20 000 "
               "stabiliser-only rollouts at the scenario's noise and horizon; safe: every "
               "obstacle and path constraint at every step, with its 95% interval; tube held "
@@ -157,7 +217,16 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--only", nargs="+", choices=sorted(ROBOTS), metavar="NAME",
                         help="recompute these robots' rows and keep the others' "
                              f"(one of {', '.join(ROBOTS)})")
+    parser.add_argument("--certify", action="store_true",
+                        help="only certify the robots' metrics afresh (timed) into "
+                             "RUNS/<robot>_certificate, for their closed loops to read")
     args = parser.parse_args(argv)
+    if args.certify:
+        for name in args.only or ROBOTS:
+            seconds = certify_robot(name, ROBOTS[name], args.runs)
+            print(f"{name}: certified in {seconds:.0f} s into "
+                  f"{certificate_store(args.runs, name)}")
+        return
     store = args.out.with_suffix(".json")
     kept = load_rows(store) if args.only else {}
     missing = sorted(set(ROBOTS) - set(kept) - set(args.only or ROBOTS))

@@ -33,6 +33,7 @@ import math
 import numpy as np
 
 from pipeline.errors import ParameterError, check_range
+from pipeline.systems import unicycle_lookahead_kernels
 from pipeline.systems.base import ErrorModel, PathConstraints, System
 
 __all__ = ["UnicycleLookahead"]
@@ -131,6 +132,16 @@ class UnicycleLookahead(System):
         moved = x[..., :2] + along[..., None] * h + (self.lookahead * sin_turn)[..., None] * h_perp
         q = np.where(exact[..., None], x[..., :2] + self.eta * a, moved)
         return self.wrap(np.concatenate([q, (x[..., 2] + np.arcsin(sin_turn))[..., None]], -1))
+
+    def rollout(self, x0: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """:meth:`System.rollout` as a compiled loop of :meth:`step`'s maths (equal up to
+        rounding, tested): numpy's per-call overhead on 3-vectors was half of a look-ahead
+        Monte Carlo's time."""
+        x0 = np.atleast_2d(np.asarray(x0, dtype=float))
+        u = np.ascontiguousarray(u, dtype=float)
+        return unicycle_lookahead_kernels.rollout(
+            x0, u, self.eta, self.gain, self.lookahead, self.max_turn, float(self.goal[0]),
+            float(self.goal[1]))
 
     def jac_x(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         x, u = self._batch(x, u)
