@@ -17,7 +17,6 @@ Obstacles are plain config data::
 from __future__ import annotations
 
 import math
-
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from typing import Any

@@ -185,6 +185,10 @@ def test_the_gap_fits_our_tube_at_1e5_and_not_the_per_time_bound_at_002(load_con
     assert not kohler.feasible_every_step and kohler.no_plan_count > 0
     # every applied step kept the inversion exact and the body clear of the true obstacles
     assert measured.exactness_max_residual < 1e-12 and measured.min_clearance_actual > 0
+    # and its solvability rows strictly, as the Monte Carlo judges them: the first plan binds
+    # them at t = 0, where the actual state is the nominal one (a plan kept only within the
+    # check's tolerance exceeded them by 3e-10 in every trajectory)
+    assert measured.path_safety_rate == 1.0 and measured.path_max_excess <= 0.0
 
 
 def test_path_constraints_are_the_same_program_on_both_backends(load_config):

@@ -47,8 +47,13 @@ from pipeline.scenarios import Scenario
 from pipeline.systems import PathConstraints, System
 from pipeline.terminal import HandoverTerminal
 
-__all__ = ["BACKENDS", "Improvement", "Phase1Result", "SetErosionMPC", "Verification",
-           "path_constraints", "tightened_path_constraints"]
+__all__ = ["BACKENDS", "PATH_MARGIN", "Improvement", "Phase1Result", "SetErosionMPC",
+           "Verification", "path_constraints", "tightened_path_constraints"]
+
+#: The least back-off of the path rows inside every subproblem (the real-time iteration backs
+#: them off by ``rti_backoff`` anyway): the verification keeps them strictly, and a solver's
+#: answer meets its rows only to about 1e-9, an SCP iterate its linearisation to about 1e-6.
+PATH_MARGIN = 1e-4
 
 
 #: Convex-restriction backends by the name ``mpc.backend`` gives.
@@ -273,7 +278,9 @@ class SetErosionMPC:
             terminal = self.handover.contains(plan_x[-1], witness, t + plan_u.shape[0], tol)
         else:
             terminal = self.terminal.contains(plan_x[-1], witness, self.terminal_inflation, tol)
-        path_ok = self.path_violation(plan_x, plan_u, t) <= tol
+        # strictly, as the Monte Carlo judges them: at t = 0 (r_0 = 0) the actual state is
+        # the nominal one, and a plan kept only within tol broke them by the solver's 1e-10
+        path_ok = self.path_violation(plan_x, plan_u, t) <= 0.0
         return Verification(ok=clearance >= -tol and terminal and path_ok, clearance=clearance)
 
     def _guess(self, m: int) -> np.ndarray:
@@ -309,7 +316,8 @@ class SetErosionMPC:
         lin_x, lin_z = self._linearise(rollouts, guess)
         if backoff and offsets is not None:
             offsets = offsets + backoff  # unit normals in the body's plane: it grows by backoff
-        path_b = None if self.path_bounds is None else self.path_bounds[t:t + m] - backoff
+        path_b = (None if self.path_bounds is None
+                  else self.path_bounds[t:t + m] - max(backoff, PATH_MARGIN))
         terminal_rows = terminal_cost = None
         if self.handover is not None:
             assert witness is not None  # a handover set always has its witness
