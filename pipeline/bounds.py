@@ -669,7 +669,6 @@ class ShapedBound:
         return ResolvedBound(tube=tube, L=metric.L, lipschitz_source=source, metric=metric)
 
 
-
 def _proved_affine(system: System) -> bool:
     """Whether a declared system's Jacobian tape shows ∂f/∂x reads no coordinate (and no
     angle is wrapped, which would make the error's dynamics piecewise)."""

@@ -22,6 +22,7 @@ times that.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import os
@@ -131,8 +132,10 @@ def robot_row(name: str, scenario: str, runs: Path, extra: tuple[str, ...] = ())
     """
     kept = certificate_store(runs, name)
     stored = _stored_seconds(kept, scenario, extra)
-    with tempfile.TemporaryDirectory() as scratch:
-        store = kept if stored is not None else Path(scratch)
+    # the kept store, or (nothing timed there) a temporary one to certify into afresh
+    with (contextlib.nullcontext(str(kept)) if stored is not None
+          else tempfile.TemporaryDirectory()) as where:
+        store = Path(where)
         before = set(store.glob("*.npz"))
         overrides = (f"scenario={scenario}", *extra, f"bound.metric.cache={store}")
         cfg = load(*overrides)
