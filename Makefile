@@ -155,22 +155,24 @@ sound-runs: $(STAMP)
 	$(PY) -m pipeline.report.sound_variants $(OUT)/unicycle_mpc $(OUT)/quadrotor_mpc $(SOUND_DIR) --out $(OUT)/figures
 
 # The ordinary robots (docs/robots.md): for each robot scenario its metric certified afresh
-# and timed (into ROBOTS_DIR/<robot>_certificate, once: the closed loops read it from there),
-# the noise-free closed loop and a Monte Carlo of ROBOTS_N trajectories, then
-# results/robots.md, which compares each tube with the Monte Carlo quantile
-# (pipeline/report/robots.py). ROBOT_SCENARIOS="two_link_arm:two_link_arm_reach" runs and
-# recomputes one robot and keeps the other rows (results/robots.json).
+# and timed (into ROBOTS_DIR/<robot>_certificate, once: the closed loops read it from there;
+# two at a time, each on one core, the longest first), the noise-free closed loop and a
+# Monte Carlo of ROBOTS_N trajectories, then results/robots.md, which compares each tube
+# with the Monte Carlo quantile (pipeline/report/robots.py).
+# ROBOT_SCENARIOS="two_link_arm:two_link_arm_reach" runs and recomputes one robot and keeps
+# the other rows (results/robots.json).
 ROBOTS_N ?= 1000
 ROBOTS_DIR := $(OUT)/robots
 ROBOT_SCENARIOS ?= cartpole:cartpole_certified cartpole_ledge:cartpole_ledge quadrotor3d:quadrotor3d_gap two_link_arm:two_link_arm_reach bicycle:bicycle_overtake
+ROBOT_NAMES = $(foreach pair,$(ROBOT_SCENARIOS),$(firstword $(subst :, ,$(pair))))
 robots: $(STAMP)
+	$(PY) -m pipeline.report.robots $(ROBOTS_DIR) --certify --jobs 2 --only $(ROBOT_NAMES)
 	@set -e; for pair in $(ROBOT_SCENARIOS); do name=$${pair%%:*}; scenario=$${pair#*:}; \
 	  store=bound.metric.cache=$(ROBOTS_DIR)/$${name}_certificate; \
-	  $(PY) -m pipeline.report.robots $(ROBOTS_DIR) --certify --only $$name; \
 	  $(RUN) scenario=$$scenario $$store sim.noise=false hydra.run.dir=$(ROBOTS_DIR)/$${name}_nominal; \
 	  $(RUN) scenario=$$scenario $$store sim.n_trajectories=$(ROBOTS_N) sim.workers=2 hydra.run.dir=$(ROBOTS_DIR)/$${name}_mpc; \
 	done
-	$(PY) -m pipeline.report.robots $(ROBOTS_DIR) --out results/robots.md --only $(foreach pair,$(ROBOT_SCENARIOS),$(firstword $(subst :, ,$(pair))))
+	$(PY) -m pipeline.report.robots $(ROBOTS_DIR) --out results/robots.md --only $(ROBOT_NAMES)
 
 # The golden closed loops (tests/golden/*.csv, compared by tests/test_golden.py): regenerate
 # them on purpose, when a change is meant to move a closed loop

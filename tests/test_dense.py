@@ -8,12 +8,15 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from test_mpc import raw_config
 
 from pipeline import compose, config
 from pipeline.assemble import build_model
 from pipeline.errors import ParameterError
 from pipeline.mpc import SetErosionMPC, SolverStatus
+from pipeline.mpc import dense as dense_module
 from pipeline.mpc.condense import predictions, predictions_reference
 from pipeline.mpc.dense import DenseQPRestriction
 from pipeline.mpc.direct import DirectRestriction
@@ -115,6 +118,64 @@ def test_dense_qp_reports_an_infeasible_subproblem_as_clarabel_does():
     dense.set(data)
     assert sparse.solve() == SolverStatus.INFEASIBLE
     assert dense.solve() == SolverStatus.INFEASIBLE
+
+
+@settings(max_examples=200, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_a_dropped_row_holds_at_every_vertex_of_the_box(seed):
+    """Rows the screen drops hold on the whole box (checked at its 16 vertices, where a
+    linear row takes its extremes); rows leaning on an unbounded coordinate are kept."""
+    rng = np.random.default_rng(seed)
+    size, n_rows, inf = 4, 30, 1e30
+    lower = rng.uniform(-1.0, 0.0, size)
+    upper = lower + rng.uniform(0.0, 1.0, size)
+    unbounded = rng.random(size) < 0.2
+    lower[unbounded], upper[unbounded] = -inf, inf
+    rows = rng.normal(size=(n_rows, size)) * (rng.random((n_rows, size)) < 0.7)
+    low = rng.normal(scale=2.0, size=n_rows)
+    high = low + rng.uniform(0.0, 4.0, n_rows)
+    low[rng.random(n_rows) < 0.3] = -inf
+    high[rng.random(n_rows) < 0.3] = inf
+    kept = dense_module._reachable(rows, low, high, lower, upper)
+    vertices = np.array(np.meshgrid(*[(a, b) for a, b in zip(lower, upper, strict=True)],
+                                    indexing="ij")).reshape(size, -1).T
+    values = rows @ np.where(np.abs(vertices) < inf, vertices, 0.0).T   # (rows, vertices)
+    for i in np.flatnonzero(~kept):
+        assert not np.any(rows[i, unbounded]), "a row on an unbounded coordinate was dropped"
+        assert np.all(values[i] >= low[i]) and np.all(values[i] <= high[i])
+    # and the screen drops what it can: a row that holds with room to spare on the box
+    centre = np.where(unbounded, 0.0, 0.5 * (lower + upper))
+    loose = np.where(unbounded, 0.0, rows[0])[None]
+    value = float(loose[0] @ centre)
+    spread = float(np.abs(loose[0]) @ np.where(unbounded, 0.0, 0.5 * (upper - lower)))
+    assert not dense_module._reachable(loose, np.array([value - spread - 0.1]),
+                                       np.array([value + spread + 0.1]), lower, upper)[0]
+
+
+def test_the_screened_qp_has_the_unscreened_optimum(monkeypatch):
+    controller, recorded = recorded_quadrotor_subproblems()
+    screened = {}
+    for keep_all in (False, True):
+        if keep_all:
+            monkeypatch.setattr(dense_module, "_reachable",
+                                lambda rows, *_: np.ones(rows.shape[0], dtype=bool))
+        problems: dict[int, DenseQPRestriction] = {}
+        dropped = 0
+        for index, (m, data) in enumerate(recorded[:60]):
+            dense = problems.setdefault(m, DenseQPRestriction(controller.spec(m)))
+            dense.set(data)
+            status = dense.solve()
+            n_rows = dense._rows[0].shape[0]
+            if not keep_all:
+                screened[index] = (status, dense.solution() if status == "optimal" else None,
+                                   n_rows)
+                continue
+            status_screened, solution, rows_screened = screened[index]
+            dropped += n_rows - rows_screened
+            assert status == status_screened
+            if solution is not None:
+                np.testing.assert_allclose(solution.u, dense.solution().u, atol=1e-8)
+    assert dropped > 0, "the screen never dropped a row: the comparison shows nothing"
 
 
 def test_daqp_backend_needs_a_quadratic_cost():

@@ -8,9 +8,16 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
-from pipeline.report.robots import certificate_store, certify_robot, robot_row, robots_markdown
+from pipeline.report.robots import (
+    certificate_store,
+    certify_robot,
+    certify_robots,
+    robot_row,
+    robots_markdown,
+)
 
 FAST_SYNTHESIS = ("bound.budget=5000", "bound.metric.conditions=[100]", "bound.refits=2",
                   "bound.metric.tol=1e-3")
@@ -42,6 +49,31 @@ def test_a_robot_row_comes_from_its_runs_and_its_own_certificate(tmp_path):
     assert "| ledge (`cartpole_ledge`) |" in table and "4 / 4 [" in table
 
 
+@pytest.mark.slow
+def test_certificates_made_two_at_a_time_are_the_ones_made_alone(tmp_path):
+    """make robots certifies two robots at once, each in its own process: the same
+    certificates (the same arrays; a store's path is part of its file names) as one at a
+    time, each time kept with how many shared the machine."""
+    robots = {"ledge": "cartpole_ledge", "cartpole": "cartpole_certified"}
+    alone = certify_robots({"ledge": "cartpole_ledge"}, tmp_path / "alone",
+                           extra=FAST_SYNTHESIS)
+    together = certify_robots(robots, tmp_path / "together", jobs=2,
+                              order={"cartpole": 9.0, "ledge": 1.0}, extra=FAST_SYNTHESIS)
+    assert list(together) == ["cartpole", "ledge"] and min(together.values()) > 0
+    files = [sorted(certificate_store(tmp_path / where, "ledge").glob("*.npz"))
+             for where in ("alone", "together")]
+    assert len(files[0]) == len(files[1]) >= 1
+    for first, second in zip(*files, strict=True):
+        with np.load(first) as a, np.load(second) as b:
+            assert sorted(a.files) == sorted(b.files)
+            for array in a.files:
+                np.testing.assert_array_equal(a[array], b[array])
+    timing = json.loads((certificate_store(tmp_path / "together", "ledge")
+                         / "certificate.json").read_text())
+    assert timing["at_once"] == 2 and timing["seconds"] == together["ledge"]
+    assert alone["ledge"] > 0
+
+
 def test_a_stored_time_counts_only_for_the_certificate_it_timed(tmp_path):
     from pipeline.report.robots import _stored_seconds
 
@@ -50,7 +82,7 @@ def test_a_stored_time_counts_only_for_the_certificate_it_timed(tmp_path):
     assert _stored_seconds(store, "cartpole_ledge", FAST_SYNTHESIS) is None
     (store / "certificate.json").write_text(json.dumps(
         {"scenario": "cartpole_ledge", "extra": list(FAST_SYNTHESIS), "seconds": 12.5}))
-    assert _stored_seconds(store, "cartpole_ledge", FAST_SYNTHESIS) == 12.5
+    assert _stored_seconds(store, "cartpole_ledge", FAST_SYNTHESIS) == (12.5, 1)
     # another scenario or other certificate settings: not this time
     assert _stored_seconds(store, "cartpole_certified", FAST_SYNTHESIS) is None
     assert _stored_seconds(store, "cartpole_ledge", ()) is None

@@ -50,9 +50,9 @@ STATUS = {
     -4: SolverStatus.USER_LIMIT,
 }
 
-#: DAQP's infinity for one-sided rows.
 #: Weight of the proximal term on a witness without a cone (the handover set's hover point).
 _PROXIMAL = 1e-6
+#: DAQP's infinity for one-sided rows.
 _INF = 1e30
 
 
@@ -67,6 +67,27 @@ def _normalised(rows: np.ndarray, low: np.ndarray, high: np.ndarray
     scale = np.where(norms > 0.0, 1.0 / np.where(norms > 0.0, norms, 1.0), 1.0)
     return (np.ascontiguousarray(rows * scale[:, None]),
             np.where(low > -_INF, low * scale, low), np.where(high < _INF, high * scale, high))
+
+
+def _reachable(rows: np.ndarray, low: np.ndarray, high: np.ndarray, lower: np.ndarray,
+               upper: np.ndarray, slack: float = 1e-9) -> np.ndarray:
+    """Which rows ``low <= a·y <= high`` some ``y`` in the box ``[lower, upper]`` can violate.
+
+    The others hold on the whole box with ``slack`` to spare (over the box, ``a·y`` ranges
+    over ``a·c ± |a|·h``, c the box's centre and h its half-widths), so dropping them leaves
+    the feasible set, and the optimum, unchanged. DAQP's cost per iteration grows with the
+    rows, and the handover set's continuation rows are almost all of that kind (the 3D
+    quadrotor: 2178 of 2192 at the median subproblem). A row that leans on a coordinate
+    with an infinite bound (magnitude ``_INF``) is kept."""
+    bounded = (lower > -_INF) & (upper < _INF)
+    centre = np.where(bounded, 0.5 * (lower + upper), 0.0)
+    half = np.where(bounded, 0.5 * (upper - lower), 0.0)
+    middle, reach = rows @ centre, np.abs(rows) @ half
+    holds = ((low <= -_INF) | (middle - reach >= low + slack)) \
+        & ((high >= _INF) | (middle + reach <= high - slack))
+    if not bounded.all():
+        holds &= ~(rows[:, ~bounded] != 0.0).any(axis=1)
+    return ~holds
 
 
 class DenseQPRestriction:
@@ -199,9 +220,12 @@ class DenseQPRestriction:
             self._constant += float(b @ b)
         self._H, self._f = H, f
         self._bounds = (lower, upper)
-        self._rows = _normalised(np.vstack(rows) if rows else np.zeros((0, size)),
-                                 np.concatenate(row_low) if rows else np.zeros(0),
-                                 np.concatenate(row_high) if rows else np.zeros(0))
+        all_rows = _normalised(np.vstack(rows) if rows else np.zeros((0, size)),
+                               np.concatenate(row_low) if rows else np.zeros(0),
+                               np.concatenate(row_high) if rows else np.zeros(0))
+        kept = _reachable(*all_rows, lower, upper)
+        self._rows = (np.ascontiguousarray(all_rows[0][kept]), all_rows[1][kept],
+                      all_rows[2][kept])
         self._cone = M, v = self.terminal.cone(G_x[self.m], d_x[self.m])
         self._MtM, self._Mtv = M.T @ M, M.T @ v
         self._radius = self.terminal.radius(data.terminal_margin)

@@ -22,9 +22,11 @@ times that.
 from __future__ import annotations
 
 import argparse
+import concurrent.futures
 import contextlib
 import dataclasses
 import json
+import multiprocessing
 import os
 import platform
 import shutil
@@ -38,12 +40,13 @@ import pandas as pd
 from pipeline.assemble import build_model
 from pipeline.compose import load
 from pipeline.provenance import processor
+from pipeline.sim.threads import one_blas_thread
 from pipeline.sinks.atomic import write_text
 from pipeline.tasks.certification import describe_box
 from pipeline.tasks.tube_comparison import compare
 
-__all__ = ["ROBOTS", "RobotRow", "certificate_store", "certify_robot", "load_rows", "machine",
-           "main", "robot_row", "robots_markdown"]
+__all__ = ["ROBOTS", "RobotRow", "certificate_store", "certify_robot", "certify_robots",
+           "load_rows", "machine", "main", "robot_row", "robots_markdown"]
 
 #: name -> the scenario that runs it
 ROBOTS: dict[str, str] = {
@@ -82,6 +85,8 @@ class RobotRow:
     a row kept from before it was computed)"""
     shaped_verdict: str | None = None
     """its coverage check by the stabiliser-only rollouts"""
+    certified_at_once: int = 1
+    """how many certificates ran at once while this one was timed (one core each)"""
 
 
 #: the time of a store's certificate, beside its ``.npz`` files
@@ -93,11 +98,13 @@ def certificate_store(runs: Path, name: str) -> Path:
     return runs / f"{name}_certificate"
 
 
-def certify_robot(name: str, scenario: str, runs: Path, extra: tuple[str, ...] = ()) -> float:
+def certify_robot(name: str, scenario: str, runs: Path, extra: tuple[str, ...] = (),
+                  at_once: int = 1) -> float:
     """Certify robot ``name``'s metric afresh into :func:`certificate_store` and time it.
 
     The store is emptied first, so that nothing cached is timed; the closed loops then read
-    their metric from it (``bound.metric.cache=<store>``). Returns the seconds.
+    their metric from it (``bound.metric.cache=<store>``). ``at_once``: how many
+    certificates shared the machine meanwhile (kept beside the time). Returns the seconds.
     """
     store = certificate_store(runs, name)
     shutil.rmtree(store, ignore_errors=True)
@@ -107,19 +114,42 @@ def certify_robot(name: str, scenario: str, runs: Path, extra: tuple[str, ...] =
     build_model(cfg)
     seconds = time.perf_counter() - start
     write_text(store / _TIMING, json.dumps({"scenario": scenario, "extra": list(extra),
-                                            "seconds": seconds, "machine": machine()}) + "\n")
+                                            "seconds": seconds, "at_once": at_once,
+                                            "machine": machine()}) + "\n")
     return seconds
 
 
-def _stored_seconds(store: Path, scenario: str, extra: tuple[str, ...]) -> float | None:
-    """The time ``--certify`` wrote into ``store`` for this scenario, or None."""
+def certify_robots(robots: dict[str, str], runs: Path, jobs: int = 1,
+                   order: dict[str, float] | None = None, extra: tuple[str, ...] = ()
+                   ) -> dict[str, float]:
+    """:func:`certify_robot` for each robot (name -> scenario), ``jobs`` at a time.
+
+    Each runs in a process of one BLAS thread (a certificate keeps one core busy), the
+    longest first by ``order`` (seconds from an earlier table; unknown ones last), so that
+    the longest does not start last. Returns the seconds by name, each also written into its
+    store with ``jobs`` as how many ran at once."""
+    longest_first = sorted(robots, key=lambda name: -(order or {}).get(name, 0.0))
+    if jobs <= 1:
+        return {name: certify_robot(name, robots[name], runs, extra) for name in longest_first}
+    context = multiprocessing.get_context("spawn")  # no forked solver or BLAS state
+    with concurrent.futures.ProcessPoolExecutor(jobs, mp_context=context,
+                                                initializer=one_blas_thread) as pool:
+        futures = {name: pool.submit(certify_robot, name, robots[name], runs, extra, jobs)
+                   for name in longest_first}
+        return {name: future.result() for name, future in futures.items()}
+
+
+def _stored_seconds(store: Path, scenario: str, extra: tuple[str, ...]
+                    ) -> tuple[float, int] | None:
+    """The time ``--certify`` wrote into ``store`` for this scenario, and how many
+    certificates ran at once meanwhile; or None."""
     path = store / _TIMING
     if not path.is_file():
         return None
     timing = json.loads(path.read_text())
     if timing.get("scenario") != scenario or timing.get("extra") != list(extra):
         return None
-    return float(timing["seconds"])
+    return float(timing["seconds"]), int(timing.get("at_once", 1))
 
 
 def robot_row(name: str, scenario: str, runs: Path, extra: tuple[str, ...] = ()) -> RobotRow:
@@ -143,8 +173,8 @@ def robot_row(name: str, scenario: str, runs: Path, extra: tuple[str, ...] = ())
         model = build_model(cfg)
         measured = time.perf_counter() - start
         # a new file: the store did not hold this certificate, which was made (and timed) now
-        seconds = stored if stored is not None and set(store.glob("*.npz")) == before \
-            else measured
+        reused = set(store.glob("*.npz")) == before
+        seconds, at_once = stored if stored is not None and reused else (measured, 1)
         tubes = compare(load(*overrides, "experiment=tubes")).summary.set_index("bound")
         # the same certificate (from the store) carrying the shaped tube
         shaped = compare(load(*overrides, "experiment=tubes", "bound=shaped_certified")
@@ -164,7 +194,7 @@ def robot_row(name: str, scenario: str, runs: Path, extra: tuple[str, ...] = ())
         safe=round(float(mc["safety_rate"]) * n), n=n,
         safety_ci=(float(mc["safety_ci_low"]), float(mc["safety_ci_high"])),
         held=round(float(mc["coverage_rate"]) * n), shaped_r_T=float(shaped["r_T"]),
-        shaped_verdict=str(shaped["coverage_verdict"]))
+        shaped_verdict=str(shaped["coverage_verdict"]), certified_at_once=at_once)
 
 
 def machine() -> str:
@@ -186,7 +216,9 @@ def robots_markdown(rows: list[RobotRow], where: str | None = None) -> str:
         lines.append(
             f"| {row.robot} (`{row.scenario}`) | {row.L_M:.6g} ({row.condition:.3g}) | "
             f"{row.region} | {row.r_T:.4g} / {row.quantile:.4g} = "
-            f"{row.r_T / row.quantile:.2f} | {row.seconds:.0f} s | {nominal} | "
+            f"{row.r_T / row.quantile:.2f} | {row.seconds:.0f} s"
+            + (f" ({row.certified_at_once} at once)" if row.certified_at_once > 1 else "")
+            + f" | {nominal} | "
             f"{row.safe} / {row.n} [{low:.4f}, {high:.4f}] | {row.held} / {row.n} | "
             + ("not computed" if row.shaped_r_T is None else
                f"{row.shaped_r_T:.4g} / {row.quantile:.4g} = "
@@ -223,14 +255,20 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--certify", action="store_true",
                         help="only certify the robots' metrics afresh (timed) into "
                              "RUNS/<robot>_certificate, for their closed loops to read")
+    parser.add_argument("--jobs", type=int, default=1,
+                        help="with --certify: how many certificates run at once (one core "
+                             "each), the longest first by the table's kept times")
     args = parser.parse_args(argv)
+    if args.jobs < 1:
+        parser.error(f"--jobs: {args.jobs} certificates at once; it must be at least 1")
+    store = args.out.with_suffix(".json")
     if args.certify:
-        for name in args.only or ROBOTS:
-            seconds = certify_robot(name, ROBOTS[name], args.runs)
+        kept_seconds = {name: row.seconds for name, row in load_rows(store).items()}
+        named = {name: ROBOTS[name] for name in args.only or ROBOTS}
+        for name, seconds in certify_robots(named, args.runs, args.jobs, kept_seconds).items():
             print(f"{name}: certified in {seconds:.0f} s into "
                   f"{certificate_store(args.runs, name)}")
         return
-    store = args.out.with_suffix(".json")
     kept = load_rows(store) if args.only else {}
     missing = sorted(set(ROBOTS) - set(kept) - set(args.only or ROBOTS))
     if missing:
