@@ -129,15 +129,23 @@ def make(kind: str, cfg, model, radii):
 
 def time_controller(kind: str, cfg: RunConfig, model: Model, radii: np.ndarray,
                     steps: int) -> dict[str, Any]:
-    """Noise-free closed loop of ``steps`` steps after a warm-up run (problems built)."""
+    """Noise-free closed loop of ``steps`` steps after a warm-up run of the same steps.
+
+    The warm-up builds every problem the timed loop poses, as acados's solver is built
+    before its loop: a shrinking horizon (the unicycle's, from t = 11) poses a problem of
+    its own at each step, built once and kept across trajectories, as in the Monte Carlo's
+    workers (a warm-up of 3 steps left 19 of the unicycle's 30 timed steps paying a build).
+    """
     controller = make(kind, cfg, model, radii)
     start = cfg.closed_loop_scenario.start
-    closed_loop(model.system, controller, None, start, min(3, steps), np.random.default_rng(0))
+    closed_loop(model.system, controller, None, start, steps, np.random.default_rng(0))
     acados = (getattr(controller, "acados", None) or getattr(controller, "problem", None)
               or controller)
     qp_log = getattr(acados, "qp_log", None)
     if qp_log is not None:
         qp_log.clear()  # the warm-up's solves are not timed
+    if getattr(controller, "verified_steps", None) is not None:
+        controller.verified_steps = 0  # nor are its plans counted
     begin = time.perf_counter()
     loop = closed_loop(model.system, controller, None, start, steps, np.random.default_rng(0))
     seconds = time.perf_counter() - begin
@@ -305,7 +313,9 @@ def markdown(results: dict) -> str:
     lines = [f"# Benchmark ({m['date']})", "",
              f"Machine: {m['cpu']}, {m['cores']} cores, Python {m['python']}; commit "
              f"`{m['commit'][:12]}`. Medians over the steps of one noise-free closed loop per "
-             "controller, run one after the other in one process. cvxpy: the CVXPY reference "
+             "controller, run one after the other in one process, each after a warm-up loop "
+             "of the same steps (every problem built, as acados's solver is before its "
+             "loop). cvxpy: the CVXPY reference "
              "(SCP); scp, rti: the direct Clarabel path with each scheme; scp-daqp, rti-daqp: "
              "the condensed dense QP (DAQP; quadratic costs only); casadi: IPOPT NMPC; "
              "acados: SQP-RTI on HPIPM, its plans applied unverified (verified: how many "
