@@ -53,9 +53,9 @@ def test_a_robot_row_comes_from_its_runs_and_its_own_certificate(tmp_path):
 def test_certificates_made_two_at_a_time_are_the_ones_made_alone(tmp_path):
     """make robots certifies two robots at once, each in its own process: the same
     certificates (the same arrays; a store's path is part of its file names) as one at a
-    time, each time kept with how many shared the machine."""
+    time, each time kept with how many ran at a time (one robot: alone, whatever --jobs)."""
     robots = {"ledge": "cartpole_ledge", "cartpole": "cartpole_certified"}
-    alone = certify_robots({"ledge": "cartpole_ledge"}, tmp_path / "alone",
+    alone = certify_robots({"ledge": "cartpole_ledge"}, tmp_path / "alone", jobs=2,
                            extra=FAST_SYNTHESIS)
     together = certify_robots(robots, tmp_path / "together", jobs=2,
                               order={"cartpole": 9.0, "ledge": 1.0}, extra=FAST_SYNTHESIS)
@@ -68,10 +68,12 @@ def test_certificates_made_two_at_a_time_are_the_ones_made_alone(tmp_path):
             assert sorted(a.files) == sorted(b.files)
             for array in a.files:
                 np.testing.assert_array_equal(a[array], b[array])
-    timing = json.loads((certificate_store(tmp_path / "together", "ledge")
-                         / "certificate.json").read_text())
-    assert timing["at_once"] == 2 and timing["seconds"] == together["ledge"]
-    assert alone["ledge"] > 0
+    timings = {where: json.loads((certificate_store(tmp_path / where, "ledge")
+                                  / "certificate.json").read_text())
+               for where in ("alone", "together")}
+    assert timings["together"]["at_once"] == 2
+    assert timings["together"]["seconds"] == together["ledge"]
+    assert timings["alone"]["at_once"] == 1 and alone["ledge"] > 0
 
 
 def test_a_stored_time_counts_only_for_the_certificate_it_timed(tmp_path):
@@ -101,6 +103,18 @@ def test_the_committed_table_is_its_kept_rows():
     table = robots_markdown(list(rows.values()), where="WHERE")
     committed = (root / "robots.md").read_text()
     assert table.split("\n\n")[0] == committed.split("\n\n")[0]
+
+
+def test_a_time_measured_beside_another_certificate_says_so():
+    from dataclasses import replace
+    from pathlib import Path
+
+    from pipeline.report.robots import load_rows
+
+    row = load_rows(Path(__file__).resolve().parents[1] / "results" / "robots.json")["bicycle"]
+    alone, shared = (robots_markdown([replace(row, certified_at_once=k)]) for k in (1, 2))
+    assert f"| {row.seconds:.0f} s |" in alone and "at a time)" not in alone.split("\n\n")[0]
+    assert f"| {row.seconds:.0f} s (2 at a time) |" in shared
 
 
 def test_only_refuses_without_the_kept_rows(tmp_path, capsys):

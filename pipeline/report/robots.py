@@ -86,7 +86,8 @@ class RobotRow:
     shaped_verdict: str | None = None
     """its coverage check by the stabiliser-only rollouts"""
     certified_at_once: int = 1
-    """how many certificates ran at once while this one was timed (one core each)"""
+    """how many certificates ``--certify`` ran at a time when this one was timed (one core
+    each)"""
 
 
 #: the time of a store's certificate, beside its ``.npz`` files
@@ -104,7 +105,7 @@ def certify_robot(name: str, scenario: str, runs: Path, extra: tuple[str, ...] =
 
     The store is emptied first, so that nothing cached is timed; the closed loops then read
     their metric from it (``bound.metric.cache=<store>``). ``at_once``: how many
-    certificates shared the machine meanwhile (kept beside the time). Returns the seconds.
+    certificates were run at a time (kept beside the time). Returns the seconds.
     """
     store = certificate_store(runs, name)
     shutil.rmtree(store, ignore_errors=True)
@@ -127,8 +128,9 @@ def certify_robots(robots: dict[str, str], runs: Path, jobs: int = 1,
     Each runs in a process of one BLAS thread (a certificate keeps one core busy), the
     longest first by ``order`` (seconds from an earlier table; unknown ones last), so that
     the longest does not start last. Returns the seconds by name, each also written into its
-    store with ``jobs`` as how many ran at once."""
+    store with how many ran at a time (``jobs``, or fewer robots)."""
     longest_first = sorted(robots, key=lambda name: -(order or {}).get(name, 0.0))
+    jobs = min(jobs, len(robots))
     if jobs <= 1:
         return {name: certify_robot(name, robots[name], runs, extra) for name in longest_first}
     context = multiprocessing.get_context("spawn")  # no forked solver or BLAS state
@@ -142,7 +144,7 @@ def certify_robots(robots: dict[str, str], runs: Path, jobs: int = 1,
 def _stored_seconds(store: Path, scenario: str, extra: tuple[str, ...]
                     ) -> tuple[float, int] | None:
     """The time ``--certify`` wrote into ``store`` for this scenario, and how many
-    certificates ran at once meanwhile; or None."""
+    certificates it ran at a time; or None."""
     path = store / _TIMING
     if not path.is_file():
         return None
@@ -217,7 +219,7 @@ def robots_markdown(rows: list[RobotRow], where: str | None = None) -> str:
             f"| {row.robot} (`{row.scenario}`) | {row.L_M:.6g} ({row.condition:.3g}) | "
             f"{row.region} | {row.r_T:.4g} / {row.quantile:.4g} = "
             f"{row.r_T / row.quantile:.2f} | {row.seconds:.0f} s"
-            + (f" ({row.certified_at_once} at once)" if row.certified_at_once > 1 else "")
+            + (f" ({row.certified_at_once} at a time)" if row.certified_at_once > 1 else "")
             + f" | {nominal} | "
             f"{row.safe} / {row.n} [{low:.4f}, {high:.4f}] | {row.held} / {row.n} | "
             + ("not computed" if row.shaped_r_T is None else
@@ -225,7 +227,8 @@ def robots_markdown(rows: list[RobotRow], where: str | None = None) -> str:
                f"{row.shaped_r_T / row.quantile:.2f} ({row.shaped_verdict})") + " |")
     lines += ["", "certificate: seconds to certify the metric afresh (fits, cuts and the "
               "certificates; make robots does it once, before the closed loops, which read "
-              "it) on the machine that ran it "
+              "it; \"2 at a time\": two robots' certificates ran at once, one per core) on "
+              "the machine that ran it "
               f"({where or machine()}); the quantile: of max_t ‖X_t − x_t‖_M over 20 000 "
               "stabiliser-only rollouts at the scenario's noise and horizon; safe: every "
               "obstacle and path constraint at every step, with its 95% interval; tube held "
