@@ -152,29 +152,32 @@ def test_a_dropped_row_holds_at_every_vertex_of_the_box(seed):
                                        np.array([value + spread + 0.1]), lower, upper)[0]
 
 
+def _solve_recorded(controller, recorded) -> list[tuple[SolverStatus, np.ndarray | None, int]]:
+    """Each recorded subproblem's status, inputs (if optimal) and the rows DAQP was given."""
+    problems: dict[int, DenseQPRestriction] = {}
+    outcomes = []
+    for m, data in recorded:
+        dense = problems.setdefault(m, DenseQPRestriction(controller.spec(m)))
+        dense.set(data)
+        status = dense.solve()
+        u = dense.solution().u if status == SolverStatus.OPTIMAL else None
+        outcomes.append((status, u, dense._rows[0].shape[0]))
+    return outcomes
+
+
 def test_the_screened_qp_has_the_unscreened_optimum(monkeypatch):
     controller, recorded = recorded_quadrotor_subproblems()
-    screened = {}
-    for keep_all in (False, True):
-        if keep_all:
-            monkeypatch.setattr(dense_module, "_reachable",
-                                lambda rows, *_: np.ones(rows.shape[0], dtype=bool))
-        problems: dict[int, DenseQPRestriction] = {}
-        dropped = 0
-        for index, (m, data) in enumerate(recorded[:60]):
-            dense = problems.setdefault(m, DenseQPRestriction(controller.spec(m)))
-            dense.set(data)
-            status = dense.solve()
-            n_rows = dense._rows[0].shape[0]
-            if not keep_all:
-                screened[index] = (status, dense.solution() if status == "optimal" else None,
-                                   n_rows)
-                continue
-            status_screened, solution, rows_screened = screened[index]
-            dropped += n_rows - rows_screened
-            assert status == status_screened
-            if solution is not None:
-                np.testing.assert_allclose(solution.u, dense.solution().u, atol=1e-8)
+    screened = _solve_recorded(controller, recorded[:60])
+    monkeypatch.setattr(dense_module, "_reachable",
+                        lambda rows, *_: np.ones(rows.shape[0], dtype=bool))
+    unscreened = _solve_recorded(controller, recorded[:60])
+    for (status, u, rows), (status_all, u_all, rows_all) in zip(screened, unscreened,
+                                                                 strict=True):
+        assert status == status_all and rows <= rows_all
+        if u is not None:
+            np.testing.assert_allclose(u, u_all, atol=1e-8)
+    dropped = sum(all_rows - rows for (*_, rows), (*_, all_rows) in zip(screened, unscreened,
+                                                                        strict=True))
     assert dropped > 0, "the screen never dropped a row: the comparison shows nothing"
 
 

@@ -227,7 +227,7 @@ def robots_markdown(rows: list[RobotRow], where: str | None = None) -> str:
                f"{row.shaped_r_T / row.quantile:.2f} ({row.shaped_verdict})") + " |")
     lines += ["", "certificate: seconds to certify the metric afresh (fits, cuts and the "
               "certificates; make robots does it once, before the closed loops, which read "
-              "it; \"2 at a time\": two robots' certificates ran at once, one per core) on "
+              "it; \"k at a time\": k robots' certificates ran at once, one per core) on "
               "the machine that ran it "
               f"({where or machine()}); the quantile: of max_t ‖X_t − x_t‖_M over 20 000 "
               "stabiliser-only rollouts at the scenario's noise and horizon; safe: every "
